@@ -1,0 +1,32 @@
+//! The damper side of the HIL emulator: a `no_std`, allocation-free model of a hydraulic
+//! damper with pressure-relief ("sequential") valves, in single precision for a Cortex-M4F.
+//!
+//! A tour of the modules, bottom-up:
+//! - [`geometry`]: the damper's hydraulic and gas-column parameters (paper Table 1) and the
+//!   constants derived from them (orifice coefficient `K_o`, `lambda`, `alpha`).
+//! - [`tuning`]: the limiting pressure `(P12)_0` from a tuning factor `tf` (paper eqs. 12-14).
+//! - [`config`]: a validated strut configuration (mode, relief pressure, valve dynamics); a
+//!   rejected parameter says which and why.
+//! - [`strut`]: the force law of one strut at one instant: orifice pressure, relief limit, gas
+//!   column, and the local slope dF/d(dZ) that keeps a sampled coupling stable.
+//! - [`valve`]: the relief-valve opening, ideal (instantaneous) or a first-order lag with
+//!   cracking/reseat hysteresis.
+//! - [`core`]: the fixed-step integrator that a node runs once per exchange period.
+//!
+//! Nothing here allocates or panics: every fallible operation returns a `Result`, and the
+//! strut reports bottoming-out as a status instead of producing a NaN.
+#![cfg_attr(not(test), no_std)]
+
+pub mod config;
+pub mod core;
+pub mod geometry;
+pub mod strut;
+pub mod tuning;
+pub mod valve;
+
+pub use crate::config::{ConfigError, DamperMode, StrutConfig, ValveDynamics};
+pub use crate::core::{DamperCore, MotionSample};
+pub use crate::geometry::DamperGeometry;
+pub use crate::strut::{Strut, StrutOutput, StrutStatus};
+pub use crate::tuning::ReliefTuning;
+pub use crate::valve::ReliefValve;
