@@ -95,8 +95,8 @@ impl Strut {
     pub fn gas_force_n(&self, relative_displacement_m: f32) -> (f32, bool) {
         let volume = self.gas_volume_m3 + self.rod_area_m2 * relative_displacement_m;
         let min_volume = self.gas_volume_m3 * MIN_GAS_VOLUME_FRACTION;
-        // `!(a >= b)` also catches a NaN displacement.
-        let bottomed_out = !(volume >= min_volume);
+        // A NaN displacement counts as bottomed out too.
+        let bottomed_out = volume.is_nan() || volume < min_volume;
         let volume = if bottomed_out { min_volume } else { volume };
         let compression = libm::powf(self.gas_volume_m3 / volume, self.polytropic_index);
         (self.gas_force_scale_n * (1.0 - compression), bottomed_out)
