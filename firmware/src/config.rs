@@ -128,6 +128,8 @@ impl fmt::Display for ConfigError {
     }
 }
 
+impl core::error::Error for ConfigError {}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -141,7 +143,10 @@ mod tests {
     #[test]
     fn nan_relief_pressure_is_rejected() {
         let config = StrutConfig::sequential(f32::NAN);
-        assert_eq!(config.validate(), Err(ConfigError::ReliefPressureNotPositive));
+        assert_eq!(
+            config.validate(),
+            Err(ConfigError::ReliefPressureNotPositive)
+        );
     }
 
     #[test]
@@ -165,7 +170,10 @@ mod tests {
             },
             ..StrutConfig::sequential(1.2e5)
         };
-        assert_eq!(config.validate(), Err(ConfigError::ValveTimeConstantNegative));
+        assert_eq!(
+            config.validate(),
+            Err(ConfigError::ValveTimeConstantNegative)
+        );
     }
 
     #[test]

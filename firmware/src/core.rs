@@ -88,15 +88,22 @@ impl DamperCore {
             }
         };
         let dz = self.relative_velocity_m_s;
-        self.valve
-            .advance(&self.strut, self.strut.orifice_pressure_pa(dz), self.lag_blend);
+        self.valve.advance(
+            &self.strut,
+            self.strut.orifice_pressure_pa(dz),
+            self.lag_blend,
+        );
         self.steps = self.steps.wrapping_add(1);
-        let output = self.strut.evaluate(
+        let mut output = self.strut.evaluate(
             self.relative_displacement_m,
             dz,
             self.valve.opening(),
             self.valve.is_open(),
         );
+        if self.lag_blend < 1.0 {
+            // A lagged valve does not cap the force within the step.
+            output.orifice_force_limit_n = f32::INFINITY;
+        }
         (output, input)
     }
 
@@ -213,12 +220,19 @@ mod tests {
         let mut core = DamperCore::new(&config, STEP_S).unwrap();
         let cap = core.strut().force_cap_n();
         let (first, _) = core.step(sample(1.0, Some(0.0)));
-        assert!(first.force_n > 2.0 * cap, "a slow valve lets the force overshoot");
+        assert!(
+            first.force_n > 2.0 * cap,
+            "a slow valve lets the force overshoot"
+        );
         let mut last = first;
         for _ in 0..50 {
             last = core.step(sample(1.0, Some(0.0))).0;
         }
-        assert!((last.force_n - cap).abs() < 1.0, "opened: {} vs {cap}", last.force_n);
+        assert!(
+            (last.force_n - cap).abs() < 1.0,
+            "opened: {} vs {cap}",
+            last.force_n
+        );
     }
 
     #[test]

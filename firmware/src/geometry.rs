@@ -3,6 +3,11 @@
 
 /// Physical parameters of one hydropneumatic damper. SI units throughout.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(default, deny_unknown_fields)
+)]
 pub struct DamperGeometry {
     /// Mass density of the hydraulic fluid, rho [kg/m^3].
     pub fluid_density_kg_m3: f32,
@@ -82,8 +87,14 @@ impl DamperGeometry {
             ("rod_area_m2", self.rod_area_m2),
             ("piston_orifice_area_m2", self.piston_orifice_area_m2),
             ("base_orifice_area_m2", self.base_orifice_area_m2),
-            ("piston_discharge_coefficient", self.piston_discharge_coefficient),
-            ("base_discharge_coefficient", self.base_discharge_coefficient),
+            (
+                "piston_discharge_coefficient",
+                self.piston_discharge_coefficient,
+            ),
+            (
+                "base_discharge_coefficient",
+                self.base_discharge_coefficient,
+            ),
             ("piston_orifice_count", self.piston_orifice_count),
             ("gas_pressure_pa", self.gas_pressure_pa),
             ("gas_volume_m3", self.gas_volume_m3),
@@ -126,7 +137,11 @@ mod tests {
     fn paper_effective_area_matches_design() {
         assert_close(DamperGeometry::PAPER.effective_area_m2(), 2.02878e-3, 5e-5);
         let g = DamperGeometry::PAPER;
-        assert_close(g.effective_area_m2() * g.orifice_coefficient(), 9297.4, 5e-5);
+        assert_close(
+            g.effective_area_m2() * g.orifice_coefficient(),
+            9297.4,
+            5e-5,
+        );
     }
 
     #[test]
@@ -144,7 +159,10 @@ mod tests {
             gas_volume_m3: -1.0,
             ..DamperGeometry::PAPER
         };
-        assert_eq!(geometry.first_invalid_field(), Some(("gas_volume_m3", -1.0)));
+        assert_eq!(
+            geometry.first_invalid_field(),
+            Some(("gas_volume_m3", -1.0))
+        );
         assert_eq!(DamperGeometry::PAPER.first_invalid_field(), None);
     }
 }

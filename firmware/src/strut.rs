@@ -25,6 +25,14 @@ pub struct StrutOutput {
     pub force_n: f32,
     /// Local slope dF_D/d(dZ) at the evaluated point [N s/m], >= 0.
     pub slope_n_s_per_m: f32,
+    /// Gas-column part F_a of `force_n` [N].
+    pub gas_force_n: f32,
+    /// The largest |F_d| (orifice part) an instantaneous relief valve allows from this state
+    /// on [N]: alpha times the cracking pressure while closed, the reseat pressure while open;
+    /// `f32::INFINITY` when nothing caps it within a step (constant orifice, or a valve with a
+    /// lag, whose opening itself limits how fast the cap acts). The host clamps the
+    /// linearised force with it, so that a sampled coupling never passes the cap.
+    pub orifice_force_limit_n: f32,
     /// Orifice pressure P12 before any relief [Pa].
     pub orifice_pressure_pa: f32,
     /// Flags.
@@ -118,8 +126,8 @@ impl Strut {
     ) -> StrutOutput {
         let pressure = self.orifice_pressure_pa(relative_velocity_m_s);
         let quadratic_slope = 2.0 * self.orifice_coefficient * relative_velocity_m_s.abs();
-        let (acting_pressure, pressure_slope) = match self.config.mode {
-            DamperMode::ConstantOrifice => (pressure, quadratic_slope),
+        let (acting_pressure, pressure_slope, limit_pa) = match self.config.mode {
+            DamperMode::ConstantOrifice => (pressure, quadratic_slope, f32::INFINITY),
             DamperMode::Sequential => {
                 let opening = valve_opening.clamp(0.0, 1.0);
                 let held = self.reseat_pressure_pa;
@@ -129,9 +137,16 @@ impl Strut {
                 } else {
                     0.0
                 };
+                let acting = (1.0 - opening) * pressure + opening * limited;
+                let limit = if relief_open {
+                    held
+                } else {
+                    self.config.relief_pressure_pa
+                };
                 (
-                    (1.0 - opening) * pressure + opening * limited,
+                    acting,
                     (1.0 - opening) * quadratic_slope + opening * limited_slope,
+                    limit,
                 )
             }
         };
@@ -139,6 +154,8 @@ impl Strut {
         StrutOutput {
             force_n: self.effective_area_m2 * acting_pressure + gas_force,
             slope_n_s_per_m: self.effective_area_m2 * pressure_slope,
+            gas_force_n: gas_force,
+            orifice_force_limit_n: self.effective_area_m2 * limit_pa,
             orifice_pressure_pa: pressure,
             status: StrutStatus {
                 relief_open: relief_open && self.config.mode == DamperMode::Sequential,
@@ -153,10 +170,15 @@ impl Strut {
         relative_displacement_m: f32,
         relative_velocity_m_s: f32,
     ) -> StrutOutput {
-        let open = self.orifice_pressure_pa(relative_velocity_m_s).abs()
-            >= self.config.relief_pressure_pa;
+        let open =
+            self.orifice_pressure_pa(relative_velocity_m_s).abs() >= self.config.relief_pressure_pa;
         let opening = if open { 1.0 } else { 0.0 };
-        self.evaluate(relative_displacement_m, relative_velocity_m_s, opening, open)
+        self.evaluate(
+            relative_displacement_m,
+            relative_velocity_m_s,
+            opening,
+            open,
+        )
     }
 }
 
@@ -201,11 +223,16 @@ mod tests {
         for i in -400..=400 {
             let dz = i as f32 * 0.025;
             let out = strut.evaluate_ideal(0.0, dz);
-            assert!(out.force_n.abs() <= cap, "F({dz}) = {} > {cap}", out.force_n);
+            assert!(
+                out.force_n.abs() <= cap,
+                "F({dz}) = {} > {cap}",
+                out.force_n
+            );
         }
         let saturated = strut.evaluate_ideal(0.0, 5.0);
         assert_eq!(saturated.force_n, cap);
         assert_eq!(saturated.slope_n_s_per_m, 0.0);
+        assert_eq!(saturated.orifice_force_limit_n, cap);
         assert!(saturated.status.relief_open);
     }
 
@@ -218,6 +245,17 @@ mod tests {
             / (2.0 * h);
         let analytic = strut.evaluate_ideal(0.0, dz).slope_n_s_per_m;
         assert!((numeric / analytic - 1.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn force_splits_into_orifice_and_gas_parts() {
+        let strut = sequential();
+        let out = strut.evaluate_ideal(-0.05, 0.1);
+        let orifice_force = out.orifice_pressure_pa * DamperGeometry::PAPER.effective_area_m2();
+        assert!((out.force_n - out.gas_force_n - orifice_force).abs() < 1e-3);
+        assert_eq!(out.orifice_force_limit_n, strut.force_cap_n());
+        let limit = constant().evaluate_ideal(0.0, 0.1).orifice_force_limit_n;
+        assert_eq!(limit, f32::INFINITY);
     }
 
     #[test]

@@ -1,0 +1,78 @@
+//! The CLI's commands, one module each, and what they share.
+
+pub mod params;
+pub mod simulate;
+pub mod transmissibility;
+
+use std::path::PathBuf;
+
+use damper_host::params::{Config, DamperKind};
+
+/// Any error a command reports: one line for the user.
+pub type CommandError = Box<dyn std::error::Error>;
+
+/// Options shared by the commands that run a model.
+#[derive(Debug, clap::Args)]
+pub struct ModelArgs {
+    /// Parameter file (TOML); keys left out keep the paper's values (see `damper-host params`).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+}
+
+impl ModelArgs {
+    /// The configuration in effect.
+    pub fn load(&self) -> Result<Config, CommandError> {
+        Ok(match &self.config {
+            Some(path) => Config::load(path)?,
+            None => Config::default(),
+        })
+    }
+}
+
+/// Which dampers to run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum DamperChoice {
+    /// Constant-orifice only.
+    Constant,
+    /// Sequential only.
+    Sequential,
+    /// Both, side by side.
+    Both,
+}
+
+impl DamperChoice {
+    /// The damper kinds selected, constant first.
+    pub fn kinds(self) -> Vec<DamperKind> {
+        match self {
+            Self::Constant => vec![DamperKind::Constant],
+            Self::Sequential => vec![DamperKind::Sequential],
+            Self::Both => vec![DamperKind::Constant, DamperKind::Sequential],
+        }
+    }
+}
+
+/// Parses a tuning factor: finite and > 0.
+pub fn parse_tuning_factor(text: &str) -> Result<f64, String> {
+    let value: f64 = text
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{text}' is not a number"))?;
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(format!("tuning factor must be finite and > 0, got {value}"))
+    }
+}
+
+/// Parses a finite, strictly positive number.
+pub fn parse_positive(text: &str) -> Result<f64, String> {
+    let value: f64 = text
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{text}' is not a number"))?;
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(format!("must be finite and > 0, got {value}"))
+    }
+}

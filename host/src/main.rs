@@ -1,0 +1,44 @@
+//! `damper-host`: the plant side of the sequential-damper HIL emulator.
+//!
+//! Every command prints one clear line and exits non-zero on error.
+
+mod commands;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Half-car and 1-DOF plants with sequential and constant-orifice dampers
+/// (in-process, or against damper nodes on a CAN bus).
+#[derive(Debug, Parser)]
+#[command(name = "damper-host", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run the half-car over one of the paper's road inputs, in-process, and compare dampers.
+    Simulate(commands::simulate::Args),
+    /// Sweep the steady-state displacement transmissibility over frequency.
+    Transmissibility(commands::transmissibility::Args),
+    /// Print the parameters in effect (defaults: the paper's tables) as TOML, with derived constants.
+    Params(commands::params::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Simulate(args) => commands::simulate::run(&args),
+        Command::Transmissibility(args) => commands::transmissibility::run(&args),
+        Command::Params(args) => commands::params::run(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,384 @@
+//! Vehicle, damper, road and step-size parameters, read from a TOML file whose defaults are
+//! the paper's tables. Validation names the file, the key and the reason.
+
+use std::path::{Path, PathBuf};
+
+use damper_firmware::{DamperGeometry, DamperMode, ReliefTuning, StrutConfig, ValveDynamics};
+use serde::{Deserialize, Serialize};
+
+use crate::plant::{HalfCarParams, OneDofParams};
+use crate::road::{Obstacle, RoadInput, Scenario};
+use crate::sim::StepSizes;
+
+/// How the relief valve is set and behaves.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ReliefParams {
+    /// Pressure-limiting tuning factor tf [-]: (P12)_0 = tf K_s X_s / alpha per axle.
+    pub tuning_factor: f64,
+    /// Damping ratio xi of the linear design point [-].
+    pub design_damping_ratio: f64,
+    /// Base amplitude X_r of the linear design point [m].
+    pub design_amplitude_m: f64,
+    /// If set, this relief pressure [Pa] on every strut instead of the one from tf.
+    pub relief_pressure_pa: Option<f64>,
+    /// Relief-valve time constant [s]; 0 is the paper's ideal valve.
+    pub valve_time_constant_s: f64,
+    /// Reseat pressure as a fraction of the cracking pressure, in (0, 1]; 1 is ideal.
+    pub valve_reseat_ratio: f64,
+}
+
+impl Default for ReliefParams {
+    fn default() -> Self {
+        Self {
+            tuning_factor: 1.0,
+            design_damping_ratio: 0.7,
+            design_amplitude_m: 0.05,
+            relief_pressure_pa: None,
+            valve_time_constant_s: 0.0,
+            valve_reseat_ratio: 1.0,
+        }
+    }
+}
+
+/// Road dimensions and speed (DESIGN 3.4).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RoadParams {
+    /// Half-round obstacle radius R [m].
+    pub half_round_radius_m: f64,
+    /// Sinusoidal bump height A [m].
+    pub sine_bump_height_m: f64,
+    /// Sinusoidal bump length L_b [m].
+    pub sine_bump_length_m: f64,
+    /// Ramp height h [m].
+    pub ramp_height_m: f64,
+    /// Ramp rise length L_r [m].
+    pub ramp_length_m: f64,
+    /// Distance of the front wheel before the obstacle at t = 0, l_i [m].
+    pub initial_distance_m: f64,
+    /// Forward speed V [m/s].
+    pub speed_m_s: f64,
+    /// Amplitude of harmonic excitation X_r [m] (transmissibility sweeps).
+    pub harmonic_amplitude_m: f64,
+}
+
+impl Default for RoadParams {
+    fn default() -> Self {
+        Self {
+            half_round_radius_m: 0.1524,
+            sine_bump_height_m: 0.1524,
+            sine_bump_length_m: 0.9144,
+            ramp_height_m: 0.1524,
+            ramp_length_m: 0.1524,
+            initial_distance_m: 0.2524,
+            speed_m_s: 11.11,
+            harmonic_amplitude_m: 0.05,
+        }
+    }
+}
+
+/// Step sizes of the integration.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NumericsParams {
+    /// Exchange period T [s] between damper evaluations (1 ms = the bus default of 1 kHz).
+    pub exchange_period_s: f64,
+    /// RK4 sub-steps per exchange period.
+    pub substeps_per_exchange: u32,
+}
+
+impl Default for NumericsParams {
+    fn default() -> Self {
+        Self {
+            exchange_period_s: StepSizes::DEFAULT.exchange_period_s,
+            substeps_per_exchange: StepSizes::DEFAULT.substeps_per_exchange,
+        }
+    }
+}
+
+/// Everything a run needs; every section and key is optional in the file.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Config {
+    /// Half-car vehicle (paper Table 2).
+    pub half_car: HalfCarParams,
+    /// 1-DOF system (paper Table 1).
+    pub one_dof: OneDofParams,
+    /// Damper geometry (paper Table 1), the same on every strut.
+    pub damper: DamperGeometry,
+    /// Relief-valve setting and dynamics.
+    pub relief: ReliefParams,
+    /// Road inputs.
+    pub road: RoadParams,
+    /// Step sizes.
+    pub numerics: NumericsParams,
+}
+
+/// A parameter file that could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigFileError {
+    /// The file could not be read.
+    #[error("config {path}: {source}")]
+    Read {
+        /// File.
+        path: PathBuf,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// The file is not valid TOML or has unknown keys or wrong types.
+    #[error("config {path}: {message}")]
+    Parse {
+        /// File.
+        path: PathBuf,
+        /// What the parser said, with line and column.
+        message: String,
+    },
+    /// A value is out of range.
+    #[error("config {source_name}: {key} {reason}")]
+    Invalid {
+        /// File name, or "defaults"/"command line".
+        source_name: String,
+        /// Dotted key, e.g. `half_car.sprung_mass_kg`.
+        key: String,
+        /// Why, with the value.
+        reason: String,
+    },
+}
+
+/// Which damper a strut carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DamperKind {
+    /// Constant-orifice quadratic damper.
+    Constant,
+    /// Sequential damper (relief valves).
+    Sequential,
+}
+
+impl DamperKind {
+    /// Name on the command line and in file names.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Constant => "constant",
+            Self::Sequential => "sequential",
+        }
+    }
+}
+
+impl Config {
+    /// Reads and validates a TOML file.
+    pub fn load(path: &Path) -> Result<Self, ConfigFileError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigFileError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let config: Self = toml::from_str(&text).map_err(|e| ConfigFileError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string().trim().replace('\n', " "),
+        })?;
+        config.validate(&path.display().to_string())?;
+        Ok(config)
+    }
+
+    /// The defaults as a TOML document.
+    pub fn defaults_toml() -> String {
+        toml::to_string_pretty(&Self::default()).unwrap_or_default()
+    }
+
+    /// Checks every value; `source_name` names the file in the error.
+    pub fn validate(&self, source_name: &str) -> Result<(), ConfigFileError> {
+        let invalid = |key: String, reason: String| ConfigFileError::Invalid {
+            source_name: source_name.to_string(),
+            key,
+            reason,
+        };
+        let positive = |section: &str, key: &str, value: f64| {
+            if value.is_finite() && value > 0.0 {
+                Ok(())
+            } else {
+                Err(invalid(
+                    format!("{section}.{key}"),
+                    format!("must be finite and > 0, got {value}"),
+                ))
+            }
+        };
+        for (key, value) in self.half_car.fields() {
+            positive("half_car", key, value)?;
+        }
+        positive("one_dof", "mass_kg", self.one_dof.mass_kg)?;
+        positive("one_dof", "spring_n_per_m", self.one_dof.spring_n_per_m)?;
+        if let Some((key, value)) = self.damper.first_invalid_field() {
+            positive("damper", key, f64::from(value))?;
+        }
+        let r = &self.relief;
+        positive("relief", "tuning_factor", r.tuning_factor)?;
+        positive("relief", "design_damping_ratio", r.design_damping_ratio)?;
+        positive("relief", "design_amplitude_m", r.design_amplitude_m)?;
+        if let Some(p) = r.relief_pressure_pa {
+            positive("relief", "relief_pressure_pa", p)?;
+        }
+        if !(r.valve_time_constant_s.is_finite() && r.valve_time_constant_s >= 0.0) {
+            return Err(invalid(
+                "relief.valve_time_constant_s".into(),
+                format!("must be finite and >= 0, got {}", r.valve_time_constant_s),
+            ));
+        }
+        if !(r.valve_reseat_ratio > 0.0 && r.valve_reseat_ratio <= 1.0) {
+            return Err(invalid(
+                "relief.valve_reseat_ratio".into(),
+                format!("must be in (0, 1], got {}", r.valve_reseat_ratio),
+            ));
+        }
+        let road = &self.road;
+        positive("road", "half_round_radius_m", road.half_round_radius_m)?;
+        positive("road", "sine_bump_height_m", road.sine_bump_height_m)?;
+        positive("road", "sine_bump_length_m", road.sine_bump_length_m)?;
+        positive("road", "ramp_height_m", road.ramp_height_m)?;
+        positive("road", "ramp_length_m", road.ramp_length_m)?;
+        positive("road", "speed_m_s", road.speed_m_s)?;
+        positive("road", "harmonic_amplitude_m", road.harmonic_amplitude_m)?;
+        if !(road.initial_distance_m.is_finite() && road.initial_distance_m >= 0.0) {
+            return Err(invalid(
+                "road.initial_distance_m".into(),
+                format!("must be finite and >= 0, got {}", road.initial_distance_m),
+            ));
+        }
+        positive(
+            "numerics",
+            "exchange_period_s",
+            self.numerics.exchange_period_s,
+        )?;
+        if self.numerics.substeps_per_exchange == 0 {
+            return Err(invalid(
+                "numerics.substeps_per_exchange".into(),
+                "must be >= 1, got 0".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Step sizes of the run.
+    pub fn steps(&self) -> StepSizes {
+        StepSizes {
+            exchange_period_s: self.numerics.exchange_period_s,
+            substeps_per_exchange: self.numerics.substeps_per_exchange,
+        }
+    }
+
+    /// The relief pressure [Pa] of a strut carrying a spring of this stiffness.
+    pub fn relief_pressure_pa(&self, spring_n_per_m: f64) -> f64 {
+        self.relief.relief_pressure_pa.unwrap_or_else(|| {
+            let tuning = ReliefTuning {
+                design_damping_ratio: self.relief.design_damping_ratio as f32,
+                design_amplitude_m: self.relief.design_amplitude_m as f32,
+            };
+            f64::from(tuning.relief_pressure_pa(
+                self.relief.tuning_factor as f32,
+                spring_n_per_m as f32,
+                &self.damper,
+            ))
+        })
+    }
+
+    /// The firmware configuration of a strut of this kind carrying this spring.
+    pub fn strut_config(&self, kind: DamperKind, spring_n_per_m: f64) -> StrutConfig {
+        StrutConfig {
+            geometry: self.damper,
+            mode: match kind {
+                DamperKind::Constant => DamperMode::ConstantOrifice,
+                DamperKind::Sequential => DamperMode::Sequential,
+            },
+            relief_pressure_pa: self.relief_pressure_pa(spring_n_per_m) as f32,
+            valve: ValveDynamics {
+                time_constant_s: self.relief.valve_time_constant_s as f32,
+                reseat_ratio: self.relief.valve_reseat_ratio as f32,
+            },
+        }
+    }
+
+    /// Front and rear strut configurations of the half-car.
+    pub fn half_car_struts(&self, kind: DamperKind) -> [StrutConfig; 2] {
+        [
+            self.strut_config(kind, self.half_car.front_spring_n_per_m),
+            self.strut_config(kind, self.half_car.rear_spring_n_per_m),
+        ]
+    }
+
+    /// The road input of a scenario.
+    pub fn road_input(&self, scenario: Scenario) -> RoadInput {
+        let r = &self.road;
+        let obstacle = match scenario {
+            Scenario::HalfRound => Obstacle::HalfRound {
+                radius_m: r.half_round_radius_m,
+            },
+            Scenario::SineBump => Obstacle::SineBump {
+                amplitude_m: r.sine_bump_height_m,
+                length_m: r.sine_bump_length_m,
+            },
+            Scenario::Ramp => Obstacle::Ramp {
+                height_m: r.ramp_height_m,
+                length_m: r.ramp_length_m,
+            },
+        };
+        RoadInput::Obstacle {
+            obstacle,
+            speed_m_s: r.speed_m_s,
+            initial_distance_m: r.initial_distance_m,
+            wheelbase_m: self.half_car.wheelbase_m(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_round_trip_through_toml() {
+        let text = Config::defaults_toml();
+        let parsed: Config = toml::from_str(&text).unwrap();
+        assert_eq!(parsed, Config::default());
+    }
+
+    #[test]
+    fn negative_mass_is_rejected_with_file_and_key() {
+        let mut config = Config::default();
+        config.half_car.sprung_mass_kg = -240.0;
+        let err = config.validate("car.toml").unwrap_err().to_string();
+        assert_eq!(
+            err,
+            "config car.toml: half_car.sprung_mass_kg must be finite and > 0, got -240"
+        );
+    }
+
+    #[test]
+    fn unknown_key_is_a_parse_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("car.toml");
+        std::fs::write(&path, "[half_car]\nsprung_mass = 200\n").unwrap();
+        let err = Config::load(&path).unwrap_err().to_string();
+        assert!(
+            err.contains("car.toml") && err.contains("sprung_mass"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn partial_file_keeps_other_defaults() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("car.toml");
+        std::fs::write(&path, "[relief]\ntuning_factor = 1.5\n").unwrap();
+        let config = Config::load(&path).unwrap();
+        assert_eq!(config.relief.tuning_factor, 1.5);
+        assert_eq!(config.half_car, HalfCarParams::PAPER);
+    }
+
+    #[test]
+    fn relief_pressure_follows_each_axle_spring() {
+        let config = Config::default();
+        let [front, rear] = config.half_car_struts(DamperKind::Sequential);
+        assert!((front.relief_pressure_pa / 6.04524e5 - 1.0).abs() < 5e-5);
+        assert!((rear.relief_pressure_pa / 5.31533e5 - 1.0).abs() < 5e-5);
+    }
+}

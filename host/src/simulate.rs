@@ -1,0 +1,81 @@
+//! The half-car over one of the paper's road inputs: a run, its trace and its metrics.
+
+use damper_firmware::ConfigError;
+use nalgebra::SVector;
+
+use crate::link::{DamperLink, DirectLink};
+use crate::metrics::{Metrics, PeakTracker};
+use crate::params::{Config, DamperKind};
+use crate::plant::{HalfCar, Plant};
+use crate::record::Trace;
+use crate::road::Scenario;
+use crate::sim::{SimError, Simulator};
+
+/// Default simulated duration of `simulate` [s].
+pub const DEFAULT_DURATION_S: f64 = 5.0;
+
+/// A finished half-car run.
+#[derive(Debug, Clone)]
+pub struct HalfCarRun {
+    /// Samples at every exchange instant.
+    pub trace: Trace<2>,
+    /// Metrics of DESIGN 3.5.
+    pub metrics: Metrics,
+}
+
+/// Why a run could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The strut configuration was rejected by the damper core.
+    #[error("damper configuration rejected: {0}")]
+    Damper(ConfigError),
+    /// The integration stopped early.
+    #[error(transparent)]
+    Simulation(#[from] SimError),
+}
+
+/// The half-car plant of a scenario.
+pub fn half_car(config: &Config, scenario: Scenario) -> HalfCar {
+    HalfCar {
+        params: config.half_car,
+        road: config.road_input(scenario),
+    }
+}
+
+/// Runs the half-car from rest over `scenario` for `duration_s` with the dampers behind `link`.
+pub fn run_half_car<L: DamperLink<2>>(
+    config: &Config,
+    scenario: Scenario,
+    link: L,
+    duration_s: f64,
+) -> Result<(HalfCarRun, L), SimError> {
+    let plant = half_car(config, scenario);
+    let mut observers = (
+        PeakTracker::<2>::default(),
+        Trace::new(HalfCar::STRUT_NAMES),
+    );
+    let mut sim = Simulator::new(&plant, link, SVector::zeros(), config.steps());
+    sim.run_until(duration_s, &mut observers)?;
+    let (peaks, trace) = observers;
+    let metrics = peaks.metrics(
+        HalfCar::STRUT_NAMES,
+        trace.rows(),
+        plant.road.final_height_m(),
+    );
+    Ok((HalfCarRun { trace, metrics }, sim.into_link()))
+}
+
+/// Runs the half-car with both struts of `kind`, called in-process.
+pub fn simulate_half_car(
+    config: &Config,
+    scenario: Scenario,
+    kind: DamperKind,
+    duration_s: f64,
+) -> Result<HalfCarRun, RunError> {
+    let link = DirectLink::new(
+        &config.half_car_struts(kind),
+        config.numerics.exchange_period_s,
+    )
+    .map_err(RunError::Damper)?;
+    Ok(run_half_car(config, scenario, link, duration_s)?.0)
+}
