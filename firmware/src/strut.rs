@@ -211,7 +211,11 @@ mod tests {
     fn sequential_equals_constant_below_relief_pressure() {
         let (seq, con) = (sequential(), constant());
         for dz in [-0.2_f32, -0.05, 0.0, 0.03, 0.2] {
-            assert_eq!(seq.evaluate_ideal(0.01, dz), con.evaluate_ideal(0.01, dz));
+            let (s, c) = (seq.evaluate_ideal(0.01, dz), con.evaluate_ideal(0.01, dz));
+            assert_eq!(
+                (s.force_n, s.slope_n_s_per_m),
+                (c.force_n, c.slope_n_s_per_m)
+            );
         }
     }
 

@@ -2,6 +2,7 @@
 
 use std::fs::File;
 use std::io::BufWriter;
+use std::io::Write;
 use std::path::PathBuf;
 
 use damper_host::metrics::Metrics;
@@ -55,6 +56,7 @@ struct RunMetrics<'a> {
 
 /// Runs the scenario with each damper, prints the table, writes the files.
 pub fn run(args: &Args) -> Result<(), CommandError> {
+    let mut out = std::io::stdout().lock();
     let mut config = args.model.load()?;
     if let Some(tf) = args.tf {
         config.relief.tuning_factor = tf;
@@ -67,15 +69,16 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
 
     let labels: Vec<&str> = kinds.iter().map(|k| k.name()).collect();
     let metrics: Vec<&Metrics> = runs.iter().map(|r| &r.metrics).collect();
-    println!(
+    writeln!(
+        out,
         "half-car, {} input, {} s, tf = {}, exchange {} ms x {} RK4 sub-steps",
         args.scenario.name(),
         args.duration,
         config.relief.tuning_factor,
         config.numerics.exchange_period_s * 1e3,
         config.numerics.substeps_per_exchange
-    );
-    print!("{}", metrics_table(&labels, &metrics));
+    )?;
+    write!(out, "{}", metrics_table(&labels, &metrics))?;
 
     create_dir(&args.out)?;
     for (kind, run) in kinds.iter().zip(&runs) {
@@ -86,7 +89,7 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
         run.trace
             .write_csv(BufWriter::new(file))
             .map_err(|e| WriteError::at(&path, e))?;
-        println!("wrote {}", path.display());
+        writeln!(out, "wrote {}", path.display())?;
     }
     let json = args.out.join("metrics.json");
     write_json(
@@ -104,10 +107,10 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
                 .collect(),
         },
     )?;
-    println!("wrote {}", json.display());
+    writeln!(out, "wrote {}", json.display())?;
     let png = args.out.join(format!("{}.png", args.scenario.name()));
     match draw_panels(&png, &panels(&labels, &runs), "time [s]", false) {
-        Ok(()) => println!("wrote {}", png.display()),
+        Ok(()) => writeln!(out, "wrote {}", png.display())?,
         Err(err) => eprintln!("warning: no plot: {err}"),
     }
     Ok(())

@@ -1,5 +1,6 @@
 //! `damper-host transmissibility`: steady-state displacement transmissibility sweeps.
 
+use std::io::Write;
 use std::path::PathBuf;
 
 use damper_host::params::{Config, DamperKind};
@@ -85,6 +86,7 @@ struct SweepFile<'a> {
 
 /// Runs the sweep(s), writes CSV, PNG and metrics.json.
 pub fn run(args: &Args) -> Result<(), CommandError> {
+    let mut out = std::io::stdout().lock();
     if args.from >= args.to && args.points > 1 {
         return Err(format!("--from ({}) must be below --to ({})", args.from, args.to).into());
     }
@@ -133,7 +135,7 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
     create_dir(&args.out)?;
     let csv_path = args.out.join("transmissibility.csv");
     write_csv(&csv_path, &series)?;
-    println!("wrote {}", csv_path.display());
+    writeln!(out, "wrote {}", csv_path.display())?;
     let json = args.out.join("metrics.json");
     write_json(
         &json,
@@ -145,7 +147,7 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
             series: &series,
         },
     )?;
-    println!("wrote {}", json.display());
+    writeln!(out, "wrote {}", json.display())?;
     let png = args.out.join("transmissibility.png");
     let panel = Panel {
         title: format!("displacement transmissibility ({:?})", args.model),
@@ -163,7 +165,7 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
             .collect(),
     };
     match draw_panels(&png, &[panel], "frequency [Hz]", true) {
-        Ok(()) => println!("wrote {}", png.display()),
+        Ok(()) => writeln!(out, "wrote {}", png.display())?,
         Err(err) => eprintln!("warning: no plot: {err}"),
     }
     for s in &series {
@@ -177,14 +179,15 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
             .iter()
             .filter_map(|p| p.outcome.transmissibility().map(|t| (t, p.frequency_hz)))
             .fold((0.0, 0.0), |a, b| if b.0 > a.0 { b } else { a });
-        println!(
+        writeln!(
+            out,
             "{:<22} peak {:.3} at {:.3} Hz; {} of {} points without a bounded periodic state",
             s.label,
             peak.0,
             peak.1,
             not_periodic,
             s.points.len()
-        );
+        )?;
     }
     Ok(())
 }

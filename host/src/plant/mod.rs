@@ -45,3 +45,15 @@ pub trait Plant<const D: usize, const S: usize> {
     /// (kinetic + suspension + tyre springs) [J]; the dampers' gas columns are not included.
     fn mechanical_energy_j(&self, t_s: f64, state: &SVector<f64, D>) -> f64;
 }
+
+/// Energy stored in a strut's gas column at relative displacement `z_m` [J]: the work of
+/// F_a = P0 Ar [1 - (V0 / (V0 + Ar Z))^nu] from 0 to Z,
+/// `P0 [Ar Z - V0^nu ((V0 + Ar Z)^(1 - nu) - V0^(1 - nu)) / (1 - nu)]`, in f64.
+pub fn gas_column_energy_j(geometry: &damper_firmware::DamperGeometry, z_m: f64) -> f64 {
+    let p0 = f64::from(geometry.gas_pressure_pa);
+    let ar = f64::from(geometry.rod_area_m2);
+    let v0 = f64::from(geometry.gas_volume_m3);
+    let nu = f64::from(geometry.polytropic_index);
+    let v = v0 + ar * z_m;
+    p0 * (ar * z_m - v0.powf(nu) * (v.powf(1.0 - nu) - v0.powf(1.0 - nu)) / (1.0 - nu))
+}
