@@ -1,0 +1,117 @@
+//! Frame identifiers: a base per frame kind plus the node id (0 = front, 1 = rear).
+
+/// A damper node on the bus; one node per strut.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct NodeId(u8);
+
+impl NodeId {
+    /// Highest node id the id plan leaves room for.
+    pub const MAX: u8 = 0x3f;
+    /// The front strut's node.
+    pub const FRONT: Self = Self(0);
+    /// The rear strut's node.
+    pub const REAR: Self = Self(1);
+
+    /// A node id, if it fits the id plan.
+    pub fn new(value: u8) -> Option<Self> {
+        (value <= Self::MAX).then_some(Self(value))
+    }
+
+    /// The number.
+    pub fn value(self) -> u8 {
+        self.0
+    }
+}
+
+/// Base identifier of the Motion frame (host -> node).
+pub const MOTION_BASE: u16 = 0x100;
+/// Base identifier of the Force frame (node -> host).
+pub const FORCE_BASE: u16 = 0x180;
+/// Base identifier of the parameter request (host -> node).
+pub const PARAM_REQUEST_BASE: u16 = 0x600;
+/// Base identifier of the parameter acknowledge (node -> host).
+pub const PARAM_ACK_BASE: u16 = 0x580;
+/// Base identifier of the heartbeat (node -> host).
+pub const HEARTBEAT_BASE: u16 = 0x700;
+
+/// Which frame an 11-bit identifier carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum FrameId {
+    /// Relative motion for a node.
+    Motion(NodeId),
+    /// A node's force answer.
+    Force(NodeId),
+    /// A parameter set/get for a node.
+    ParamRequest(NodeId),
+    /// A node's parameter acknowledge / read-back.
+    ParamAck(NodeId),
+    /// A node's heartbeat.
+    Heartbeat(NodeId),
+}
+
+impl FrameId {
+    /// The 11-bit identifier; also the frame's E2E Data ID.
+    pub fn raw(self) -> u16 {
+        let (base, node) = match self {
+            Self::Motion(n) => (MOTION_BASE, n),
+            Self::Force(n) => (FORCE_BASE, n),
+            Self::ParamRequest(n) => (PARAM_REQUEST_BASE, n),
+            Self::ParamAck(n) => (PARAM_ACK_BASE, n),
+            Self::Heartbeat(n) => (HEARTBEAT_BASE, n),
+        };
+        base + u16::from(node.value())
+    }
+
+    /// The frame an identifier carries, if it is one of ours.
+    pub fn from_raw(raw: u16) -> Option<Self> {
+        type Make = fn(NodeId) -> FrameId;
+        let bases: [(u16, Make); 5] = [
+            (MOTION_BASE, Self::Motion),
+            (FORCE_BASE, Self::Force),
+            (PARAM_REQUEST_BASE, Self::ParamRequest),
+            (PARAM_ACK_BASE, Self::ParamAck),
+            (HEARTBEAT_BASE, Self::Heartbeat),
+        ];
+        bases.iter().find_map(|&(base, make)| {
+            let offset = raw.checked_sub(base)?;
+            let node = NodeId::new(u8::try_from(offset).ok()?)?;
+            Some(make(node))
+        })
+    }
+
+    /// The node the frame concerns.
+    pub fn node(self) -> NodeId {
+        match self {
+            Self::Motion(n)
+            | Self::Force(n)
+            | Self::ParamRequest(n)
+            | Self::ParamAck(n)
+            | Self::Heartbeat(n) => n,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids_follow_the_plan() {
+        assert_eq!(FrameId::Motion(NodeId::FRONT).raw(), 0x100);
+        assert_eq!(FrameId::Force(NodeId::REAR).raw(), 0x181);
+        assert_eq!(FrameId::ParamRequest(NodeId::REAR).raw(), 0x601);
+        assert_eq!(FrameId::ParamAck(NodeId::FRONT).raw(), 0x580);
+        assert_eq!(FrameId::Heartbeat(NodeId::REAR).raw(), 0x701);
+    }
+
+    #[test]
+    fn raw_ids_round_trip() {
+        for raw in 0..0x800u16 {
+            if let Some(id) = FrameId::from_raw(raw) {
+                assert_eq!(id.raw(), raw);
+            }
+        }
+        assert_eq!(FrameId::from_raw(0x0ff), None);
+        assert_eq!(FrameId::from_raw(0x140), None);
+    }
+}

@@ -1,0 +1,225 @@
+//! `protocol/damper.dbc` and the codec describe the same frames: every signal the DBC
+//! defines, decoded from many encoded frames with the DBC's own bit positions, scale and
+//! offset, equals what the codec reads.
+
+use std::collections::HashMap;
+
+use can_dbc::{ByteOrder, MessageId, MultiplexIndicator, SignalExtendedValueType, ValueType, DBC};
+use damper_protocol::frame::force::Force;
+use damper_protocol::frame::heartbeat::{FaultCounters, Heartbeat, NodeState};
+use damper_protocol::frame::motion::Motion;
+use damper_protocol::frame::param::{
+    Command, ParamAck, ParamId, ParamRequest, ParamValue, RejectReason,
+};
+use damper_protocol::{AliveCounter, FrameId, NodeId};
+use proptest::prelude::*;
+
+fn dbc() -> DBC {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/damper.dbc")).unwrap();
+    match DBC::try_from(text.as_str()) {
+        Ok(dbc) => dbc,
+        Err(can_dbc::Error::Incomplete(_, rest)) => panic!(
+            "damper.dbc: cannot parse from: {}",
+            &rest[..rest.len().min(200)]
+        ),
+        Err(_) => panic!("damper.dbc does not parse"),
+    }
+}
+
+/// Every signal of the frame with this id that is present in `payload` (multiplexed signals
+/// only under their multiplexer value), as physical values by the DBC's definitions.
+fn decode(dbc: &DBC, id: u16, payload: &[u8; 8]) -> HashMap<String, f64> {
+    let message = dbc
+        .messages()
+        .iter()
+        .find(|m| *m.message_id() == MessageId::Standard(id))
+        .unwrap_or_else(|| panic!("no message 0x{id:03X} in the DBC"));
+    assert_eq!(*message.message_size(), 8);
+    let bits = u64::from_le_bytes(*payload);
+    let raw = |start: u64, size: u64| (bits >> start) & ((1u128 << size) - 1) as u64;
+    let mux = message
+        .signals()
+        .iter()
+        .find(|s| *s.multiplexer_indicator() == MultiplexIndicator::Multiplexor)
+        .map(|s| raw(s.start_bit, s.signal_size));
+    let mut values = HashMap::new();
+    for signal in message.signals() {
+        assert_eq!(
+            *signal.byte_order(),
+            ByteOrder::LittleEndian,
+            "{}",
+            signal.name()
+        );
+        if let MultiplexIndicator::MultiplexedSignal(value) = signal.multiplexer_indicator() {
+            if Some(*value) != mux {
+                continue;
+            }
+        }
+        let r = raw(signal.start_bit, signal.signal_size);
+        let is_float = matches!(
+            dbc.extended_value_type_for_signal(*message.message_id(), signal.name()),
+            Some(SignalExtendedValueType::IEEEfloat32Bit)
+        );
+        let value = if is_float {
+            f64::from(f32::from_bits(r as u32))
+        } else if *signal.value_type() == ValueType::Signed {
+            let shift = 64 - signal.signal_size;
+            (((r << shift) as i64) >> shift) as f64
+        } else {
+            r as f64
+        };
+        values.insert(signal.name().clone(), value * signal.factor + signal.offset);
+    }
+    values
+}
+
+fn assert_signal(values: &HashMap<String, f64>, name: &str, expected: f64) {
+    let actual = *values
+        .get(name)
+        .unwrap_or_else(|| panic!("signal {name} missing"));
+    let tolerance = 1e-6 * expected.abs().max(1.0);
+    assert!(
+        (actual - expected).abs() <= tolerance,
+        "{name}: DBC {actual} vs codec {expected}"
+    );
+}
+
+fn flag(b: bool) -> f64 {
+    f64::from(u8::from(b))
+}
+
+fn node(index: u8) -> NodeId {
+    NodeId::new(index).unwrap()
+}
+
+#[test]
+fn dbc_lists_every_frame_of_both_nodes() {
+    let dbc = dbc();
+    for n in [NodeId::FRONT, NodeId::REAR] {
+        for id in [
+            FrameId::Motion(n),
+            FrameId::Force(n),
+            FrameId::ParamRequest(n),
+            FrameId::ParamAck(n),
+            FrameId::Heartbeat(n),
+        ] {
+            assert!(
+                dbc.messages()
+                    .iter()
+                    .any(|m| *m.message_id() == MessageId::Standard(id.raw())),
+                "0x{:03X} missing",
+                id.raw()
+            );
+        }
+    }
+    assert_eq!(dbc.messages().len(), 10);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(400))]
+
+    #[test]
+    fn motion_signals_agree(n in 0u8..2, counter in 0u8..15, dz in -100.0f32..100.0, z in -10.0f32..10.0) {
+        let dbc = dbc();
+        let (bytes, _) = Motion::new(AliveCounter::new(counter).unwrap(), dz, z).emit(node(n));
+        let codec = Motion::parse(node(n), &bytes).unwrap();
+        let values = decode(&dbc, FrameId::Motion(node(n)).raw(), &bytes);
+        assert_signal(&values, "CRC", f64::from(bytes[0]));
+        assert_signal(&values, "Counter", f64::from(codec.counter.value()));
+        assert_signal(&values, "Saturated", flag(codec.saturated));
+        assert_signal(&values, "Invalid", flag(codec.invalid));
+        assert_signal(&values, "RelativeVelocity", f64::from(codec.relative_velocity_m_s));
+        assert_signal(&values, "RelativeDisplacement", f64::from(codec.relative_displacement_m));
+    }
+
+    #[test]
+    fn force_signals_agree(
+        n in 0u8..2, counter in 0u8..15, force in -9.0e4f32..9.0e4, slope in 0.0f32..1.4e5,
+        gas in -200.0f32..200.0, relief_open: bool, failsafe: bool, fault: bool,
+    ) {
+        let dbc = dbc();
+        let sent = Force {
+            counter: AliveCounter::new(counter).unwrap(),
+            force_n: force,
+            slope_n_s_per_m: slope,
+            gas_force_n: gas,
+            relief_open,
+            failsafe,
+            fault,
+            saturated: false,
+        };
+        let (bytes, _) = sent.emit(node(n));
+        let codec = Force::parse(node(n), &bytes).unwrap();
+        let values = decode(&dbc, FrameId::Force(node(n)).raw(), &bytes);
+        assert_signal(&values, "Counter", f64::from(codec.counter.value()));
+        assert_signal(&values, "ReliefOpen", flag(codec.relief_open));
+        assert_signal(&values, "Failsafe", flag(codec.failsafe));
+        assert_signal(&values, "Fault", flag(codec.fault));
+        assert_signal(&values, "Saturated", flag(codec.saturated));
+        assert_signal(&values, "DamperForce", f64::from(codec.force_n));
+        assert_signal(&values, "ForceSlope", f64::from(codec.slope_n_s_per_m));
+        assert_signal(&values, "GasForce", f64::from(codec.gas_force_n));
+    }
+
+    #[test]
+    fn parameter_signals_agree(
+        n in 0u8..2, counter in 0u8..15, param_index in 0usize..9, value in -1.0e6f32..1.0e6,
+        count: u32, sequence: u8, set: bool, reject in 0u8..6,
+    ) {
+        let dbc = dbc();
+        let param = ParamId::ALL[param_index];
+        let value = if param.is_count() { ParamValue::Count(count) } else { ParamValue::Float(value) };
+        let names = ["Mode", "ReliefPressure", "TuningFactor", "ValveTimeConstant", "ValveReseatRatio",
+            "SpringStiffness", "WatchdogPeriods", "ForceCap", "StepCount"];
+        let request = ParamRequest {
+            counter: AliveCounter::new(counter).unwrap(),
+            command: if set { Command::Set } else { Command::Get },
+            param,
+            value,
+            sequence,
+        };
+        let bytes = request.emit(node(n));
+        let values = decode(&dbc, FrameId::ParamRequest(node(n)).raw(), &bytes);
+        assert_signal(&values, "Command", if set { 1.0 } else { 2.0 });
+        assert_signal(&values, "Parameter", f64::from(param.code()));
+        assert_signal(&values, "Sequence", f64::from(sequence));
+        let expected = match value {
+            ParamValue::Float(v) => f64::from(v),
+            ParamValue::Count(n) => f64::from(n),
+        };
+        assert_signal(&values, names[param_index], expected);
+
+        let ack = ParamAck {
+            counter: AliveCounter::new(counter).unwrap(),
+            result: RejectReason::from_code(reject).map_or(Ok(()), Err),
+            param_code: param.code(),
+            value,
+            sequence,
+        };
+        let bytes = ack.emit(node(n));
+        let values = decode(&dbc, FrameId::ParamAck(node(n)).raw(), &bytes);
+        assert_signal(&values, "Result", f64::from(reject));
+        assert_signal(&values, "Parameter", f64::from(param.code()));
+        assert_signal(&values, "Sequence", f64::from(sequence));
+    }
+
+    #[test]
+    fn heartbeat_signals_agree(n in 0u8..2, counter in 0u8..15, state in 0u8..3, c in any::<[u8; 6]>()) {
+        let dbc = dbc();
+        let heartbeat = Heartbeat {
+            counter: AliveCounter::new(counter).unwrap(),
+            state: [NodeState::Init, NodeState::Run, NodeState::Failsafe][usize::from(state)],
+            faults: FaultCounters {
+                corrupt: c[0], lost: c[1], repeated: c[2], wrong_sequence: c[3],
+                watchdog_trips: c[4], rejected_params: c[5],
+            },
+        };
+        let bytes = heartbeat.emit(node(n));
+        let values = decode(&dbc, FrameId::Heartbeat(node(n)).raw(), &bytes);
+        assert_signal(&values, "State", f64::from(state));
+        for (name, count) in ["CorruptFrames", "LostFrames", "RepeatedFrames", "WrongSequence",
+            "WatchdogTrips", "RejectedParams"].iter().zip(c) {
+            assert_signal(&values, name, f64::from(count));
+        }
+    }
+}
