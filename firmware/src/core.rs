@@ -127,6 +127,11 @@ impl DamperCore {
         self.relative_displacement_m
     }
 
+    /// Current relative velocity dZ [m/s] (the last usable sample).
+    pub fn relative_velocity_m_s(&self) -> f32 {
+        self.relative_velocity_m_s
+    }
+
     /// Number of steps taken (wraps at 2^32).
     pub fn steps(&self) -> u32 {
         self.steps

@@ -12,6 +12,8 @@
 //! - [`valve`]: the relief-valve opening, ideal (instantaneous) or a first-order lag with
 //!   cracking/reseat hysteresis.
 //! - [`core`]: the fixed-step integrator that a node runs once per exchange period.
+//! - [`node`]: the node runtime: Motion frames in, Force frames out through `embedded_can`,
+//!   the valve actuator through `embedded_hal` PWM, watchdog, failsafe, parameters, heartbeat.
 //!
 //! Nothing here allocates or panics: every fallible operation returns a `Result`, and the
 //! strut reports bottoming-out as a status instead of producing a NaN.
@@ -20,6 +22,7 @@
 pub mod config;
 pub mod core;
 pub mod geometry;
+pub mod node;
 pub mod strut;
 pub mod tuning;
 pub mod valve;

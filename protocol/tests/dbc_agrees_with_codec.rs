@@ -2,7 +2,12 @@
 //! defines, decoded from many encoded frames with the DBC's own bit positions, scale and
 //! offset, equals what the codec reads.
 
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::indexing_slicing)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing
+)]
 
 use std::collections::HashMap;
 

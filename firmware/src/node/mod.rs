@@ -1,0 +1,441 @@
+//! The node runtime: the damper core behind a CAN interface, a valve actuator and a status pin.
+//!
+//! The node is driven by two inputs, both of which the board (or the Linux runner) supplies:
+//! - [`Node::handle_frame`] for every received frame: a valid Motion frame triggers exactly one
+//!   fixed step of the [`DamperCore`] and one Force frame back (the exchange is the step);
+//!   parameter requests are applied between two steps and acknowledged.
+//! - [`Node::tick`] once per exchange period from a timer: the watchdog (no valid Motion for
+//!   `watchdog_periods` ticks puts the node in failsafe) and the periodic heartbeat.
+//!
+//! States: `Init` until the first valid Motion, `Run`, and `Failsafe` after the watchdog
+//! expires, left again after `recovery_frames` consecutive valid Motion frames. In `Init` and
+//! `Failsafe` the valve actuator is held at [`FAILSAFE_VALVE_OPENING`] (fully open: the
+//! lowest hydraulic force, so that a rig that lost its host cannot be driven against a stiff
+//! damper) and the status pin is low; in `Run` the pin is high and the duty cycle follows the
+//! valve opening.
+
+mod counters;
+mod params;
+
+use damper_protocol::e2e::E2eCheck;
+use damper_protocol::frame::force::Force;
+use damper_protocol::frame::heartbeat::{Heartbeat, NodeState};
+use damper_protocol::frame::motion::Motion;
+use damper_protocol::frame::param::{ParamRequest, ParsedRequest};
+use damper_protocol::{AliveCounter, E2eReceiver, FrameError, FrameId, NodeId};
+use embedded_can::{Frame, Id, StandardId};
+use embedded_hal::digital::OutputPin;
+use embedded_hal::pwm::SetDutyCycle;
+
+pub use self::counters::NodeCounters;
+use crate::config::{ConfigError, StrutConfig};
+use crate::core::{DamperCore, MotionSample, StepInput};
+use crate::tuning::ReliefTuning;
+
+/// Valve opening commanded in `Init` and `Failsafe` (1 = fully open).
+pub const FAILSAFE_VALVE_OPENING: f32 = 1.0;
+
+/// Largest Motion counter gap accepted as "some lost" rather than a wrong sequence.
+pub const MAX_COUNTER_DELTA: u8 = 3;
+
+/// How a node is set up.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NodeConfig {
+    /// Which strut this node is (0 = front, 1 = rear).
+    pub node: NodeId,
+    /// Exchange period T [s]: the core's fixed step and the tick period.
+    pub step_s: f32,
+    /// The strut's force law at power-up.
+    pub strut: StrutConfig,
+    /// Spring stiffness of this node's axle [N/m], for the tuning-factor parameter.
+    pub spring_stiffness_n_per_m: f32,
+    /// Design point of the tuning factor.
+    pub tuning: ReliefTuning,
+    /// Ticks without a valid Motion frame before failsafe.
+    pub watchdog_periods: u32,
+    /// Consecutive valid Motion frames needed to leave failsafe.
+    pub recovery_frames: u32,
+    /// Ticks between heartbeats.
+    pub heartbeat_period_ticks: u32,
+}
+
+impl NodeConfig {
+    /// The paper's strut for `node` (front: K_s = 19960 N/m, rear: 17550 N/m; tf = 1) at
+    /// 1 kHz, with a 10-period watchdog, 3 recovery frames and a 10 Hz heartbeat.
+    pub fn paper(node: NodeId) -> Self {
+        let spring = if node == NodeId::REAR {
+            17550.0
+        } else {
+            19960.0
+        };
+        let tuning = ReliefTuning::PAPER;
+        let strut = StrutConfig::sequential(tuning.relief_pressure_pa(
+            1.0,
+            spring,
+            &crate::DamperGeometry::PAPER,
+        ));
+        Self {
+            node,
+            step_s: 1.0e-3,
+            strut,
+            spring_stiffness_n_per_m: spring,
+            tuning,
+            watchdog_periods: 10,
+            recovery_frames: 3,
+            heartbeat_period_ticks: 100,
+        }
+    }
+}
+
+/// What went wrong talking to the peripherals. Bus and PWM errors are reported, never
+/// panicked on; the node's state stays consistent.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum NodeError<C, P, S> {
+    /// The CAN controller refused a frame.
+    Bus(C),
+    /// A transmit found no free mailbox: the frame was dropped (counted).
+    TransmitBusy,
+    /// The valve actuator refused a duty cycle.
+    Valve(P),
+    /// The status pin could not be driven.
+    StatusPin(S),
+}
+
+/// What a received frame led to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FrameOutcome {
+    /// A Motion frame was answered with this Force frame.
+    Answered(Force),
+    /// A parameter request was served (accepted or rejected).
+    Parameter,
+    /// The frame was dropped, with the reason.
+    Dropped(DropReason),
+    /// Not addressed to this node (another node's or a foreign id): ignored.
+    NotForUs,
+}
+
+/// Why a received frame for this node was not used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DropReason {
+    /// Wrong length, CRC or counter range.
+    Corrupt(FrameError),
+    /// The same counter again.
+    Repeated,
+    /// The counter jumped too far; the next frame starts a new sequence.
+    WrongSequence,
+}
+
+/// The node: core, bus, valve actuator and status pin.
+#[derive(Debug)]
+pub struct Node<C, P, S>
+where
+    C: embedded_can::nb::Can,
+{
+    config: NodeConfig,
+    core: DamperCore,
+    bus: C,
+    valve: P,
+    status_pin: S,
+    state: NodeState,
+    motion_check: E2eReceiver,
+    ticks_since_motion: u32,
+    good_streak: u32,
+    ticks_since_heartbeat: u32,
+    heartbeat_counter: AliveCounter,
+    ack_counter: AliveCounter,
+    counters: NodeCounters,
+}
+
+type Result<T, C, P, S> = core::result::Result<
+    T,
+    NodeError<
+        <C as embedded_can::nb::Can>::Error,
+        <P as embedded_hal::pwm::ErrorType>::Error,
+        <S as embedded_hal::digital::ErrorType>::Error,
+    >,
+>;
+
+impl<C, P, S> Node<C, P, S>
+where
+    C: embedded_can::nb::Can,
+    P: SetDutyCycle,
+    S: OutputPin,
+{
+    /// A node in `Init`, valve in its failsafe state. Rejects an invalid configuration.
+    pub fn new(
+        config: NodeConfig,
+        bus: C,
+        valve: P,
+        status_pin: S,
+    ) -> core::result::Result<Self, ConfigError> {
+        let core = DamperCore::new(&config.strut, config.step_s)?;
+        Ok(Self {
+            config,
+            core,
+            bus,
+            valve,
+            status_pin,
+            state: NodeState::Init,
+            motion_check: E2eReceiver::new(MAX_COUNTER_DELTA),
+            ticks_since_motion: 0,
+            good_streak: 0,
+            ticks_since_heartbeat: 0,
+            heartbeat_counter: AliveCounter::default(),
+            ack_counter: AliveCounter::default(),
+            counters: NodeCounters::default(),
+        })
+    }
+
+    /// Drives the valve and the status pin to the state's outputs. Call once after `new`.
+    pub fn start(&mut self) -> Result<(), C, P, S> {
+        self.apply_outputs(FAILSAFE_VALVE_OPENING)
+    }
+
+    /// State of the node.
+    pub fn state(&self) -> NodeState {
+        self.state
+    }
+
+    /// The damper core (for read-back and tests).
+    pub fn core(&self) -> &DamperCore {
+        &self.core
+    }
+
+    /// Fault and traffic counters.
+    pub fn counters(&self) -> &NodeCounters {
+        &self.counters
+    }
+
+    /// The node's configuration as currently in force.
+    pub fn config(&self) -> &NodeConfig {
+        &self.config
+    }
+
+    /// The bus, e.g. to inspect a mock in tests.
+    pub fn bus(&mut self) -> &mut C {
+        &mut self.bus
+    }
+
+    /// The valve actuator.
+    pub fn valve(&self) -> &P {
+        &self.valve
+    }
+
+    /// Handles one received frame.
+    pub fn handle_frame(&mut self, frame: &C::Frame) -> Result<FrameOutcome, C, P, S> {
+        let Some(id) = standard_id(frame).and_then(FrameId::from_raw) else {
+            self.counters.foreign_frames += 1;
+            return Ok(FrameOutcome::NotForUs);
+        };
+        let me = self.config.node;
+        match id {
+            FrameId::Motion(n) if n == me => self.handle_motion(frame.data()),
+            FrameId::ParamRequest(n) if n == me => self.handle_param(frame.data()),
+            _ => {
+                self.counters.foreign_frames += 1;
+                Ok(FrameOutcome::NotForUs)
+            }
+        }
+    }
+
+    /// Receives and handles every frame waiting in the controller; returns how many.
+    pub fn poll(&mut self) -> Result<usize, C, P, S> {
+        let mut handled = 0;
+        loop {
+            match self.bus.receive() {
+                Ok(frame) => {
+                    self.handle_frame(&frame)?;
+                    handled += 1;
+                }
+                Err(nb::Error::WouldBlock) => return Ok(handled),
+                Err(nb::Error::Other(e)) => return Err(NodeError::Bus(e)),
+            }
+        }
+    }
+
+    /// One exchange period elapsed: watchdog and heartbeat.
+    pub fn tick(&mut self) -> Result<(), C, P, S> {
+        self.ticks_since_motion = self.ticks_since_motion.saturating_add(1);
+        if self.state == NodeState::Run && self.ticks_since_motion > self.config.watchdog_periods {
+            self.state = NodeState::Failsafe;
+            self.good_streak = 0;
+            self.counters.watchdog_trips += 1;
+            self.motion_check.reset();
+            self.apply_outputs(FAILSAFE_VALVE_OPENING)?;
+        }
+        self.ticks_since_heartbeat += 1;
+        if self.ticks_since_heartbeat >= self.config.heartbeat_period_ticks {
+            self.ticks_since_heartbeat = 0;
+            self.send_heartbeat()?;
+        }
+        Ok(())
+    }
+
+    /// Sends a heartbeat now.
+    pub fn send_heartbeat(&mut self) -> Result<(), C, P, S> {
+        let heartbeat = Heartbeat {
+            counter: self.heartbeat_counter,
+            state: self.state,
+            faults: self.counters.heartbeat(),
+        };
+        self.heartbeat_counter = self.heartbeat_counter.next();
+        let bytes = heartbeat.emit(self.config.node);
+        self.transmit(FrameId::Heartbeat(self.config.node), &bytes)
+    }
+
+    fn handle_motion(&mut self, payload: &[u8]) -> Result<FrameOutcome, C, P, S> {
+        let motion = match Motion::parse(self.config.node, payload) {
+            Ok(motion) => motion,
+            Err(err) => {
+                self.counters.corrupt += 1;
+                return Ok(FrameOutcome::Dropped(DropReason::Corrupt(err)));
+            }
+        };
+        match self.motion_check.check(motion.counter) {
+            E2eCheck::Ok => {}
+            E2eCheck::OkSomeLost { lost } => self.counters.lost += u32::from(lost),
+            E2eCheck::Repeated => {
+                self.counters.repeated += 1;
+                return Ok(FrameOutcome::Dropped(DropReason::Repeated));
+            }
+            E2eCheck::WrongSequence => {
+                self.counters.wrong_sequence += 1;
+                return Ok(FrameOutcome::Dropped(DropReason::WrongSequence));
+            }
+            E2eCheck::NoNewData | E2eCheck::Error => {
+                self.counters.corrupt += 1;
+                return Ok(FrameOutcome::Dropped(DropReason::Repeated));
+            }
+        }
+        self.ticks_since_motion = 0;
+        self.update_state_on_valid_motion();
+        let sample = (!motion.invalid).then_some(MotionSample {
+            relative_velocity_m_s: motion.relative_velocity_m_s,
+            relative_displacement_m: Some(motion.relative_displacement_m),
+        });
+        if motion.invalid {
+            self.counters.invalid_samples += 1;
+        }
+        let (mut output, input) = self.core.step(sample);
+        let failsafe = self.state != NodeState::Run;
+        if failsafe {
+            // The actuator holds the valve open: report the force of that valve state.
+            let (z, dz) = (
+                self.core.relative_displacement_m(),
+                self.core.relative_velocity_m_s(),
+            );
+            output = self
+                .core
+                .strut()
+                .evaluate(z, dz, FAILSAFE_VALVE_OPENING, true);
+        }
+        let force = Force {
+            counter: motion.counter,
+            force_n: output.force_n,
+            slope_n_s_per_m: output.slope_n_s_per_m,
+            gas_force_n: output.gas_force_n,
+            relief_open: output.status.relief_open,
+            failsafe,
+            fault: output.status.bottomed_out || input == StepInput::Held,
+            saturated: false,
+        };
+        let (bytes, sent) = force.emit(self.config.node);
+        let opening = if failsafe {
+            FAILSAFE_VALVE_OPENING
+        } else {
+            self.core.valve().opening()
+        };
+        self.apply_outputs(opening)?;
+        self.transmit(FrameId::Force(self.config.node), &bytes)?;
+        self.counters.answered += 1;
+        Ok(FrameOutcome::Answered(sent))
+    }
+
+    fn update_state_on_valid_motion(&mut self) {
+        match self.state {
+            NodeState::Init => self.state = NodeState::Run,
+            NodeState::Failsafe => {
+                self.good_streak += 1;
+                if self.good_streak >= self.config.recovery_frames {
+                    self.state = NodeState::Run;
+                    self.good_streak = 0;
+                }
+            }
+            NodeState::Run => {}
+        }
+    }
+
+    fn handle_param(&mut self, payload: &[u8]) -> Result<FrameOutcome, C, P, S> {
+        let parsed = match ParamRequest::parse(self.config.node, payload) {
+            Ok(parsed) => parsed,
+            Err(err) => {
+                self.counters.corrupt_params += 1;
+                return Ok(FrameOutcome::Dropped(DropReason::Corrupt(err)));
+            }
+        };
+        let ack = match parsed {
+            ParsedRequest::Request(request) => params::serve(self, &request),
+            ParsedRequest::Undefined {
+                param_code,
+                sequence,
+                reason,
+                ..
+            } => params::reject_undefined(param_code, sequence, reason),
+        };
+        if ack.result.is_err() {
+            self.counters.rejected_params += 1;
+        }
+        let ack = damper_protocol::frame::param::ParamAck {
+            counter: self.ack_counter,
+            ..ack
+        };
+        self.ack_counter = self.ack_counter.next();
+        let bytes = ack.emit(self.config.node);
+        self.transmit(FrameId::ParamAck(self.config.node), &bytes)?;
+        Ok(FrameOutcome::Parameter)
+    }
+
+    fn apply_outputs(&mut self, valve_opening: f32) -> Result<(), C, P, S> {
+        let permille = (valve_opening.clamp(0.0, 1.0) * 1000.0 + 0.5) as u16;
+        self.valve
+            .set_duty_cycle_fraction(permille, 1000)
+            .map_err(NodeError::Valve)?;
+        let result = if self.state == NodeState::Run {
+            self.status_pin.set_high()
+        } else {
+            self.status_pin.set_low()
+        };
+        result.map_err(NodeError::StatusPin)
+    }
+
+    fn transmit(&mut self, id: FrameId, bytes: &[u8; 8]) -> Result<(), C, P, S> {
+        let frame = StandardId::new(id.raw()).and_then(|sid| C::Frame::new(sid, bytes));
+        let Some(frame) = frame else {
+            // Unreachable with the protocol's ids (all < 0x800) and 8 bytes; counted anyway.
+            self.counters.transmit_dropped += 1;
+            return Ok(());
+        };
+        match self.bus.transmit(&frame) {
+            Ok(_) => Ok(()),
+            Err(nb::Error::WouldBlock) => {
+                self.counters.transmit_dropped += 1;
+                Err(NodeError::TransmitBusy)
+            }
+            Err(nb::Error::Other(e)) => Err(NodeError::Bus(e)),
+        }
+    }
+
+    /// Replaces the strut configuration (at a step boundary: between two frames).
+    fn reconfigure(&mut self, strut: StrutConfig) -> core::result::Result<(), ConfigError> {
+        self.core.reconfigure(&strut)?;
+        self.config.strut = strut;
+        Ok(())
+    }
+}
+
+fn standard_id<F: Frame>(frame: &F) -> Option<u16> {
+    match frame.id() {
+        Id::Standard(id) if !frame.is_remote_frame() => Some(id.as_raw()),
+        _ => None,
+    }
+}

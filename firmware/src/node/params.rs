@@ -1,0 +1,160 @@
+//! Serving parameter requests: validate, apply between two steps, read back.
+
+use damper_protocol::frame::param::{
+    Command, ParamAck, ParamId, ParamRequest, ParamValue, RejectReason,
+};
+use damper_protocol::AliveCounter;
+use embedded_hal::digital::OutputPin;
+use embedded_hal::pwm::SetDutyCycle;
+
+use super::Node;
+use crate::config::{DamperMode, StrutConfig};
+
+/// Longest valve time constant accepted [s].
+pub const MAX_VALVE_TIME_CONSTANT_S: f32 = 10.0;
+/// Longest watchdog accepted [periods].
+pub const MAX_WATCHDOG_PERIODS: u32 = 60_000;
+
+/// Serves a request; the acknowledge's counter is filled in by the caller.
+pub(super) fn serve<C, P, S>(node: &mut Node<C, P, S>, request: &ParamRequest) -> ParamAck
+where
+    C: embedded_can::nb::Can,
+    P: SetDutyCycle,
+    S: OutputPin,
+{
+    let result = match request.command {
+        Command::Get => Ok(()),
+        Command::Set => set(node, request.param, request.value),
+    };
+    ParamAck {
+        counter: AliveCounter::default(),
+        result,
+        param_code: request.param.code(),
+        value: read(node, request.param),
+        sequence: request.sequence,
+    }
+}
+
+/// The acknowledge of a request that named an undefined parameter or command.
+pub(super) fn reject_undefined(param_code: u8, sequence: u8, reason: RejectReason) -> ParamAck {
+    ParamAck {
+        counter: AliveCounter::default(),
+        result: Err(reason),
+        param_code,
+        value: ParamValue::Count(0),
+        sequence,
+    }
+}
+
+fn finite(value: ParamValue) -> Result<f32, RejectReason> {
+    match value {
+        ParamValue::Float(v) if v.is_finite() => Ok(v),
+        ParamValue::Float(_) => Err(RejectReason::NotFinite),
+        ParamValue::Count(n) => Ok(n as f32),
+    }
+}
+
+fn positive(value: ParamValue) -> Result<f32, RejectReason> {
+    let v = finite(value)?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err(RejectReason::OutOfRange)
+    }
+}
+
+fn set<C, P, S>(
+    node: &mut Node<C, P, S>,
+    param: ParamId,
+    value: ParamValue,
+) -> Result<(), RejectReason>
+where
+    C: embedded_can::nb::Can,
+    P: SetDutyCycle,
+    S: OutputPin,
+{
+    let mut strut: StrutConfig = node.config.strut;
+    match param {
+        ParamId::Mode => {
+            let code = finite(value)?;
+            strut.mode = if code == 0.0 {
+                DamperMode::ConstantOrifice
+            } else if code == 1.0 {
+                DamperMode::Sequential
+            } else {
+                return Err(RejectReason::OutOfRange);
+            };
+        }
+        ParamId::ReliefPressurePa => strut.relief_pressure_pa = positive(value)?,
+        ParamId::TuningFactor => {
+            let tf = positive(value)?;
+            strut.relief_pressure_pa = node.config.tuning.relief_pressure_pa(
+                tf,
+                node.config.spring_stiffness_n_per_m,
+                &strut.geometry,
+            );
+        }
+        ParamId::ValveTimeConstantS => {
+            let tau = finite(value)?;
+            if !(0.0..=MAX_VALVE_TIME_CONSTANT_S).contains(&tau) {
+                return Err(RejectReason::OutOfRange);
+            }
+            strut.valve.time_constant_s = tau;
+        }
+        ParamId::ValveReseatRatio => {
+            let ratio = positive(value)?;
+            if ratio > 1.0 {
+                return Err(RejectReason::OutOfRange);
+            }
+            strut.valve.reseat_ratio = ratio;
+        }
+        ParamId::SpringStiffnessNPerM => {
+            node.config.spring_stiffness_n_per_m = positive(value)?;
+            return Ok(());
+        }
+        ParamId::WatchdogPeriods => {
+            let ParamValue::Count(periods) = value else {
+                return Err(RejectReason::OutOfRange);
+            };
+            if periods == 0 || periods > MAX_WATCHDOG_PERIODS {
+                return Err(RejectReason::OutOfRange);
+            }
+            node.config.watchdog_periods = periods;
+            return Ok(());
+        }
+        ParamId::ForceCapN | ParamId::StepCount => return Err(RejectReason::ReadOnly),
+    }
+    node.reconfigure(strut)
+        .map_err(|_| RejectReason::OutOfRange)
+}
+
+fn read<C, P, S>(node: &Node<C, P, S>, param: ParamId) -> ParamValue
+where
+    C: embedded_can::nb::Can,
+    P: SetDutyCycle,
+    S: OutputPin,
+{
+    let config = &node.config;
+    let strut = &config.strut;
+    match param {
+        ParamId::Mode => ParamValue::Float(match strut.mode {
+            DamperMode::ConstantOrifice => 0.0,
+            DamperMode::Sequential => 1.0,
+        }),
+        ParamId::ReliefPressurePa => ParamValue::Float(strut.relief_pressure_pa),
+        ParamId::TuningFactor => {
+            let unit = config.tuning.relief_pressure_pa(
+                1.0,
+                config.spring_stiffness_n_per_m,
+                &strut.geometry,
+            );
+            ParamValue::Float(strut.relief_pressure_pa / unit)
+        }
+        ParamId::ValveTimeConstantS => ParamValue::Float(strut.valve.time_constant_s),
+        ParamId::ValveReseatRatio => ParamValue::Float(strut.valve.reseat_ratio),
+        ParamId::SpringStiffnessNPerM => ParamValue::Float(config.spring_stiffness_n_per_m),
+        ParamId::WatchdogPeriods => ParamValue::Count(config.watchdog_periods),
+        ParamId::ForceCapN => ParamValue::Float(node.core.strut().force_cap_n()),
+        ParamId::StepCount => ParamValue::Count(node.core.steps()),
+    }
+}
