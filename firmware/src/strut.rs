@@ -98,6 +98,21 @@ impl Strut {
         self.reseat_pressure_pa
     }
 
+    /// The pressure an instantaneous relief valve holds |P12| to: the cracking pressure while
+    /// closed, the reseat pressure while open [Pa]; infinite for a constant-orifice strut.
+    pub fn limiting_pressure_pa(&self, relief_open: bool) -> f32 {
+        match self.config.mode {
+            DamperMode::ConstantOrifice => f32::INFINITY,
+            DamperMode::Sequential if relief_open => self.reseat_pressure_pa,
+            DamperMode::Sequential => self.config.relief_pressure_pa,
+        }
+    }
+
+    /// [`StrutOutput::orifice_force_limit_n`] for a valve in this state, ignoring any lag [N].
+    pub fn orifice_force_limit_n(&self, relief_open: bool) -> f32 {
+        self.effective_area_m2 * self.limiting_pressure_pa(relief_open)
+    }
+
     /// Gas-column force F_a = P0 Ar [1 - (V0 / (V0 + Ar Z))^nu] [N] and whether the strut
     /// has bottomed out (in which case the force is evaluated at the minimum volume).
     pub fn gas_force_n(&self, relative_displacement_m: f32) -> (f32, bool) {
@@ -137,16 +152,10 @@ impl Strut {
                 } else {
                     0.0
                 };
-                let acting = (1.0 - opening) * pressure + opening * limited;
-                let limit = if relief_open {
-                    held
-                } else {
-                    self.config.relief_pressure_pa
-                };
                 (
-                    acting,
+                    (1.0 - opening) * pressure + opening * limited,
                     (1.0 - opening) * quadratic_slope + opening * limited_slope,
-                    limit,
+                    self.limiting_pressure_pa(relief_open),
                 )
             }
         };

@@ -4,12 +4,15 @@
 //! - [`road`]: the paper's road inputs and harmonic excitation.
 //! - [`link`]: how the plant reaches its dampers, one exchange per period, with the
 //!   linearised force law that keeps the sampled coupling stable; the in-process link.
+//! - [`bus`]: the bus side: frames, SocketCAN and loopback transports, the codec link,
+//!   candump logs, the bus-time budget.
 //! - [`sim`]: fixed-step RK4 with sub-steps inside each exchange period.
 //! - [`record`], [`metrics`]: time series and the metrics of DESIGN 3.5.
 //! - [`params`]: parameters from TOML, the paper's tables as defaults.
 //! - [`simulate`], [`transmissibility`]: the runs behind the CLI's commands.
 //! - [`plot`], [`report`]: PNG plots, CSV and JSON outputs, printed tables.
 
+pub mod bus;
 pub mod link;
 pub mod metrics;
 pub mod params;

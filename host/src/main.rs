@@ -23,6 +23,10 @@ enum Command {
     Simulate(commands::simulate::Args),
     /// Sweep the steady-state displacement transmissibility over frequency.
     Transmissibility(commands::transmissibility::Args),
+    /// Run the half-car closed loop against damper nodes on a CAN bus.
+    Run(commands::run::Args),
+    /// Print the bus-time budget of the frame set and whether it fits.
+    Timing(commands::timing::Args),
     /// Print the parameters in effect (defaults: the paper's tables) as TOML, with derived constants.
     Params(commands::params::Args),
 }
@@ -33,6 +37,8 @@ fn main() -> ExitCode {
         Command::Simulate(args) => commands::simulate::run(&args),
         Command::Transmissibility(args) => commands::transmissibility::run(&args),
         Command::Params(args) => commands::params::run(&args),
+        Command::Run(args) => commands::run::run(&args),
+        Command::Timing(args) => commands::timing::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

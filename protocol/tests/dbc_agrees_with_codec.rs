@@ -170,14 +170,14 @@ proptest! {
 
     #[test]
     fn parameter_signals_agree(
-        n in 0u8..2, counter in 0u8..15, param_index in 0usize..9, value in -1.0e6f32..1.0e6,
+        n in 0u8..2, counter in 0u8..15, param_index in 0usize..10, value in -1.0e6f32..1.0e6,
         count: u32, sequence: u8, set: bool, reject in 0u8..6,
     ) {
         let dbc = dbc();
         let param = ParamId::ALL[param_index];
         let value = if param.is_count() { ParamValue::Count(count) } else { ParamValue::Float(value) };
         let names = ["Mode", "ReliefPressure", "TuningFactor", "ValveTimeConstant", "ValveReseatRatio",
-            "SpringStiffness", "WatchdogPeriods", "ForceCap", "StepCount"];
+            "SpringStiffness", "WatchdogPeriods", "ForceCap", "StepCount", "Resync"];
         let request = ParamRequest {
             counter: AliveCounter::new(counter).unwrap(),
             command: if set { Command::Set } else { Command::Get },

@@ -122,6 +122,10 @@ where
             node.config.watchdog_periods = periods;
             return Ok(());
         }
+        ParamId::Resync => {
+            node.motion_check.reset();
+            return Ok(());
+        }
         ParamId::ForceCapN | ParamId::StepCount => return Err(RejectReason::ReadOnly),
     }
     node.reconfigure(strut)
@@ -156,5 +160,6 @@ where
         ParamId::WatchdogPeriods => ParamValue::Count(config.watchdog_periods),
         ParamId::ForceCapN => ParamValue::Float(node.core.strut().force_cap_n()),
         ParamId::StepCount => ParamValue::Count(node.core.steps()),
+        ParamId::Resync => ParamValue::Count(0),
     }
 }

@@ -1,7 +1,10 @@
 //! The CLI's commands, one module each, and what they share.
 
+pub mod half_car_output;
 pub mod params;
+pub mod run;
 pub mod simulate;
+pub mod timing;
 pub mod transmissibility;
 
 use std::path::PathBuf;

@@ -41,11 +41,14 @@ pub enum ParamId {
     ForceCapN,
     /// Steps the node has taken (u32, read only).
     StepCount,
+    /// Write-only command (u32, value ignored): start a new Motion sequence, so that the next
+    /// Motion frame is accepted whatever its counter. Sent by the host before each run.
+    Resync,
 }
 
 impl ParamId {
     /// Every parameter.
-    pub const ALL: [Self; 9] = [
+    pub const ALL: [Self; 10] = [
         Self::Mode,
         Self::ReliefPressurePa,
         Self::TuningFactor,
@@ -55,6 +58,7 @@ impl ParamId {
         Self::WatchdogPeriods,
         Self::ForceCapN,
         Self::StepCount,
+        Self::Resync,
     ];
 
     /// The code on the wire.
@@ -69,6 +73,7 @@ impl ParamId {
             Self::WatchdogPeriods => 7,
             Self::ForceCapN => 8,
             Self::StepCount => 9,
+            Self::Resync => 10,
         }
     }
 
@@ -79,7 +84,7 @@ impl ParamId {
 
     /// Whether the value is a u32 count rather than an f32.
     pub fn is_count(self) -> bool {
-        matches!(self, Self::WatchdogPeriods | Self::StepCount)
+        matches!(self, Self::WatchdogPeriods | Self::StepCount | Self::Resync)
     }
 
     /// Whether the node refuses to set it.

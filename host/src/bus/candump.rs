@@ -1,0 +1,69 @@
+//! Bus traffic in can-utils' candump log format, `(sec.usec) iface ID#DATA`, which
+//! `canplayer`, SavvyCAN, python-can and cantools read.
+
+use std::fmt::Write as _;
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use super::BusFrame;
+
+/// One log line (without the newline) for a frame seen at `at` on `interface`.
+pub fn log_line(at: SystemTime, interface: &str, frame: &BusFrame) -> String {
+    let since = at.duration_since(UNIX_EPOCH).unwrap_or_default();
+    let mut line = format!(
+        "({}.{:06}) {} {:03X}#",
+        since.as_secs(),
+        since.subsec_micros(),
+        interface,
+        frame.raw_id()
+    );
+    for byte in frame.bytes() {
+        let _ = write!(line, "{byte:02X}");
+    }
+    line
+}
+
+/// Parses a log line back into its time [s], interface and frame; `None` if malformed.
+pub fn parse_line(line: &str) -> Option<(f64, String, BusFrame)> {
+    let rest = line.trim().strip_prefix('(')?;
+    let (time, rest) = rest.split_once(") ")?;
+    let (interface, frame) = rest.split_once(' ')?;
+    let (id, data) = frame.split_once('#')?;
+    let id = u16::from_str_radix(id, 16).ok()?;
+    if data.len() % 2 != 0 {
+        return None;
+    }
+    let bytes = (0..data.len() / 2)
+        .map(|i| u8::from_str_radix(data.get(2 * i..2 * i + 2)?, 16).ok())
+        .collect::<Option<Vec<u8>>>()?;
+    Some((
+        time.parse().ok()?,
+        interface.to_string(),
+        BusFrame::new_standard(id, &bytes)?,
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use std::time::Duration;
+
+    use super::*;
+
+    #[test]
+    fn formats_like_candump_l() {
+        let at = UNIX_EPOCH + Duration::from_micros(1_700_000_000_123_456);
+        let frame = BusFrame::new_standard(0x181, &[0xde, 0xad, 0x01]).unwrap();
+        assert_eq!(
+            log_line(at, "vcan0", &frame),
+            "(1700000000.123456) vcan0 181#DEAD01"
+        );
+    }
+
+    #[test]
+    fn parses_its_own_lines() {
+        let frame = BusFrame::new_standard(0x100, &[1, 2, 3, 4, 5, 6, 7, 8]).unwrap();
+        let line = log_line(UNIX_EPOCH + Duration::from_secs(5), "can0", &frame);
+        let (t, iface, parsed) = parse_line(&line).unwrap();
+        assert_eq!((t, iface.as_str(), parsed), (5.0, "can0", frame));
+        assert_eq!(parse_line("garbage"), None);
+    }
+}

@@ -1,0 +1,36 @@
+//! The plant's side of the bus: frames, transports (SocketCAN, and an in-process loopback test
+//! double), the damper link that exchanges Motion and Force frames through the codec, the
+//! candump log, and the bus-time budget.
+
+pub mod budget;
+pub mod candump;
+pub mod frame;
+pub mod link;
+pub mod loopback;
+pub mod nodes;
+pub mod socket;
+
+pub use frame::BusFrame;
+pub use link::{BusLink, ExchangeStats, Pacing};
+
+use std::time::Instant;
+
+use crate::link::LinkError;
+
+/// Something the host sends frames on and receives frames from.
+pub trait Transport {
+    /// Sends one frame.
+    fn send(&mut self, frame: &BusFrame) -> Result<(), LinkError>;
+
+    /// The next received frame, waiting no later than `deadline`; `None` if none came.
+    fn receive_until(&mut self, deadline: Instant) -> Result<Option<Received>, LinkError>;
+}
+
+/// A received frame and when it arrived.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Received {
+    /// The frame.
+    pub frame: BusFrame,
+    /// Arrival time (monotonic).
+    pub at: Instant,
+}

@@ -1,0 +1,187 @@
+//! SocketCAN transport: a send socket for the plant loop, a receiver thread that hands
+//! every frame to the loop over a crossbeam channel, and a logger thread that writes all
+//! traffic (the host's own frames included, seen through the kernel's loopback) in candump
+//! log format, so that nothing on the loop blocks on I/O.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant, SystemTime};
+
+use crossbeam_channel::{Receiver, RecvTimeoutError, Sender};
+use socketcan::{CanDataFrame, CanFrame, CanSocket, EmbeddedFrame, Socket};
+
+use super::{candump, BusFrame, Received, Transport};
+use crate::link::LinkError;
+
+/// How often the receiver thread looks at its stop flag.
+const RECEIVE_POLL: Duration = Duration::from_millis(50);
+
+/// A SocketCAN interface with its receiver and logger threads.
+#[derive(Debug)]
+pub struct SocketTransport {
+    interface: String,
+    tx: CanSocket,
+    frames: Receiver<Received>,
+    stop: Arc<AtomicBool>,
+    threads: Vec<JoinHandle<()>>,
+    errors: Receiver<String>,
+}
+
+fn open(interface: &str) -> Result<CanSocket, LinkError> {
+    CanSocket::open(interface).map_err(|e| {
+        LinkError::Transport(format!(
+            "cannot open CAN interface {interface}: {e} (does it exist and is it up? \
+             e.g. ip link add dev vcan0 type vcan && ip link set up vcan0)"
+        ))
+    })
+}
+
+impl SocketTransport {
+    /// Opens `interface`; if `log` is given, writes all traffic there in candump format.
+    pub fn open(interface: &str, log: Option<&Path>) -> Result<Self, LinkError> {
+        let tx = open(interface)?;
+        let rx = open(interface)?;
+        rx.set_read_timeout(RECEIVE_POLL)
+            .map_err(|e| LinkError::Transport(format!("{interface}: {e}")))?;
+        let (frame_tx, frames) = crossbeam_channel::unbounded();
+        let (error_tx, errors) = crossbeam_channel::unbounded();
+        let stop = Arc::new(AtomicBool::new(false));
+        let mut threads = Vec::new();
+        let log_tx = match log {
+            Some(path) => {
+                let file = File::create(path).map_err(|e| {
+                    LinkError::Transport(format!("cannot write {}: {e}", path.display()))
+                })?;
+                let (log_tx, log_rx) = crossbeam_channel::unbounded();
+                let name = interface.to_string();
+                let errors = error_tx.clone();
+                threads.push(std::thread::spawn(move || {
+                    write_log(&name, BufWriter::new(file), &log_rx, &errors)
+                }));
+                Some(log_tx)
+            }
+            None => None,
+        };
+        let stop_flag = Arc::clone(&stop);
+        threads.push(std::thread::spawn(move || {
+            receive_loop(&rx, &frame_tx, log_tx.as_ref(), &stop_flag, &error_tx)
+        }));
+        Ok(Self {
+            interface: interface.to_string(),
+            tx,
+            frames,
+            stop,
+            threads,
+            errors,
+        })
+    }
+
+    /// Stops the threads and flushes the log.
+    pub fn close(mut self) -> Result<(), LinkError> {
+        self.shutdown()
+    }
+
+    fn shutdown(&mut self) -> Result<(), LinkError> {
+        self.stop.store(true, Ordering::SeqCst);
+        for thread in self.threads.drain(..) {
+            let _ = thread.join();
+        }
+        match self.errors.try_recv() {
+            Ok(message) => Err(LinkError::Transport(message)),
+            Err(_) => Ok(()),
+        }
+    }
+}
+
+impl Drop for SocketTransport {
+    fn drop(&mut self) {
+        let _ = self.shutdown();
+    }
+}
+
+fn receive_loop(
+    rx: &CanSocket,
+    frames: &Sender<Received>,
+    log: Option<&Sender<(SystemTime, BusFrame)>>,
+    stop: &AtomicBool,
+    errors: &Sender<String>,
+) {
+    while !stop.load(Ordering::SeqCst) {
+        match rx.read_frame() {
+            Ok(CanFrame::Data(data)) => {
+                let at = Instant::now();
+                let Some(frame) = to_bus_frame(&data) else {
+                    continue;
+                };
+                if let Some(log) = log {
+                    let _ = log.send((SystemTime::now(), frame));
+                }
+                if frames.send(Received { frame, at }).is_err() {
+                    return;
+                }
+            }
+            Ok(_) => {}
+            Err(e)
+                if e.kind() == std::io::ErrorKind::WouldBlock
+                    || e.kind() == std::io::ErrorKind::TimedOut => {}
+            Err(e) => {
+                let _ = errors.send(format!("receive: {e}"));
+                return;
+            }
+        }
+    }
+}
+
+fn write_log(
+    interface: &str,
+    mut out: BufWriter<File>,
+    frames: &Receiver<(SystemTime, BusFrame)>,
+    errors: &Sender<String>,
+) {
+    let mut failed = false;
+    for (at, frame) in frames.iter() {
+        if !failed && writeln!(out, "{}", candump::log_line(at, interface, &frame)).is_err() {
+            failed = true;
+            let _ = errors.send("candump log: write failed".to_string());
+        }
+    }
+    if out.flush().is_err() && !failed {
+        let _ = errors.send("candump log: flush failed".to_string());
+    }
+}
+
+fn to_bus_frame(frame: &CanDataFrame) -> Option<BusFrame> {
+    match frame.id() {
+        embedded_can::Id::Standard(id) => BusFrame::new_standard(id.as_raw(), frame.data()),
+        embedded_can::Id::Extended(_) => None,
+    }
+}
+
+impl Transport for SocketTransport {
+    fn send(&mut self, frame: &BusFrame) -> Result<(), LinkError> {
+        let id = embedded_can::StandardId::new(frame.raw_id())
+            .ok_or_else(|| LinkError::Transport("id out of range".into()))?;
+        let data = CanDataFrame::new(id, frame.bytes())
+            .ok_or_else(|| LinkError::Transport("frame too long".into()))?;
+        self.tx
+            .write_frame_insist(&data)
+            .map_err(|e| LinkError::Transport(format!("{}: send: {e}", self.interface)))
+    }
+
+    fn receive_until(&mut self, deadline: Instant) -> Result<Option<Received>, LinkError> {
+        let wait = deadline.saturating_duration_since(Instant::now());
+        match self.frames.recv_timeout(wait) {
+            Ok(received) => Ok(Some(received)),
+            Err(RecvTimeoutError::Timeout) => Ok(None),
+            Err(RecvTimeoutError::Disconnected) => Err(LinkError::Transport(format!(
+                "{}: receiver stopped: {}",
+                self.interface,
+                self.errors.try_recv().unwrap_or_default()
+            ))),
+        }
+    }
+}

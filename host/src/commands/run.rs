@@ -1,0 +1,310 @@
+//! `damper-host run`: the half-car closed loop with each strut's force from its damper node
+//! over the bus (SocketCAN, or the in-process loopback test double).
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use damper_firmware::node::NodeConfig;
+use damper_firmware::{DamperGeometry, StrutConfig};
+use damper_host::bus::budget::Budget;
+use damper_host::bus::candump;
+use damper_host::bus::loopback::LoopbackBus;
+use damper_host::bus::nodes::ParamClient;
+use damper_host::bus::socket::SocketTransport;
+use damper_host::bus::{BusLink, ExchangeStats, Pacing, Transport};
+use damper_host::params::{Config, DamperKind};
+use damper_host::road::Scenario;
+use damper_host::simulate::{run_half_car, HalfCarRun, DEFAULT_DURATION_S};
+use damper_protocol::frame::param::{ParamId, ParamValue};
+use damper_protocol::NodeId;
+use serde::Serialize;
+
+use super::half_car_output::{report, LabelledRun};
+use super::{parse_positive, parse_tuning_factor, CommandError, DamperChoice, ModelArgs};
+
+/// The `--bus` value that selects the in-process loopback test double.
+pub const LOOPBACK: &str = "loopback";
+
+/// Arguments of `run`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// SocketCAN interface with damper nodes 0 (front) and 1 (rear) on it, or `loopback`
+    /// for the in-process test double (codec in the path, no SocketCAN).
+    #[arg(long, default_value = "vcan0")]
+    bus: String,
+    /// Road input.
+    #[arg(long, value_enum, default_value = "half-round")]
+    scenario: Scenario,
+    /// Damper(s); `both` reconfigures the nodes between the two runs.
+    #[arg(long, value_enum, default_value = "both")]
+    damper: DamperChoice,
+    /// Tuning factor tf of the sequential damper.
+    #[arg(long, value_parser = parse_tuning_factor)]
+    tf: Option<f64>,
+    /// Lockstep: wait for every Force frame (deterministic). The default.
+    #[arg(long, conflicts_with = "rate")]
+    lockstep: bool,
+    /// Real time at this exchange rate [Hz], paced on absolute deadlines.
+    #[arg(long, value_parser = parse_positive)]
+    rate: Option<f64>,
+    /// Bus bitrate for the schedulability check [bit/s].
+    #[arg(long, default_value_t = 1_000_000, value_parser = clap::value_parser!(u32).range(10_000..=1_000_000))]
+    bitrate: u32,
+    /// Lockstep: longest wait for a node's Force frame [ms].
+    #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..=60_000))]
+    timeout_ms: u64,
+    /// Real time: consecutive late steps per strut held before the run is aborted.
+    #[arg(long, default_value_t = 50)]
+    max_held_steps: u32,
+    /// Simulated duration [s].
+    #[arg(long, default_value_t = DEFAULT_DURATION_S, value_parser = parse_positive)]
+    duration: f64,
+    /// Output directory for CSV, PNG, metrics.json and the candump log.
+    #[arg(long, value_name = "DIR", default_value = "out/run")]
+    out: PathBuf,
+    #[command(flatten)]
+    model: ModelArgs,
+}
+
+/// Bus statistics of one run, for metrics.json.
+#[derive(Debug, Serialize)]
+pub struct BusReport {
+    interface: String,
+    mode: &'static str,
+    exchanges: u64,
+    motions_sent: u64,
+    forces_used: u64,
+    late_held: u64,
+    stale_discarded: u64,
+    corrupt: u64,
+    deadline_misses: u64,
+    live_parameter_acks: u64,
+    latency_p50_us: Option<u32>,
+    latency_p99_us: Option<u32>,
+    latency_max_us: Option<u32>,
+    node_steps: Vec<u32>,
+}
+
+const NODES: [NodeId; 2] = [NodeId::FRONT, NodeId::REAR];
+
+/// Runs the closed loop and writes the same outputs as `simulate`, plus the traffic log.
+pub fn run(args: &Args) -> Result<(), CommandError> {
+    let mut out = std::io::stdout().lock();
+    let mut config = args.model.load()?;
+    if let Some(tf) = args.tf {
+        config.relief.tuning_factor = tf;
+    }
+    if config.damper != DamperGeometry::PAPER {
+        return Err("config: damper geometry must be the paper's when running against nodes \
+                    (the node firmware carries it; only relief and valve settings travel on the bus)"
+            .into());
+    }
+    let pacing = match args.rate {
+        Some(rate) => {
+            let budget = Budget::new(args.bitrate, rate, NODES.len() as u32);
+            writeln!(out, "schedulability: {}", budget.report())?;
+            if !budget.fits() {
+                return Err(format!(
+                    "--rate {rate}: the frame set needs {:.1} % of a {} bit/s bus; lower the rate \
+                     (highest: {:.0} Hz) or raise --bitrate",
+                    budget.utilisation * 100.0,
+                    args.bitrate,
+                    budget.max_rate_hz()
+                )
+                .into());
+            }
+            config.numerics.exchange_period_s = 1.0 / rate;
+            Pacing::RealTime {
+                period: Duration::from_secs_f64(1.0 / rate),
+                max_held_steps: args.max_held_steps,
+            }
+        }
+        None => {
+            let rate = 1.0 / config.numerics.exchange_period_s;
+            let budget = Budget::new(args.bitrate, rate, NODES.len() as u32);
+            writeln!(
+                out,
+                "schedulability (lockstep, for reference): {}",
+                budget.report()
+            )?;
+            Pacing::Lockstep {
+                timeout: Duration::from_millis(args.timeout_ms),
+            }
+        }
+    };
+    let mode = if args.rate.is_some() {
+        "real-time"
+    } else {
+        "lockstep"
+    };
+    let kinds = args.damper.kinds();
+    std::fs::create_dir_all(&args.out)
+        .map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
+
+    let mut runs: Vec<(DamperKind, HalfCarRun, BusReport)> = Vec::new();
+    if args.bus == LOOPBACK {
+        let mut bus = LoopbackBus::new(&NODES.map(NodeConfig::paper))?;
+        bus.record_traffic();
+        for &kind in &kinds {
+            let (run, report, returned) =
+                run_one(&config, args, kind, pacing, bus, "loopback", mode)?;
+            bus = returned;
+            runs.push((kind, run, report));
+        }
+        write_loopback_log(&args.out, &bus, config.numerics.exchange_period_s)?;
+    } else {
+        let log = args.out.join("traffic.log");
+        let mut transport = SocketTransport::open(&args.bus, Some(&log))?;
+        for &kind in &kinds {
+            let (run, report, returned) =
+                run_one(&config, args, kind, pacing, transport, &args.bus, mode)?;
+            transport = returned;
+            runs.push((kind, run, report));
+        }
+        transport.close()?;
+        writeln!(out, "wrote {}", log.display())?;
+    }
+
+    for (kind, _, bus) in &runs {
+        writeln!(
+            out,
+            "{} over {} ({}): {} exchanges, {} late (held), {} stale discarded, {} corrupt, \
+             {} deadline misses; latency p50 {} us, p99 {} us, max {} us; node steps {:?}",
+            kind.name(),
+            bus.interface,
+            bus.mode,
+            bus.exchanges,
+            bus.late_held,
+            bus.stale_discarded,
+            bus.corrupt,
+            bus.deadline_misses,
+            show(bus.latency_p50_us),
+            show(bus.latency_p99_us),
+            show(bus.latency_max_us),
+            bus.node_steps
+        )?;
+    }
+    let labelled: Vec<LabelledRun<'_, BusReport>> = runs
+        .iter()
+        .map(|(kind, run, bus)| LabelledRun {
+            kind: *kind,
+            run,
+            bus: Some(bus),
+        })
+        .collect();
+    let coupling = if args.bus == LOOPBACK {
+        "loopback test double (codec in the path, not SocketCAN)".to_string()
+    } else {
+        format!("SocketCAN {}, {mode}", args.bus)
+    };
+    report(
+        &mut out,
+        &args.out,
+        &config,
+        args.scenario,
+        args.duration,
+        &coupling,
+        &labelled,
+    )
+}
+
+fn show(value: Option<u32>) -> String {
+    value.map_or_else(|| "-".to_string(), |v| v.to_string())
+}
+
+/// Configures the nodes for `kind`, runs the closed loop, reads back the nodes' step counts.
+fn run_one<T: Transport>(
+    config: &Config,
+    args: &Args,
+    kind: DamperKind,
+    pacing: Pacing,
+    mut transport: T,
+    interface: &str,
+    mode: &'static str,
+) -> Result<(HalfCarRun, BusReport, T), CommandError> {
+    let struts: [StrutConfig; 2] = config.half_car_struts(kind);
+    let springs = [
+        config.half_car.front_spring_n_per_m as f32,
+        config.half_car.rear_spring_n_per_m as f32,
+    ];
+    let mut client = ParamClient::new(Duration::from_millis(args.timeout_ms.max(200)));
+    let watchdog = match pacing {
+        // In lockstep the host may pause (e.g. a slow VM); the watchdog covers the timeout.
+        Pacing::Lockstep { timeout } => (timeout.as_secs_f64() / config.numerics.exchange_period_s)
+            .ceil()
+            .clamp(10.0, 60_000.0) as u32,
+        Pacing::RealTime { .. } => 10,
+    };
+    let mut steps_before = [0u32; 2];
+    for (i, node) in NODES.iter().enumerate() {
+        client.configure_strut(&mut transport, *node, &struts[i])?;
+        client.set(
+            &mut transport,
+            *node,
+            ParamId::SpringStiffnessNPerM,
+            ParamValue::Float(springs[i]),
+        )?;
+        client.set(
+            &mut transport,
+            *node,
+            ParamId::WatchdogPeriods,
+            ParamValue::Count(watchdog),
+        )?;
+        if let ParamValue::Count(n) = client.get(&mut transport, *node, ParamId::StepCount)? {
+            steps_before[i] = n;
+        }
+        client.resync(&mut transport, *node)?;
+    }
+    let link = BusLink::new(transport, NODES, struts, springs, pacing)?;
+    let (run, link) = run_half_car(config, args.scenario, link, args.duration)?;
+    let stats: ExchangeStats = link.stats().clone();
+    let mut transport = link.into_transport();
+    let mut node_steps = Vec::new();
+    for (i, node) in NODES.iter().enumerate() {
+        if let ParamValue::Count(n) = client.get(&mut transport, *node, ParamId::StepCount)? {
+            node_steps.push(n.wrapping_sub(steps_before[i]));
+        }
+    }
+    let report = BusReport {
+        interface: interface.to_string(),
+        mode,
+        exchanges: stats.exchanges,
+        motions_sent: stats.motions_sent,
+        forces_used: stats.forces_used,
+        late_held: stats.late,
+        stale_discarded: stats.stale_discarded,
+        corrupt: stats.corrupt,
+        deadline_misses: stats.deadline_misses,
+        live_parameter_acks: stats.live_acks,
+        latency_p50_us: stats.latency_percentile_us(50.0),
+        latency_p99_us: stats.latency_percentile_us(99.0),
+        latency_max_us: stats.latency_percentile_us(100.0),
+        node_steps,
+    };
+    Ok((run, report, transport))
+}
+
+fn write_loopback_log(
+    dir: &std::path::Path,
+    bus: &LoopbackBus,
+    period_s: f64,
+) -> Result<(), CommandError> {
+    // No wall clock on the loopback: stamp each frame with the exchange it belongs to.
+    let path = dir.join("traffic.log");
+    let mut text = String::new();
+    let mut exchange = 0u64;
+    for frame in bus.traffic() {
+        if matches!(
+            damper_protocol::FrameId::from_raw(frame.raw_id()),
+            Some(damper_protocol::FrameId::Motion(NodeId::FRONT))
+        ) {
+            exchange += 1;
+        }
+        let at = std::time::UNIX_EPOCH + Duration::from_secs_f64(exchange as f64 * period_s);
+        text.push_str(&candump::log_line(at, "loopback", frame));
+        text.push('\n');
+    }
+    std::fs::write(&path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    Ok(())
+}
