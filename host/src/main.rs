@@ -25,6 +25,8 @@ enum Command {
     Transmissibility(commands::transmissibility::Args),
     /// Run the half-car closed loop against damper nodes on a CAN bus.
     Run(commands::run::Args),
+    /// Set, read or watch a running damper node (live tuning).
+    Node(commands::node::Args),
     /// Print the bus-time budget of the frame set and whether it fits.
     Timing(commands::timing::Args),
     /// Print the parameters in effect (defaults: the paper's tables) as TOML, with derived constants.
@@ -39,6 +41,7 @@ fn main() -> ExitCode {
         Command::Params(args) => commands::params::run(&args),
         Command::Run(args) => commands::run::run(&args),
         Command::Timing(args) => commands::timing::run(&args),
+        Command::Node(args) => commands::node::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,6 +1,7 @@
 //! The CLI's commands, one module each, and what they share.
 
 pub mod half_car_output;
+pub mod node;
 pub mod params;
 pub mod run;
 pub mod simulate;

@@ -1,0 +1,116 @@
+//! The closed loop through the codec and the node runtime on the loopback test double
+//! (not SocketCAN): it agrees with the in-process run, and every Motion is answered once.
+
+use std::time::Duration;
+
+use damper_firmware::node::NodeConfig;
+use damper_host::bus::loopback::LoopbackBus;
+use damper_host::bus::nodes::ParamClient;
+use damper_host::bus::{BusLink, Pacing};
+use damper_host::metrics::Metrics;
+use damper_host::params::{Config, DamperKind};
+use damper_host::road::Scenario;
+use damper_host::simulate::{run_half_car, simulate_half_car, HalfCarRun};
+use damper_protocol::frame::force::Force;
+use damper_protocol::frame::motion::Motion;
+use damper_protocol::{FrameId, NodeId};
+
+const NODES: [NodeId; 2] = [NodeId::FRONT, NodeId::REAR];
+
+fn loopback_run(
+    config: &Config,
+    scenario: Scenario,
+    kind: DamperKind,
+    duration_s: f64,
+) -> (HalfCarRun, LoopbackBus, u64) {
+    let mut bus = LoopbackBus::new(&NODES.map(NodeConfig::paper)).unwrap();
+    let struts = config.half_car_struts(kind);
+    let mut client = ParamClient::new(Duration::from_millis(100));
+    for (node, strut) in NODES.iter().zip(&struts) {
+        client.configure_strut(&mut bus, *node, strut).unwrap();
+        client.resync(&mut bus, *node).unwrap();
+    }
+    bus.record_traffic();
+    let springs = [19960.0, 17550.0];
+    let pacing = Pacing::Lockstep {
+        timeout: Duration::from_millis(100),
+    };
+    let link = BusLink::new(bus, NODES, struts, springs, pacing).unwrap();
+    let (run, link) = run_half_car(config, scenario, link, duration_s).unwrap();
+    let exchanges = link.stats().exchanges;
+    (run, link.into_transport(), exchanges)
+}
+
+fn peaks(m: &Metrics) -> [f64; 5] {
+    [
+        m.peak_heave_m,
+        m.peak_pitch_rad,
+        m.peak_heave_accel_m_s2,
+        m.struts[0].peak_damper_force_n,
+        m.struts[1].peak_damper_force_n,
+    ]
+}
+
+#[test]
+fn codec_path_agrees_with_in_process_within_one_percent() {
+    let config = Config::default();
+    for scenario in Scenario::ALL {
+        for kind in [DamperKind::Constant, DamperKind::Sequential] {
+            let direct = simulate_half_car(&config, scenario, kind, 3.0).unwrap();
+            let (bus, _, _) = loopback_run(&config, scenario, kind, 3.0);
+            for (a, b) in peaks(&direct.metrics).into_iter().zip(peaks(&bus.metrics)) {
+                assert!(
+                    ((b - a) / a).abs() < 0.01,
+                    "{scenario:?} {kind:?}: {a} vs {b}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn loopback_runs_are_bit_identical() {
+    let config = Config::default();
+    let (first, _, _) = loopback_run(&config, Scenario::HalfRound, DamperKind::Sequential, 2.0);
+    let (second, _, _) = loopback_run(&config, Scenario::HalfRound, DamperKind::Sequential, 2.0);
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    first.trace.write_csv(&mut a).unwrap();
+    second.trace.write_csv(&mut b).unwrap();
+    assert_eq!(a, b);
+}
+
+#[test]
+fn every_motion_is_answered_exactly_once_in_order() {
+    let config = Config::default();
+    let (_, bus, exchanges) =
+        loopback_run(&config, Scenario::SineBump, DamperKind::Sequential, 2.0);
+    assert_eq!(exchanges, 2000);
+    for (index, node) in NODES.iter().enumerate() {
+        let mut expected_counter = 0u8;
+        let mut awaiting: Option<u8> = None;
+        let mut answered = 0;
+        for frame in bus.traffic() {
+            match FrameId::from_raw(frame.raw_id()) {
+                Some(FrameId::Motion(n)) if n == *node => {
+                    assert_eq!(
+                        awaiting, None,
+                        "node {index}: Motion before the last was answered"
+                    );
+                    let motion = Motion::parse(n, frame.bytes()).unwrap();
+                    assert_eq!(motion.counter.value(), expected_counter);
+                    expected_counter = (expected_counter + 1) % 15;
+                    awaiting = Some(motion.counter.value());
+                }
+                Some(FrameId::Force(n)) if n == *node => {
+                    let force = Force::parse(n, frame.bytes()).unwrap();
+                    assert_eq!(Some(force.counter.value()), awaiting.take(), "node {index}");
+                    answered += 1;
+                }
+                _ => {}
+            }
+        }
+        assert_eq!(answered, 2000);
+        assert_eq!(bus.nodes()[index].core().steps(), 2000);
+        assert_eq!(bus.nodes()[index].counters().answered, 2000);
+    }
+}
