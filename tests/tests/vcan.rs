@@ -1,0 +1,353 @@
+//! System tests on a real SocketCAN interface: vcan0 (in a VM in CI), and QEMU's emulated
+//! SJA1000 controllers can0/can1 with the `sja1000` feature. Built only with the `vcan`
+//! feature; they fail, never skip, when the interface is missing.
+
+use std::path::Path;
+use std::process::Command;
+use std::sync::Mutex;
+use std::time::Duration;
+
+use damper_firmware::node::NodeConfig;
+use damper_firmware::{DamperCore, MotionSample};
+use damper_host::bus::candump;
+use damper_host::bus::nodes::ParamClient;
+use damper_host::bus::socket::SocketTransport;
+use damper_host::bus::{BusFrame, Transport};
+use damper_protocol::frame::force::Force;
+use damper_protocol::frame::motion::Motion;
+use damper_protocol::{AliveCounter, FrameId, NodeId};
+use system_tests::{host, interface_exists, metrics, NodeProcess};
+
+/// The tests share vcan0: one at a time.
+static BUS: Mutex<()> = Mutex::new(());
+
+fn lock() -> std::sync::MutexGuard<'static, ()> {
+    BUS.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+fn require(interface: &str) {
+    assert!(
+        interface_exists(interface),
+        "{interface} does not exist: these tests need SocketCAN (see tests/vm/run)"
+    );
+}
+
+fn read(path: &Path) -> Vec<u8> {
+    std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn bus_stats(dir: &Path, run: usize) -> serde_json::Value {
+    metrics(dir)["runs"][run]["bus"].clone()
+}
+
+fn closed_loop(bus: &str, node_bus: &str, dir: &Path, extra: &[&str]) -> String {
+    let front = NodeProcess::start(0, node_bus);
+    let rear = NodeProcess::start(1, node_bus);
+    let dir_arg = dir.to_str().unwrap();
+    let mut args = vec!["run", "--bus", bus, "--out", dir_arg];
+    args.extend_from_slice(extra);
+    let output = host(&args);
+    let summary = format!("{}\n{}", front.stop(), rear.stop());
+    format!("{}{summary}", String::from_utf8_lossy(&output.stdout))
+}
+
+#[test]
+fn vcan0_exists() {
+    require("vcan0");
+}
+
+#[test]
+fn lockstep_over_vcan_is_bit_identical_to_loopback_and_close_to_simulate() {
+    let _bus = lock();
+    require("vcan0");
+    let work = tempfile::tempdir().unwrap();
+    let (vcan, loopback, direct) = (
+        work.path().join("vcan"),
+        work.path().join("loopback"),
+        work.path().join("direct"),
+    );
+    let args = ["--lockstep", "--scenario", "half-round", "--damper", "both"];
+    let report = closed_loop("vcan0", "vcan0", &vcan, &args);
+    println!("{report}");
+    host(&[
+        "run",
+        "--bus",
+        "loopback",
+        "--out",
+        loopback.to_str().unwrap(),
+        "--lockstep",
+        "--scenario",
+        "half-round",
+        "--damper",
+        "both",
+    ]);
+    host(&[
+        "simulate",
+        "--scenario",
+        "half-round",
+        "--out",
+        direct.to_str().unwrap(),
+    ]);
+    for damper in ["constant", "sequential"] {
+        let file = format!("half-round-{damper}.csv");
+        assert!(
+            read(&vcan.join(&file)) == read(&loopback.join(&file)),
+            "{file}: vcan and loopback differ"
+        );
+    }
+    let (bus, sim) = (metrics(&vcan), metrics(&direct));
+    for run in 0..2 {
+        for key in ["peak_heave_m", "peak_pitch_rad", "peak_heave_accel_m_s2"] {
+            let a = sim["runs"][run]["metrics"][key].as_f64().unwrap();
+            let b = bus["runs"][run]["metrics"][key].as_f64().unwrap();
+            assert!(
+                ((b - a) / a).abs() < 0.01,
+                "run {run} {key}: simulate {a}, vcan {b}"
+            );
+        }
+    }
+}
+
+#[test]
+fn lockstep_100k_exchanges_answered_exactly_once_in_order() {
+    let _bus = lock();
+    require("vcan0");
+    let work = tempfile::tempdir().unwrap();
+    let dir = work.path().join("long");
+    let report = closed_loop(
+        "vcan0",
+        "vcan0",
+        &dir,
+        &[
+            "--lockstep",
+            "--scenario",
+            "ramp",
+            "--damper",
+            "sequential",
+            "--duration",
+            "100",
+        ],
+    );
+    println!("{report}");
+    let stats = bus_stats(&dir, 0);
+    assert_eq!(stats["exchanges"], 100_000);
+    assert_eq!(stats["motions_sent"], 200_000);
+    assert_eq!(stats["forces_used"], 200_000);
+    assert_eq!(stats["late_held"], 0);
+    assert_eq!(stats["stale_discarded"], 0);
+    assert_eq!(stats["corrupt"], 0);
+    assert_eq!(stats["node_steps"], serde_json::json!([100_000, 100_000]));
+    // The traffic as the bus saw it: every Motion answered by one Force with its counter,
+    // before the next Motion of that node, counters in order.
+    let log = std::fs::read_to_string(dir.join("traffic.log")).unwrap();
+    for node in [NodeId::FRONT, NodeId::REAR] {
+        let (mut next, mut awaiting, mut answered) = (0u8, None::<u8>, 0u32);
+        for line in log.lines() {
+            let (_, _, frame) = candump::parse_line(line).expect("candump line");
+            match FrameId::from_raw(frame.raw_id()) {
+                Some(FrameId::Motion(n)) if n == node => {
+                    assert_eq!(
+                        awaiting,
+                        None,
+                        "node {}: Motion before the last was answered",
+                        node.value()
+                    );
+                    let motion = Motion::parse(n, frame.bytes()).unwrap();
+                    assert_eq!(motion.counter.value(), next);
+                    next = (next + 1) % 15;
+                    awaiting = Some(motion.counter.value());
+                }
+                Some(FrameId::Force(n)) if n == node => {
+                    let force = Force::parse(n, frame.bytes()).unwrap();
+                    assert_eq!(Some(force.counter.value()), awaiting.take());
+                    answered += 1;
+                }
+                _ => {}
+            }
+        }
+        assert_eq!(answered, 100_000, "node {}", node.value());
+    }
+}
+
+#[test]
+fn real_time_1khz_for_10_s_completes_and_accounts_for_every_frame() {
+    let _bus = lock();
+    require("vcan0");
+    let work = tempfile::tempdir().unwrap();
+    let dir = work.path().join("rt");
+    let report = closed_loop(
+        "vcan0",
+        "vcan0",
+        &dir,
+        &[
+            "--rate",
+            "1000",
+            "--scenario",
+            "half-round",
+            "--damper",
+            "sequential",
+            "--duration",
+            "10",
+            "--max-held-steps",
+            "1000",
+        ],
+    );
+    println!("{report}");
+    let stats = bus_stats(&dir, 0);
+    assert_eq!(stats["exchanges"], 10_000);
+    let used = stats["forces_used"].as_u64().unwrap();
+    let late = stats["late_held"].as_u64().unwrap();
+    assert_eq!(
+        used + late,
+        20_000,
+        "every step's Force is used or counted late"
+    );
+    let max = stats["latency_max_us"].as_u64().unwrap();
+    assert!(max < 1_000_000, "max latency {max} us");
+    println!(
+        "real time 1 kHz: p50 {} us, p99 {} us, max {max} us, late {late}, stale {}, deadline misses {}",
+        stats["latency_p50_us"], stats["latency_p99_us"], stats["stale_discarded"], stats["deadline_misses"]
+    );
+}
+
+fn exchange(transport: &mut SocketTransport, step: u64, dz: f32) -> Force {
+    let (bytes, _) = Motion::new(AliveCounter::for_step(step), dz, 0.0).emit(NodeId::FRONT);
+    transport
+        .send(&BusFrame::new_standard(FrameId::Motion(NodeId::FRONT).raw(), &bytes).unwrap())
+        .unwrap();
+    let deadline = std::time::Instant::now() + Duration::from_secs(2);
+    while let Some(received) = transport.receive_until(deadline).unwrap() {
+        if received.frame.raw_id() == FrameId::Force(NodeId::FRONT).raw() {
+            let force = Force::parse(NodeId::FRONT, received.frame.bytes()).unwrap();
+            if force.counter == AliveCounter::for_step(step) {
+                return force;
+            }
+        }
+    }
+    panic!("no Force for step {step}");
+}
+
+#[test]
+fn live_tuning_changes_the_force_cap_from_the_next_step() {
+    let _bus = lock();
+    require("vcan0");
+    let node = NodeProcess::start(0, "vcan0");
+    let mut transport = SocketTransport::open("vcan0", None).unwrap();
+    let mut client = ParamClient::new(Duration::from_secs(2));
+    client.resync(&mut transport, NodeId::FRONT).unwrap();
+    let cap = |f: &Force| f.force_n - f.gas_force_n;
+    let mut forces = Vec::new();
+    for step in 0..20 {
+        forces.push(exchange(&mut transport, step, 1.0));
+    }
+    // Another client (a separate process) retunes the running node.
+    let output = host(&["node", "set", "--bus", "vcan0", "--node", "0", "--tf", "2"]);
+    println!("{}", String::from_utf8_lossy(&output.stdout));
+    for step in 20..40 {
+        forces.push(exchange(&mut transport, step, 1.0));
+    }
+    node.stop();
+    let before = cap(&forces[19]);
+    let after = cap(&forces[20]);
+    assert!((before - 1226.4).abs() < 0.5, "cap at tf = 1: {before} N");
+    assert!(
+        (after / before - 2.0).abs() < 1e-3,
+        "cap from the next step: {after} N"
+    );
+    assert!(forces[20..].iter().all(|f| (cap(f) - after).abs() < 0.05));
+}
+
+#[test]
+fn cansend_motion_gets_the_right_force_back_through_candump() {
+    let _bus = lock();
+    require("vcan0");
+    let node = NodeProcess::start(0, "vcan0");
+    // Node 0, counter 3, dZ = 0.5 m/s, Z = -0.01 m (the protocol crate's literal frame).
+    let motion_hex = "7F0350C300F0D8FF";
+    let dump = Command::new("candump")
+        .args(["-L", "-n", "1", "-T", "3000", "vcan0,180:7FF"])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .expect("candump (can-utils) is installed");
+    std::thread::sleep(Duration::from_millis(300));
+    let sent = Command::new("cansend")
+        .args(["vcan0", &format!("100#{motion_hex}")])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let output = dump.wait_with_output().unwrap();
+    node.stop();
+    let text = String::from_utf8_lossy(&output.stdout);
+    let (_, _, frame) = candump::parse_line(text.lines().next().unwrap_or_default())
+        .unwrap_or_else(|| panic!("no Force frame in candump output: {text:?}"));
+    // What the node must answer: the same firmware core, in-process.
+    let motion = Motion::parse(
+        NodeId::FRONT,
+        &u64::from_str_radix(motion_hex, 16).unwrap().to_be_bytes(),
+    )
+    .unwrap();
+    let config = NodeConfig::paper(NodeId::FRONT);
+    let mut core = DamperCore::new(&config.strut, config.step_s).unwrap();
+    let (output, _) = core.step(Some(MotionSample {
+        relative_velocity_m_s: motion.relative_velocity_m_s,
+        relative_displacement_m: Some(motion.relative_displacement_m),
+    }));
+    let expected = Force {
+        counter: motion.counter,
+        force_n: output.force_n,
+        slope_n_s_per_m: output.slope_n_s_per_m,
+        gas_force_n: output.gas_force_n,
+        relief_open: output.status.relief_open,
+        failsafe: false,
+        fault: false,
+        saturated: false,
+    }
+    .emit(NodeId::FRONT)
+    .0;
+    assert_eq!(frame.raw_id(), 0x180);
+    assert_eq!(frame.bytes(), expected, "Force frame from the node: {text}");
+}
+
+#[cfg(feature = "sja1000")]
+#[test]
+fn closed_loop_through_emulated_sja1000_controllers_matches_loopback() {
+    let _bus = lock();
+    require("can0");
+    require("can1");
+    let work = tempfile::tempdir().unwrap();
+    let (can, loopback) = (work.path().join("can"), work.path().join("loopback"));
+    let args = [
+        "--lockstep",
+        "--scenario",
+        "sine-bump",
+        "--damper",
+        "sequential",
+        "--duration",
+        "2",
+    ];
+    let report = closed_loop("can0", "can1", &can, &args);
+    println!("{report}");
+    host(&[
+        "run",
+        "--bus",
+        "loopback",
+        "--out",
+        loopback.to_str().unwrap(),
+        "--lockstep",
+        "--scenario",
+        "sine-bump",
+        "--damper",
+        "sequential",
+        "--duration",
+        "2",
+    ]);
+    let file = "sine-bump-sequential.csv";
+    assert!(
+        read(&can.join(file)) == read(&loopback.join(file)),
+        "{file}: SJA1000 and loopback differ"
+    );
+    assert_eq!(
+        bus_stats(&can, 0)["node_steps"],
+        serde_json::json!([2000, 2000])
+    );
+}
