@@ -83,6 +83,8 @@ pub struct BusReport {
     latency_p50_us: Option<u32>,
     latency_p99_us: Option<u32>,
     latency_max_us: Option<u32>,
+    wall_time_s: f64,
+    exchanges_per_s: f64,
     node_steps: Vec<u32>,
 }
 
@@ -169,12 +171,14 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
     for (kind, _, bus) in &runs {
         writeln!(
             out,
-            "{} over {} ({}): {} exchanges, {} late (held), {} stale discarded, {} corrupt, \
-             {} deadline misses; latency p50 {} us, p99 {} us, max {} us; node steps {:?}",
+            "{} over {} ({}): {} exchanges in {:.2} s ({:.0}/s), {} late (held), {} stale discarded, \
+             {} corrupt, {} deadline misses; latency p50 {} us, p99 {} us, max {} us; node steps {:?}",
             kind.name(),
             bus.interface,
             bus.mode,
             bus.exchanges,
+            bus.wall_time_s,
+            bus.exchanges_per_s,
             bus.late_held,
             bus.stale_discarded,
             bus.corrupt,
@@ -257,7 +261,9 @@ fn run_one<T: Transport>(
         client.resync(&mut transport, *node)?;
     }
     let link = BusLink::new(transport, NODES, struts, springs, pacing)?;
+    let started = std::time::Instant::now();
     let (run, link) = run_half_car(config, args.scenario, link, args.duration)?;
+    let wall_time_s = started.elapsed().as_secs_f64();
     let stats: ExchangeStats = link.stats().clone();
     let mut transport = link.into_transport();
     let mut node_steps = Vec::new();
@@ -280,6 +286,8 @@ fn run_one<T: Transport>(
         latency_p50_us: stats.latency_percentile_us(50.0),
         latency_p99_us: stats.latency_percentile_us(99.0),
         latency_max_us: stats.latency_percentile_us(100.0),
+        wall_time_s,
+        exchanges_per_s: stats.exchanges as f64 / wall_time_s.max(1e-9),
         node_steps,
     };
     Ok((run, report, transport))
