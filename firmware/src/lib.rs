@@ -23,6 +23,8 @@ pub mod config;
 pub mod core;
 pub mod geometry;
 pub mod node;
+#[cfg(feature = "selftest")]
+pub mod selftest;
 pub mod strut;
 pub mod tuning;
 pub mod valve;

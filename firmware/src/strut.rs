@@ -146,7 +146,8 @@ impl Strut {
             DamperMode::Sequential => {
                 let opening = valve_opening.clamp(0.0, 1.0);
                 let held = self.reseat_pressure_pa;
-                let limited = pressure.clamp(-held, held);
+                // min/max rather than clamp: clamp has a panicking bound check.
+                let limited = pressure.max(-held).min(held);
                 let limited_slope = if pressure.abs() < held {
                     quadratic_slope
                 } else {

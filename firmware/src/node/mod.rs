@@ -224,7 +224,7 @@ where
     /// Handles one received frame.
     pub fn handle_frame(&mut self, frame: &C::Frame) -> Result<FrameOutcome, C, P, S> {
         let Some(id) = standard_id(frame).and_then(FrameId::from_raw) else {
-            self.counters.foreign_frames += 1;
+            self.counters.foreign_frames = self.counters.foreign_frames.saturating_add(1);
             return Ok(FrameOutcome::NotForUs);
         };
         let me = self.config.node;
@@ -232,7 +232,7 @@ where
             FrameId::Motion(n) if n == me => self.handle_motion(frame.data()),
             FrameId::ParamRequest(n) if n == me => self.handle_param(frame.data()),
             _ => {
-                self.counters.foreign_frames += 1;
+                self.counters.foreign_frames = self.counters.foreign_frames.saturating_add(1);
                 Ok(FrameOutcome::NotForUs)
             }
         }
@@ -240,12 +240,12 @@ where
 
     /// Receives and handles every frame waiting in the controller; returns how many.
     pub fn poll(&mut self) -> Result<usize, C, P, S> {
-        let mut handled = 0;
+        let mut handled: usize = 0;
         loop {
             match self.bus.receive() {
                 Ok(frame) => {
                     self.handle_frame(&frame)?;
-                    handled += 1;
+                    handled = handled.saturating_add(1);
                 }
                 Err(nb::Error::WouldBlock) => return Ok(handled),
                 Err(nb::Error::Other(e)) => return Err(NodeError::Bus(e)),
@@ -259,11 +259,11 @@ where
         if self.state == NodeState::Run && self.ticks_since_motion > self.config.watchdog_periods {
             self.state = NodeState::Failsafe;
             self.good_streak = 0;
-            self.counters.watchdog_trips += 1;
+            self.counters.watchdog_trips = self.counters.watchdog_trips.saturating_add(1);
             self.motion_check.reset();
             self.apply_outputs(FAILSAFE_VALVE_OPENING)?;
         }
-        self.ticks_since_heartbeat += 1;
+        self.ticks_since_heartbeat = self.ticks_since_heartbeat.saturating_add(1);
         if self.ticks_since_heartbeat >= self.config.heartbeat_period_ticks {
             self.ticks_since_heartbeat = 0;
             self.send_heartbeat()?;
@@ -287,23 +287,25 @@ where
         let motion = match Motion::parse(self.config.node, payload) {
             Ok(motion) => motion,
             Err(err) => {
-                self.counters.corrupt += 1;
+                self.counters.corrupt = self.counters.corrupt.saturating_add(1);
                 return Ok(FrameOutcome::Dropped(DropReason::Corrupt(err)));
             }
         };
         match self.motion_check.check(motion.counter) {
             E2eCheck::Ok => {}
-            E2eCheck::OkSomeLost { lost } => self.counters.lost += u32::from(lost),
+            E2eCheck::OkSomeLost { lost } => {
+                self.counters.lost = self.counters.lost.saturating_add(u32::from(lost));
+            }
             E2eCheck::Repeated => {
-                self.counters.repeated += 1;
+                self.counters.repeated = self.counters.repeated.saturating_add(1);
                 return Ok(FrameOutcome::Dropped(DropReason::Repeated));
             }
             E2eCheck::WrongSequence => {
-                self.counters.wrong_sequence += 1;
+                self.counters.wrong_sequence = self.counters.wrong_sequence.saturating_add(1);
                 return Ok(FrameOutcome::Dropped(DropReason::WrongSequence));
             }
             E2eCheck::NoNewData | E2eCheck::Error => {
-                self.counters.corrupt += 1;
+                self.counters.corrupt = self.counters.corrupt.saturating_add(1);
                 return Ok(FrameOutcome::Dropped(DropReason::Repeated));
             }
         }
@@ -314,7 +316,7 @@ where
             relative_displacement_m: Some(motion.relative_displacement_m),
         });
         if motion.invalid {
-            self.counters.invalid_samples += 1;
+            self.counters.invalid_samples = self.counters.invalid_samples.saturating_add(1);
         }
         let (mut output, input) = self.core.step(sample);
         let failsafe = self.state != NodeState::Run;
@@ -347,7 +349,7 @@ where
         };
         self.apply_outputs(opening)?;
         self.transmit(FrameId::Force(self.config.node), &bytes)?;
-        self.counters.answered += 1;
+        self.counters.answered = self.counters.answered.saturating_add(1);
         Ok(FrameOutcome::Answered(sent))
     }
 
@@ -355,7 +357,7 @@ where
         match self.state {
             NodeState::Init => self.state = NodeState::Run,
             NodeState::Failsafe => {
-                self.good_streak += 1;
+                self.good_streak = self.good_streak.saturating_add(1);
                 if self.good_streak >= self.config.recovery_frames {
                     self.state = NodeState::Run;
                     self.good_streak = 0;
@@ -369,7 +371,7 @@ where
         let parsed = match ParamRequest::parse(self.config.node, payload) {
             Ok(parsed) => parsed,
             Err(err) => {
-                self.counters.corrupt_params += 1;
+                self.counters.corrupt_params = self.counters.corrupt_params.saturating_add(1);
                 return Ok(FrameOutcome::Dropped(DropReason::Corrupt(err)));
             }
         };
@@ -383,7 +385,7 @@ where
             } => params::reject_undefined(param_code, sequence, reason),
         };
         if ack.result.is_err() {
-            self.counters.rejected_params += 1;
+            self.counters.rejected_params = self.counters.rejected_params.saturating_add(1);
         }
         let ack = damper_protocol::frame::param::ParamAck {
             counter: self.ack_counter,
@@ -412,13 +414,13 @@ where
         let frame = StandardId::new(id.raw()).and_then(|sid| C::Frame::new(sid, bytes));
         let Some(frame) = frame else {
             // Unreachable with the protocol's ids (all < 0x800) and 8 bytes; counted anyway.
-            self.counters.transmit_dropped += 1;
+            self.counters.transmit_dropped = self.counters.transmit_dropped.saturating_add(1);
             return Ok(());
         };
         match self.bus.transmit(&frame) {
             Ok(_) => Ok(()),
             Err(nb::Error::WouldBlock) => {
-                self.counters.transmit_dropped += 1;
+                self.counters.transmit_dropped = self.counters.transmit_dropped.saturating_add(1);
                 Err(NodeError::TransmitBusy)
             }
             Err(nb::Error::Other(e)) => Err(NodeError::Bus(e)),

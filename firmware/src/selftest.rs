@@ -1,0 +1,456 @@
+//! Behaviour checks that run unchanged on the host and on an emulated Cortex-M4
+//! (`firmware/qemu`), so that the two can be compared bit for bit: each check returns
+//! whether it passed and a digest (FNV-1a) of every f32 and byte it computed.
+//!
+//! Built with the `selftest` feature; no allocation, no std.
+
+use core::convert::Infallible;
+
+use damper_protocol::frame::force::Force;
+use damper_protocol::frame::motion::Motion;
+use damper_protocol::frame::param::{Command, ParamId, ParamRequest, ParamValue};
+use damper_protocol::{AliveCounter, FrameId, NodeId};
+use embedded_can::{Frame, Id, StandardId};
+
+use crate::config::{StrutConfig, ValveDynamics};
+use crate::core::{DamperCore, MotionSample};
+use crate::geometry::DamperGeometry;
+use crate::node::{Node, NodeConfig};
+use crate::strut::Strut;
+use crate::tuning::ReliefTuning;
+use damper_protocol::frame::heartbeat::NodeState;
+
+/// The outcome of one check.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Outcome {
+    /// Whether every assertion of the check held.
+    pub passed: bool,
+    /// FNV-1a digest of everything the check computed.
+    pub digest: u32,
+}
+
+/// A named check.
+pub type Check = (&'static str, fn() -> Outcome);
+
+/// Every check, in a fixed order.
+pub const CHECKS: [Check; 9] = [
+    ("paper_constants", paper_constants),
+    ("constant_orifice_force", constant_orifice_force),
+    ("relief_cap_holds", relief_cap_holds),
+    ("valve_lag_and_hysteresis", valve_lag_and_hysteresis),
+    ("integrator_trapezoid", integrator_trapezoid),
+    ("motion_frame_answered", motion_frame_answered),
+    ("corrupt_and_repeated_dropped", corrupt_and_repeated_dropped),
+    ("failsafe_and_recovery", failsafe_and_recovery),
+    ("live_tuning", live_tuning),
+];
+
+#[derive(Debug, Clone, Copy)]
+struct Digest {
+    hash: u32,
+    passed: bool,
+}
+
+impl Digest {
+    fn new() -> Self {
+        Self {
+            hash: 0x811c_9dc5,
+            passed: true,
+        }
+    }
+    fn bytes(&mut self, bytes: &[u8]) {
+        for byte in bytes {
+            self.hash = (self.hash ^ u32::from(*byte)).wrapping_mul(0x0100_0193);
+        }
+    }
+    fn f32(&mut self, value: f32) {
+        self.bytes(&value.to_bits().to_le_bytes());
+    }
+    fn check(&mut self, condition: bool) {
+        self.passed &= condition;
+    }
+    fn outcome(self) -> Outcome {
+        Outcome {
+            passed: self.passed,
+            digest: self.hash,
+        }
+    }
+}
+
+fn close(actual: f32, expected: f32, relative: f32) -> bool {
+    ((actual - expected) / expected).abs() < relative
+}
+
+fn paper_constants() -> Outcome {
+    let mut d = Digest::new();
+    let g = DamperGeometry::PAPER;
+    let tuning = ReliefTuning::PAPER;
+    let values = [
+        (g.orifice_coefficient(), 4.5828e6),
+        (g.pressure_ratio(), 0.015624),
+        (g.effective_area_m2(), 2.02878e-3),
+        (g.gas_stiffness_at_rest_n_per_m(), 161.97),
+        (tuning.relief_pressure_pa(1.0, 4000.0, &g), 1.21147e5),
+        (tuning.relief_pressure_pa(1.0, 19960.0, &g), 6.04524e5),
+        (tuning.relief_pressure_pa(1.0, 17550.0, &g), 5.31533e5),
+    ];
+    for (actual, expected) in values {
+        d.f32(actual);
+        d.check(close(actual, expected, 5e-5));
+    }
+    d.outcome()
+}
+
+fn sweep(strut: &Strut, d: &mut Digest) -> f32 {
+    let mut largest = 0.0f32;
+    for i in -200i16..=200 {
+        let dz = f32::from(i) * 0.02;
+        let z = f32::from(i) * 2.0e-4;
+        let out = strut.evaluate_ideal(z, dz);
+        d.f32(out.force_n);
+        d.f32(out.slope_n_s_per_m);
+        largest = largest.max((out.force_n - out.gas_force_n).abs());
+    }
+    largest
+}
+
+fn constant_orifice_force() -> Outcome {
+    let mut d = Digest::new();
+    match Strut::new(&StrutConfig::constant_orifice()) {
+        Ok(strut) => {
+            sweep(&strut, &mut d);
+            let f = strut.evaluate_ideal(0.0, 0.1).force_n;
+            d.check((f - 92.974).abs() < 0.01);
+        }
+        Err(_) => d.check(false),
+    }
+    d.outcome()
+}
+
+fn relief_cap_holds() -> Outcome {
+    let mut d = Digest::new();
+    match Strut::new(&StrutConfig::sequential(6.04524e5)) {
+        Ok(strut) => {
+            let largest = sweep(&strut, &mut d);
+            d.check(largest <= strut.force_cap_n());
+            d.check((strut.force_cap_n() - 1226.4).abs() < 0.1);
+        }
+        Err(_) => d.check(false),
+    }
+    d.outcome()
+}
+
+fn valve_lag_and_hysteresis() -> Outcome {
+    let mut d = Digest::new();
+    let config = StrutConfig {
+        valve: ValveDynamics {
+            time_constant_s: 0.005,
+            reseat_ratio: 0.8,
+        },
+        ..StrutConfig::sequential(1.21147e5)
+    };
+    let Ok(mut core) = DamperCore::new(&config, 1.0e-3) else {
+        d.check(false);
+        return d.outcome();
+    };
+    let cap = core.strut().force_cap_n();
+    let mut last = 0.0;
+    for step in 0..60u16 {
+        let dz = if step < 40 { 1.0 } else { 0.155 };
+        let (out, _) = core.step(Some(MotionSample {
+            relative_velocity_m_s: dz,
+            relative_displacement_m: Some(0.0),
+        }));
+        d.f32(out.force_n);
+        d.f32(core.valve().opening());
+        if step == 0 {
+            d.check(out.force_n > 2.0 * cap);
+        }
+        last = out.force_n;
+        if step == 39 {
+            // Open and held at the reseat pressure.
+            d.check((out.force_n - 0.8 * cap).abs() < 5.0);
+        }
+    }
+    // 0.155 m/s is below cracking (0.163 m/s) but above reseat (0.145 m/s): stays open.
+    d.check(core.valve().is_open());
+    d.f32(last);
+    d.outcome()
+}
+
+fn integrator_trapezoid() -> Outcome {
+    let mut d = Digest::new();
+    let Ok(mut core) = DamperCore::new(&StrutConfig::constant_orifice(), 1.0e-3) else {
+        d.check(false);
+        return d.outcome();
+    };
+    core.step(Some(MotionSample {
+        relative_velocity_m_s: 0.0,
+        relative_displacement_m: Some(0.01),
+    }));
+    for step in 0..100u16 {
+        let dz = f32::from(step) * 0.001;
+        core.step(Some(MotionSample {
+            relative_velocity_m_s: dz,
+            relative_displacement_m: None,
+        }));
+        d.f32(core.relative_displacement_m());
+    }
+    // Z = 0.01 + sum over k of (dZ_(k-1) + dZ_k) T / 2 = 0.01 + 0.5e-6 (1 + 3 + ... + 197).
+    d.check((core.relative_displacement_m() - 0.014_900_5).abs() < 1e-6);
+    core.step(None);
+    d.f32(core.relative_displacement_m());
+    d.outcome()
+}
+
+/// A CAN frame for the mock bus.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TestFrame {
+    id: u16,
+    len: u8,
+    data: [u8; 8],
+}
+
+impl Frame for TestFrame {
+    fn new(id: impl Into<Id>, data: &[u8]) -> Option<Self> {
+        let Id::Standard(id) = id.into() else {
+            return None;
+        };
+        let mut bytes = [0u8; 8];
+        for (slot, byte) in bytes.iter_mut().zip(data) {
+            *slot = *byte;
+        }
+        (data.len() <= 8).then_some(Self {
+            id: id.as_raw(),
+            len: data.len() as u8,
+            data: bytes,
+        })
+    }
+    fn new_remote(_id: impl Into<Id>, _dlc: usize) -> Option<Self> {
+        None
+    }
+    fn is_extended(&self) -> bool {
+        false
+    }
+    fn is_remote_frame(&self) -> bool {
+        false
+    }
+    fn id(&self) -> Id {
+        Id::Standard(StandardId::new(self.id).unwrap_or(StandardId::ZERO))
+    }
+    fn dlc(&self) -> usize {
+        usize::from(self.len)
+    }
+    fn data(&self) -> &[u8] {
+        self.data.get(..usize::from(self.len)).unwrap_or(&[])
+    }
+}
+
+/// A mock CAN port: remembers the last frame transmitted and how many.
+#[derive(Debug, Default)]
+pub struct TestBus {
+    /// The last frame transmitted.
+    pub last: Option<TestFrame>,
+    /// Frames transmitted.
+    pub sent: u32,
+}
+
+impl embedded_can::nb::Can for TestBus {
+    type Frame = TestFrame;
+    type Error = embedded_can::ErrorKind;
+    fn transmit(&mut self, frame: &TestFrame) -> nb::Result<Option<TestFrame>, Self::Error> {
+        self.last = Some(*frame);
+        self.sent += 1;
+        Ok(None)
+    }
+    fn receive(&mut self) -> nb::Result<TestFrame, Self::Error> {
+        Err(nb::Error::WouldBlock)
+    }
+}
+
+/// A mock valve actuator: remembers its duty cycle.
+#[derive(Debug, Default)]
+pub struct TestValve {
+    /// Duty cycle out of 1000.
+    pub duty: u16,
+}
+
+impl embedded_hal::pwm::ErrorType for TestValve {
+    type Error = Infallible;
+}
+
+impl embedded_hal::pwm::SetDutyCycle for TestValve {
+    fn max_duty_cycle(&self) -> u16 {
+        1000
+    }
+    fn set_duty_cycle(&mut self, duty: u16) -> Result<(), Infallible> {
+        self.duty = duty;
+        Ok(())
+    }
+}
+
+/// A mock status pin.
+#[derive(Debug, Default)]
+pub struct TestPin;
+
+impl embedded_hal::digital::ErrorType for TestPin {
+    type Error = Infallible;
+}
+
+impl embedded_hal::digital::OutputPin for TestPin {
+    fn set_low(&mut self) -> Result<(), Infallible> {
+        Ok(())
+    }
+    fn set_high(&mut self) -> Result<(), Infallible> {
+        Ok(())
+    }
+}
+
+/// The node the frame checks (and the cycle benchmark of `firmware/qemu`) run.
+pub type TestNode = Node<TestBus, TestValve, TestPin>;
+
+/// A front node on mock peripherals, started.
+pub fn test_node() -> Option<TestNode> {
+    let mut node = Node::new(
+        NodeConfig::paper(NodeId::FRONT),
+        TestBus::default(),
+        TestValve::default(),
+        TestPin,
+    )
+    .ok()?;
+    node.start().ok()?;
+    Some(node)
+}
+
+/// A Motion frame for the front node at `step` (for the cycle benchmark).
+pub fn motion_test_frame(step: u64, dz: f32, z: f32) -> TestFrame {
+    let (bytes, _) = Motion::new(AliveCounter::for_step(step), dz, z).emit(NodeId::FRONT);
+    frame(FrameId::Motion(NodeId::FRONT), &bytes)
+}
+
+fn frame(id: FrameId, bytes: &[u8; 8]) -> TestFrame {
+    TestFrame {
+        id: id.raw(),
+        len: 8,
+        data: *bytes,
+    }
+}
+
+/// Feeds one Motion frame to the node and returns the Force it answered, if any.
+pub fn exchange(node: &mut TestNode, step: u64, dz: f32, z: f32) -> Option<Force> {
+    let (bytes, _) = Motion::new(AliveCounter::for_step(step), dz, z).emit(NodeId::FRONT);
+    let before = node.bus().sent;
+    node.handle_frame(&frame(FrameId::Motion(NodeId::FRONT), &bytes))
+        .ok()?;
+    if node.bus().sent == before {
+        return None;
+    }
+    let last = node.bus().last?;
+    Force::parse(NodeId::FRONT, last.data()).ok()
+}
+
+fn digest_force(d: &mut Digest, force: &Option<Force>) {
+    match force {
+        Some(f) => {
+            d.f32(f.force_n);
+            d.f32(f.slope_n_s_per_m);
+            d.f32(f.gas_force_n);
+            d.bytes(&[
+                u8::from(f.relief_open),
+                u8::from(f.failsafe),
+                u8::from(f.fault),
+            ]);
+        }
+        None => d.bytes(&[0xff]),
+    }
+}
+
+fn motion_frame_answered() -> Outcome {
+    let mut d = Digest::new();
+    let Some(mut node) = test_node() else {
+        d.check(false);
+        return d.outcome();
+    };
+    for step in 0..50u16 {
+        let dz = 0.04 * f32::from(step) - 1.0;
+        let force = exchange(&mut node, u64::from(step), dz, 0.001 * f32::from(step));
+        d.check(force.is_some_and(|f| f.counter == AliveCounter::for_step(u64::from(step))));
+        digest_force(&mut d, &force);
+    }
+    d.check(node.state() == NodeState::Run && node.core().steps() == 50);
+    d.outcome()
+}
+
+fn corrupt_and_repeated_dropped() -> Outcome {
+    let mut d = Digest::new();
+    let Some(mut node) = test_node() else {
+        d.check(false);
+        return d.outcome();
+    };
+    d.check(exchange(&mut node, 0, 0.3, 0.0).is_some());
+    d.check(exchange(&mut node, 0, 0.3, 0.0).is_none());
+    let (mut bytes, _) = Motion::new(AliveCounter::for_step(1), 0.3, 0.0).emit(NodeId::FRONT);
+    if let Some(byte) = bytes.get_mut(4) {
+        *byte ^= 0x01;
+    }
+    d.check(
+        node.handle_frame(&frame(FrameId::Motion(NodeId::FRONT), &bytes))
+            .is_ok(),
+    );
+    let c = *node.counters();
+    d.check(c.repeated == 1 && c.corrupt == 1 && c.answered == 1);
+    d.bytes(&c.repeated.to_le_bytes());
+    d.bytes(&c.corrupt.to_le_bytes());
+    d.outcome()
+}
+
+fn failsafe_and_recovery() -> Outcome {
+    let mut d = Digest::new();
+    let Some(mut node) = test_node() else {
+        d.check(false);
+        return d.outcome();
+    };
+    exchange(&mut node, 0, 1.0, 0.0);
+    for _ in 0..11 {
+        let _ = node.tick();
+    }
+    d.check(node.state() == NodeState::Failsafe && node.valve().duty == 1000);
+    for step in 20..23u64 {
+        let force = exchange(&mut node, step, 1.0, 0.0);
+        digest_force(&mut d, &force);
+        d.check(force.is_some_and(|f| f.failsafe == (step < 22)));
+    }
+    d.check(node.state() == NodeState::Run);
+    d.outcome()
+}
+
+fn live_tuning() -> Outcome {
+    let mut d = Digest::new();
+    let Some(mut node) = test_node() else {
+        d.check(false);
+        return d.outcome();
+    };
+    let before = exchange(&mut node, 0, 2.0, 0.0);
+    let request = ParamRequest {
+        counter: AliveCounter::default(),
+        command: Command::Set,
+        param: ParamId::TuningFactor,
+        value: ParamValue::Float(1.5),
+        sequence: 1,
+    }
+    .emit(NodeId::FRONT);
+    d.check(
+        node.handle_frame(&frame(FrameId::ParamRequest(NodeId::FRONT), &request))
+            .is_ok(),
+    );
+    let after = exchange(&mut node, 1, 2.0, 0.0);
+    digest_force(&mut d, &before);
+    digest_force(&mut d, &after);
+    if let (Some(b), Some(a)) = (before, after) {
+        let ratio = (a.force_n - a.gas_force_n) / (b.force_n - b.gas_force_n);
+        d.check((ratio - 1.5).abs() < 1e-3);
+    } else {
+        d.check(false);
+    }
+    d.outcome()
+}
