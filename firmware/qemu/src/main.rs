@@ -36,6 +36,42 @@ fn halt() -> ! {
 
 const EXCHANGES: u32 = 1500;
 
+const STACK_PAINT: u32 = 0x5afe_c0de;
+
+extern "C" {
+    static mut __sheap: u32;
+    static _stack_start: u32;
+}
+
+/// Fills the free RAM between the statics and the current stack pointer with a pattern.
+#[allow(unsafe_code)]
+fn paint_stack() {
+    // SAFETY: writes only words between the end of the statics (__sheap) and 256 bytes below
+    // the current stack pointer, memory that nothing uses yet.
+    unsafe {
+        let mut word = core::ptr::addr_of_mut!(__sheap);
+        let limit = (cortex_m::register::msp::read() - 256) as *mut u32;
+        while word < limit {
+            word.write_volatile(STACK_PAINT);
+            word = word.add(1);
+        }
+    }
+}
+
+/// Deepest stack use since [`paint_stack`] [bytes].
+#[allow(unsafe_code)]
+fn stack_high_water_bytes() -> u32 {
+    // SAFETY: reads the painted region word by word; it lies inside RAM.
+    unsafe {
+        let mut word = core::ptr::addr_of_mut!(__sheap) as *const u32;
+        let top = core::ptr::addr_of!(_stack_start) as u32;
+        while word.read_volatile() == STACK_PAINT {
+            word = word.add(1);
+        }
+        top - word as u32
+    }
+}
+
 fn ticks_elapsed(start: u32, end: u32) -> u32 {
     // SysTick counts down, 24 bits.
     start.wrapping_sub(end) & 0x00ff_ffff
@@ -66,6 +102,7 @@ fn main() -> ! {
     cp.SYST.clear_current();
     cp.SYST.enable_counter();
 
+    paint_stack();
     let (mut passed, mut failed) = (0u32, 0u32);
     for (name, check) in CHECKS {
         let outcome = check();
@@ -120,6 +157,10 @@ fn main() -> ! {
             ticks as f32 * per_tick / EXCHANGES as f32
         );
     }
+    hprintln!(
+        "stack: deepest use {} bytes (checks, node exchanges, core steps)",
+        stack_high_water_bytes()
+    );
     hprintln!("{} passed, {} failed", passed, failed);
     debug::exit(if failed == 0 {
         debug::EXIT_SUCCESS

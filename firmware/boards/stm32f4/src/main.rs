@@ -51,8 +51,19 @@ fn panic(_: &core::panic::PanicInfo) -> ! {
     }
 }
 
+/// State-change log over RTT (`--features rtt-log`; read with `probe-rs attach` or
+/// `cargo embed`). Compiled out otherwise.
+macro_rules! log {
+    ($($arg:tt)*) => {
+        #[cfg(feature = "rtt-log")]
+        rtt_target::rprintln!($($arg)*);
+    };
+}
+
 #[entry]
 fn main() -> ! {
+    #[cfg(feature = "rtt-log")]
+    rtt_target::rtt_init_print!();
     let (Some(dp), Some(mut cp)) = (pac::Peripherals::take(), cortex_m::Peripherals::take()) else {
         halt()
     };
@@ -99,6 +110,11 @@ fn main() -> ! {
     if node.start().is_err() {
         halt()
     }
+    log!(
+        "damper node {} up, CAN BTR {:#010x}",
+        config::NODE_ID.value(),
+        config::CAN_BTR
+    );
 
     let mut tick = dp.TIM2.counter_hz(&mut rcc);
     if tick.start((1_000_000 / config::PERIOD_US).Hz()).is_err() {
@@ -163,7 +179,16 @@ fn TIM2() {
         }
         if let Ok(mut node) = NODE.borrow(cs).try_borrow_mut() {
             if let Some(node) = node.as_mut() {
+                let before = node.state();
                 let _ = node.tick();
+                if node.state() != before {
+                    log!(
+                        "node state {:?} -> {:?}, counters {:?}",
+                        before,
+                        node.state(),
+                        node.counters()
+                    );
+                }
             }
         }
     });
