@@ -13,6 +13,8 @@
 //! - [`plot`], [`report`]: PNG plots, CSV and JSON outputs, printed tables.
 
 pub mod bus;
+pub mod comfort;
+pub mod iso8608;
 pub mod link;
 pub mod metrics;
 pub mod params;

@@ -2,6 +2,7 @@
 
 use serde::Serialize;
 
+use crate::comfort::wk_weighted_rms;
 use crate::link::StrutMotion;
 use crate::plant::BodyMotion;
 use crate::record::TraceRow;
@@ -36,6 +37,8 @@ pub struct Metrics {
     pub peak_heave_accel_m_s2: f64,
     /// RMS of x'' over the run [m/s^2].
     pub rms_heave_accel_m_s2: f64,
+    /// ISO 2631-1 W_k-weighted RMS of x'' over the run [m/s^2] (from the exchange-rate trace).
+    pub wk_rms_heave_accel_m_s2: f64,
     /// 2 % settling time of the heave [s]; `None` (null in JSON) if not settled in the run.
     pub heave_settling_time_s: Option<f64>,
     /// 2 % settling time of the pitch [s]; `None` if not settled in the run.
@@ -120,11 +123,17 @@ impl<const S: usize> PeakTracker<S> {
         let times: Vec<f64> = trace.iter().map(|r| r.time_s).collect();
         let heave: Vec<f64> = trace.iter().map(|r| r.body.heave_m).collect();
         let pitch: Vec<f64> = trace.iter().map(|r| r.body.pitch_rad).collect();
+        let accel: Vec<f64> = trace.iter().map(|r| r.body.heave_accel_m_s2).collect();
+        let sample_rate_hz = match (times.first(), times.get(1)) {
+            (Some(a), Some(b)) if b > a => 1.0 / (b - a),
+            _ => 1.0,
+        };
         Metrics {
             peak_heave_m: self.peak_heave_m,
             peak_pitch_rad: self.peak_pitch_rad,
             peak_heave_accel_m_s2: self.peak_accel_m_s2,
             rms_heave_accel_m_s2: rms,
+            wk_rms_heave_accel_m_s2: wk_weighted_rms(&accel, sample_rate_hz),
             heave_settling_time_s: settling_time_s(&times, &heave, final_heave_m),
             pitch_settling_time_s: settling_time_s(&times, &pitch, 0.0),
             struts,

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use damper_firmware::{DamperGeometry, DamperMode, ReliefTuning, StrutConfig, ValveDynamics};
 use serde::{Deserialize, Serialize};
 
+use crate::iso8608::{RandomRoad, RoadClass};
 use crate::plant::{HalfCarParams, OneDofParams};
 use crate::road::{Obstacle, RoadInput, Scenario};
 use crate::sim::StepSizes;
@@ -61,6 +62,12 @@ pub struct RoadParams {
     pub speed_m_s: f64,
     /// Amplitude of harmonic excitation X_r [m] (transmissibility sweeps).
     pub harmonic_amplitude_m: f64,
+    /// ISO 8608 class of the random road.
+    pub random_class: RoadClass,
+    /// Seed of the random road (same seed, same road).
+    pub random_seed: u64,
+    /// Length of the random road [m] (it repeats after this).
+    pub random_length_m: f64,
 }
 
 impl Default for RoadParams {
@@ -74,6 +81,9 @@ impl Default for RoadParams {
             initial_distance_m: 0.2524,
             speed_m_s: 11.11,
             harmonic_amplitude_m: 0.05,
+            random_class: RoadClass::C,
+            random_seed: 1,
+            random_length_m: 250.0,
         }
     }
 }
@@ -145,6 +155,9 @@ pub enum ConfigFileError {
         reason: String,
     },
 }
+
+/// Sample spacing of generated random roads [m].
+pub const RANDOM_ROAD_STEP_M: f64 = 0.02;
 
 /// Which damper a strut carries.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
@@ -238,6 +251,13 @@ impl Config {
         positive("road", "ramp_length_m", road.ramp_length_m)?;
         positive("road", "speed_m_s", road.speed_m_s)?;
         positive("road", "harmonic_amplitude_m", road.harmonic_amplitude_m)?;
+        positive("road", "random_length_m", road.random_length_m)?;
+        if road.random_length_m > 100_000.0 {
+            return Err(invalid(
+                "road.random_length_m".into(),
+                format!("must be at most 100000 m, got {}", road.random_length_m),
+            ));
+        }
         if !(road.initial_distance_m.is_finite() && road.initial_distance_m >= 0.0) {
             return Err(invalid(
                 "road.initial_distance_m".into(),
@@ -320,6 +340,21 @@ impl Config {
                 height_m: r.ramp_height_m,
                 length_m: r.ramp_length_m,
             },
+            Scenario::Random => {
+                let road = RandomRoad::generate(
+                    r.random_class,
+                    r.random_seed,
+                    r.random_length_m,
+                    RANDOM_ROAD_STEP_M,
+                    r.random_length_m,
+                );
+                return RoadInput::Random {
+                    road: std::sync::Arc::new(road),
+                    speed_m_s: r.speed_m_s,
+                    initial_distance_m: r.initial_distance_m,
+                    wheelbase_m: self.half_car.wheelbase_m(),
+                };
+            }
         };
         RoadInput::Obstacle {
             obstacle,

@@ -57,6 +57,9 @@ fn rows(metrics: &[&Metrics]) -> Vec<Row> {
             Some(m.peak_heave_accel_m_s2)
         }),
         scalar("RMS C.G. accel", "m/s^2", &|m| Some(m.rms_heave_accel_m_s2)),
+        scalar("W_k RMS C.G. accel", "m/s^2", &|m| {
+            Some(m.wk_rms_heave_accel_m_s2)
+        }),
         scalar("heave settling (2 %)", "s", &|m| m.heave_settling_time_s),
         scalar("pitch settling (2 %)", "s", &|m| m.pitch_settling_time_s),
     ];

@@ -2,6 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::iso8608::SharedRoad;
+
 /// Shape of a discrete obstacle as a function of the distance `s` a wheel has travelled past
 /// the obstacle's start.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -72,7 +74,7 @@ impl Obstacle {
 }
 
 /// Vertical road input under the front and rear wheels as functions of time.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum RoadInput {
     /// A discrete obstacle driven over at constant speed.
     Obstacle {
@@ -83,6 +85,17 @@ pub enum RoadInput {
         /// Distance of the front wheel before the obstacle at t = 0, l_i [m].
         initial_distance_m: f64,
         /// Distance between the axles, l_f + l_r [m]; the rear wheel follows this far behind.
+        wheelbase_m: f64,
+    },
+    /// An ISO 8608 random road driven over at constant speed.
+    Random {
+        /// The profile.
+        road: SharedRoad,
+        /// Forward speed V [m/s].
+        speed_m_s: f64,
+        /// Distance of the front wheel before the profile's start at t = 0 [m].
+        initial_distance_m: f64,
+        /// Distance between the axles [m].
         wheelbase_m: f64,
     },
     /// Harmonic excitation y_f = X sin(w t); the rear wheel sees it `rear_delay_s` later.
@@ -104,25 +117,36 @@ impl RoadInput {
 
     /// Road height under the rear wheel [m] at time `t_s`.
     pub fn rear_m(&self, t_s: f64) -> f64 {
-        match *self {
+        match self {
             Self::Obstacle {
                 speed_m_s,
                 wheelbase_m,
                 ..
+            }
+            | Self::Random {
+                speed_m_s,
+                wheelbase_m,
+                ..
             } => self.at_delay(t_s, wheelbase_m / speed_m_s),
-            Self::Harmonic { rear_delay_s, .. } => self.at_delay(t_s, rear_delay_s),
+            Self::Harmonic { rear_delay_s, .. } => self.at_delay(t_s, *rear_delay_s),
         }
     }
 
     fn at_delay(&self, t_s: f64, delay_s: f64) -> f64 {
         let t = t_s - delay_s;
-        match *self {
+        match self {
             Self::Obstacle {
                 obstacle,
                 speed_m_s,
                 initial_distance_m,
                 ..
             } => obstacle.height_m(speed_m_s * t - initial_distance_m),
+            Self::Random {
+                road,
+                speed_m_s,
+                initial_distance_m,
+                ..
+            } => road.height_m(speed_m_s * t - initial_distance_m),
             Self::Harmonic {
                 amplitude_m,
                 angular_frequency_rad_s,
@@ -133,9 +157,9 @@ impl RoadInput {
 
     /// Road height long after the input (for settling towards it) [m].
     pub fn final_height_m(&self) -> f64 {
-        match *self {
+        match self {
             Self::Obstacle { obstacle, .. } => obstacle.final_height_m(),
-            Self::Harmonic { .. } => 0.0,
+            Self::Random { .. } | Self::Harmonic { .. } => 0.0,
         }
     }
 }
@@ -150,10 +174,12 @@ pub enum Scenario {
     SineBump,
     /// Steep ramp (step up), 0.1524 m over 0.1524 m by default.
     Ramp,
+    /// ISO 8608 random road (class, seed and length from the `[road]` parameters).
+    Random,
 }
 
 impl Scenario {
-    /// All scenarios, in the paper's order.
+    /// The paper's three discrete inputs, in its order.
     pub const ALL: [Self; 3] = [Self::HalfRound, Self::SineBump, Self::Ramp];
 
     /// The name used on the command line and in file names.
@@ -162,6 +188,7 @@ impl Scenario {
             Self::HalfRound => "half-round",
             Self::SineBump => "sine-bump",
             Self::Ramp => "ramp",
+            Self::Random => "random",
         }
     }
 }

@@ -92,7 +92,7 @@ pub mod state {
 }
 
 /// The half-car driven by a road input. Displacements from static equilibrium.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct HalfCar {
     /// Vehicle parameters.
     pub params: HalfCarParams,
