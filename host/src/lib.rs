@@ -13,6 +13,7 @@
 //! - [`plot`], [`report`]: PNG plots, CSV and JSON outputs, printed tables.
 
 pub mod bus;
+pub mod closed_loop;
 pub mod comfort;
 pub mod iso8608;
 pub mod link;

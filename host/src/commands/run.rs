@@ -6,19 +6,17 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use damper_firmware::node::NodeConfig;
-use damper_firmware::{DamperGeometry, StrutConfig};
+use damper_firmware::DamperGeometry;
 use damper_host::bus::budget::Budget;
 use damper_host::bus::candump;
 use damper_host::bus::loopback::LoopbackBus;
-use damper_host::bus::nodes::ParamClient;
 use damper_host::bus::socket::SocketTransport;
-use damper_host::bus::{BusLink, ExchangeStats, Pacing, Transport};
-use damper_host::params::{Config, DamperKind};
+use damper_host::bus::Pacing;
+use damper_host::closed_loop::{run_on_bus, BusReport, NODES};
+use damper_host::params::DamperKind;
 use damper_host::road::Scenario;
-use damper_host::simulate::{run_half_car, HalfCarRun, DEFAULT_DURATION_S};
-use damper_protocol::frame::param::{ParamId, ParamValue};
+use damper_host::simulate::{HalfCarRun, DEFAULT_DURATION_S};
 use damper_protocol::NodeId;
-use serde::Serialize;
 
 use super::half_car_output::{report, LabelledRun};
 use super::{parse_positive, parse_tuning_factor, CommandError, DamperChoice, ModelArgs};
@@ -67,28 +65,7 @@ pub struct Args {
     model: ModelArgs,
 }
 
-/// Bus statistics of one run, for metrics.json.
-#[derive(Debug, Serialize)]
-pub struct BusReport {
-    interface: String,
-    mode: &'static str,
-    exchanges: u64,
-    motions_sent: u64,
-    forces_used: u64,
-    late_held: u64,
-    stale_discarded: u64,
-    corrupt: u64,
-    deadline_misses: u64,
-    live_parameter_acks: u64,
-    latency_p50_us: Option<u32>,
-    latency_p99_us: Option<u32>,
-    latency_max_us: Option<u32>,
-    wall_time_s: f64,
-    exchanges_per_s: f64,
-    node_steps: Vec<u32>,
-}
 
-const NODES: [NodeId; 2] = [NodeId::FRONT, NodeId::REAR];
 
 /// Runs the closed loop and writes the same outputs as `simulate`, plus the traffic log.
 pub fn run(args: &Args) -> Result<(), CommandError> {
@@ -150,7 +127,7 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
         bus.record_traffic();
         for &kind in &kinds {
             let (run, report, returned) =
-                run_one(&config, args, kind, pacing, bus, "loopback", mode)?;
+                run_on_bus(&config, args.scenario, kind, args.duration, pacing, bus, "loopback")?;
             bus = returned;
             runs.push((kind, run, report));
         }
@@ -159,8 +136,15 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
         let log = args.out.join("traffic.log");
         let mut transport = SocketTransport::open(&args.bus, Some(&log))?;
         for &kind in &kinds {
-            let (run, report, returned) =
-                run_one(&config, args, kind, pacing, transport, &args.bus, mode)?;
+            let (run, report, returned) = run_on_bus(
+                &config,
+                args.scenario,
+                kind,
+                args.duration,
+                pacing,
+                transport,
+                &args.bus,
+            )?;
             transport = returned;
             runs.push((kind, run, report));
         }
@@ -215,82 +199,6 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
 
 fn show(value: Option<u32>) -> String {
     value.map_or_else(|| "-".to_string(), |v| v.to_string())
-}
-
-/// Configures the nodes for `kind`, runs the closed loop, reads back the nodes' step counts.
-fn run_one<T: Transport>(
-    config: &Config,
-    args: &Args,
-    kind: DamperKind,
-    pacing: Pacing,
-    mut transport: T,
-    interface: &str,
-    mode: &'static str,
-) -> Result<(HalfCarRun, BusReport, T), CommandError> {
-    let struts: [StrutConfig; 2] = config.half_car_struts(kind);
-    let springs = [
-        config.half_car.front_spring_n_per_m as f32,
-        config.half_car.rear_spring_n_per_m as f32,
-    ];
-    let mut client = ParamClient::new(Duration::from_millis(args.timeout_ms.max(200)));
-    let watchdog = match pacing {
-        // In lockstep the host may pause (e.g. a slow VM); the watchdog covers the timeout.
-        Pacing::Lockstep { timeout } => (timeout.as_secs_f64() / config.numerics.exchange_period_s)
-            .ceil()
-            .clamp(10.0, 60_000.0) as u32,
-        Pacing::RealTime { .. } => 10,
-    };
-    let mut steps_before = [0u32; 2];
-    for (i, node) in NODES.iter().enumerate() {
-        client.configure_strut(&mut transport, *node, &struts[i])?;
-        client.set(
-            &mut transport,
-            *node,
-            ParamId::SpringStiffnessNPerM,
-            ParamValue::Float(springs[i]),
-        )?;
-        client.set(
-            &mut transport,
-            *node,
-            ParamId::WatchdogPeriods,
-            ParamValue::Count(watchdog),
-        )?;
-        if let ParamValue::Count(n) = client.get(&mut transport, *node, ParamId::StepCount)? {
-            steps_before[i] = n;
-        }
-        client.resync(&mut transport, *node)?;
-    }
-    let link = BusLink::new(transport, NODES, struts, springs, pacing)?;
-    let started = std::time::Instant::now();
-    let (run, link) = run_half_car(config, args.scenario, link, args.duration)?;
-    let wall_time_s = started.elapsed().as_secs_f64();
-    let stats: ExchangeStats = link.stats().clone();
-    let mut transport = link.into_transport();
-    let mut node_steps = Vec::new();
-    for (i, node) in NODES.iter().enumerate() {
-        if let ParamValue::Count(n) = client.get(&mut transport, *node, ParamId::StepCount)? {
-            node_steps.push(n.wrapping_sub(steps_before[i]));
-        }
-    }
-    let report = BusReport {
-        interface: interface.to_string(),
-        mode,
-        exchanges: stats.exchanges,
-        motions_sent: stats.motions_sent,
-        forces_used: stats.forces_used,
-        late_held: stats.late,
-        stale_discarded: stats.stale_discarded,
-        corrupt: stats.corrupt,
-        deadline_misses: stats.deadline_misses,
-        live_parameter_acks: stats.live_acks,
-        latency_p50_us: stats.latency_percentile_us(50.0),
-        latency_p99_us: stats.latency_percentile_us(99.0),
-        latency_max_us: stats.latency_percentile_us(100.0),
-        wall_time_s,
-        exchanges_per_s: stats.exchanges as f64 / wall_time_s.max(1e-9),
-        node_steps,
-    };
-    Ok((run, report, transport))
 }
 
 fn write_loopback_log(
