@@ -101,7 +101,12 @@ pub fn run_on_bus<T: Transport>(
         client.configure_strut(&mut transport, *node, &struts[i])?;
         let spring = ParamValue::Float(springs[i]);
         client.set(&mut transport, *node, ParamId::SpringStiffnessNPerM, spring)?;
-        client.set(&mut transport, *node, ParamId::WatchdogPeriods, ParamValue::Count(watchdog))?;
+        client.set(
+            &mut transport,
+            *node,
+            ParamId::WatchdogPeriods,
+            ParamValue::Count(watchdog),
+        )?;
         if let ParamValue::Count(n) = client.get(&mut transport, *node, ParamId::StepCount)? {
             steps_before[i] = n;
         }

@@ -27,3 +27,4 @@ pub mod road;
 pub mod sim;
 pub mod simulate;
 pub mod transmissibility;
+pub mod tune;

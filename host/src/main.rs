@@ -23,6 +23,8 @@ enum Command {
     Simulate(commands::simulate::Args),
     /// Sweep the steady-state displacement transmissibility over frequency.
     Transmissibility(commands::transmissibility::Args),
+    /// Sweep the relief setting (tf or P12_0) over inputs and recommend one.
+    Tune(commands::tune::Args),
     /// Run the half-car closed loop against damper nodes on a CAN bus.
     Run(commands::run::Args),
     /// Set, read or watch a running damper node (live tuning).
@@ -42,6 +44,7 @@ fn main() -> ExitCode {
         Command::Run(args) => commands::run::run(&args),
         Command::Timing(args) => commands::timing::run(&args),
         Command::Node(args) => commands::node::run(&args),
+        Command::Tune(args) => commands::tune::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -7,6 +7,7 @@ pub mod run;
 pub mod simulate;
 pub mod timing;
 pub mod transmissibility;
+pub mod tune;
 
 use std::path::PathBuf;
 

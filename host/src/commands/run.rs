@@ -65,8 +65,6 @@ pub struct Args {
     model: ModelArgs,
 }
 
-
-
 /// Runs the closed loop and writes the same outputs as `simulate`, plus the traffic log.
 pub fn run(args: &Args) -> Result<(), CommandError> {
     let mut out = std::io::stdout().lock();
@@ -126,8 +124,15 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
         let mut bus = LoopbackBus::new(&NODES.map(NodeConfig::paper))?;
         bus.record_traffic();
         for &kind in &kinds {
-            let (run, report, returned) =
-                run_on_bus(&config, args.scenario, kind, args.duration, pacing, bus, "loopback")?;
+            let (run, report, returned) = run_on_bus(
+                &config,
+                args.scenario,
+                kind,
+                args.duration,
+                pacing,
+                bus,
+                "loopback",
+            )?;
             bus = returned;
             runs.push((kind, run, report));
         }
