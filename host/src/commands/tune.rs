@@ -225,10 +225,7 @@ fn evaluate_on_bus<T: Transport>(
     frequencies: &[f64],
     transport: &mut T,
     interface: &str,
-) -> SettingResult
-where
-    T: Transport,
-{
+) -> SettingResult {
     let config = setting.apply(config);
     let pacing = Pacing::Lockstep {
         timeout: Duration::from_secs(1),
