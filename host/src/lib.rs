@@ -15,6 +15,7 @@
 pub mod bus;
 pub mod closed_loop;
 pub mod comfort;
+pub mod dyno;
 pub mod iso8608;
 pub mod link;
 pub mod metrics;

@@ -23,6 +23,10 @@ enum Command {
     Simulate(commands::simulate::Args),
     /// Sweep the steady-state displacement transmissibility over frequency.
     Transmissibility(commands::transmissibility::Args),
+    /// Damper dynamometer: sinusoidal relative motion into one strut, force loops.
+    Dyno(commands::dyno::Args),
+    /// Turn a run directory into one self-contained HTML page.
+    Report(commands::report::Args),
     /// Sweep the relief setting (tf or P12_0) over inputs and recommend one.
     Tune(commands::tune::Args),
     /// Run the half-car closed loop against damper nodes on a CAN bus.
@@ -45,6 +49,8 @@ fn main() -> ExitCode {
         Command::Timing(args) => commands::timing::run(&args),
         Command::Node(args) => commands::node::run(&args),
         Command::Tune(args) => commands::tune::run(&args),
+        Command::Dyno(args) => commands::dyno::run(&args),
+        Command::Report(args) => commands::report::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

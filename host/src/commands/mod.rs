@@ -1,8 +1,10 @@
 //! The CLI's commands, one module each, and what they share.
 
+pub mod dyno;
 pub mod half_car_output;
 pub mod node;
 pub mod params;
+pub mod report;
 pub mod run;
 pub mod simulate;
 pub mod timing;

@@ -1,0 +1,256 @@
+//! `damper-host dyno`: a damper dynamometer, in-process or against a node on a bus.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use damper_firmware::node::NodeConfig;
+use damper_firmware::StrutConfig;
+use damper_host::bus::loopback::LoopbackBus;
+use damper_host::bus::nodes::ParamClient;
+use damper_host::bus::socket::SocketTransport;
+use damper_host::bus::{BusLink, Pacing, Transport};
+use damper_host::dyno::{drive, peaks, DynoPeak, DynoSample};
+use damper_host::link::{DamperLink, DirectLink};
+use damper_host::params::DamperKind;
+use damper_host::plot::{draw_panels, Panel, Series};
+use damper_host::report::{create_dir, write_json, WriteError};
+use damper_protocol::NodeId;
+use serde::Serialize;
+
+use super::{parse_positive, parse_tuning_factor, CommandError, DamperChoice, ModelArgs};
+
+/// Arguments of `dyno`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// `in-process` (the firmware core called directly), `loopback` (the node runtime through
+    /// the codec, test double) or a SocketCAN interface with the node on it.
+    #[arg(long, default_value = "in-process")]
+    bus: String,
+    /// Node id on the bus (0 = front, 1 = rear); also picks the axle spring for --tf.
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u8).range(0..=1))]
+    node: u8,
+    /// Displacement amplitude [m].
+    #[arg(long, default_value_t = 0.025, value_parser = parse_positive)]
+    amplitude: f64,
+    /// Frequencies [Hz], comma-separated.
+    #[arg(long, value_delimiter = ',', value_parser = parse_positive, default_value = "0.5,1,2,4,8")]
+    freq: Vec<f64>,
+    /// Recorded cycles per frequency (after one warm-up cycle).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    cycles: u32,
+    /// Damper(s).
+    #[arg(long, value_enum, default_value = "both")]
+    damper: DamperChoice,
+    /// Tuning factor of the sequential damper.
+    #[arg(long, value_parser = parse_tuning_factor)]
+    tf: Option<f64>,
+    /// Output directory for dyno.csv, dyno.png and metrics.json.
+    #[arg(long, value_name = "DIR", default_value = "out/dyno")]
+    out: PathBuf,
+    #[command(flatten)]
+    model: ModelArgs,
+}
+
+#[derive(Debug, Serialize)]
+struct DynoRun {
+    damper: DamperKind,
+    peaks: Vec<DynoPeak>,
+    #[serde(skip)]
+    samples: Vec<DynoSample>,
+}
+
+/// Runs the dyno.
+pub fn run(args: &Args) -> Result<(), CommandError> {
+    let mut out = std::io::stdout().lock();
+    let mut config = args.model.load()?;
+    if let Some(tf) = args.tf {
+        config.relief.tuning_factor = tf;
+    }
+    let node = NodeId::new(args.node).ok_or("node id out of range")?;
+    let spring = if node == NodeId::REAR {
+        config.half_car.rear_spring_n_per_m
+    } else {
+        config.half_car.front_spring_n_per_m
+    };
+    let period = config.numerics.exchange_period_s;
+    let mut runs = Vec::new();
+    for kind in args.damper.kinds() {
+        let strut = config.strut_config(kind, spring);
+        let samples = match args.bus.as_str() {
+            "in-process" => sweep(&mut DirectLink::new(&[strut], period)?, args, period)?,
+            "loopback" => {
+                let bus = LoopbackBus::new(&[NodeConfig::paper(node)])?;
+                on_bus(bus, node, strut, spring, args, period)?
+            }
+            interface => on_bus(
+                SocketTransport::open(interface, None)?,
+                node,
+                strut,
+                spring,
+                args,
+                period,
+            )?,
+        };
+        let peaks = args
+            .freq
+            .iter()
+            .filter_map(|f| {
+                peaks(
+                    &samples
+                        .iter()
+                        .copied()
+                        .filter(|s| s.frequency_hz == *f)
+                        .collect::<Vec<_>>(),
+                )
+            })
+            .collect();
+        runs.push(DynoRun {
+            damper: kind,
+            peaks,
+            samples,
+        });
+    }
+
+    writeln!(
+        out,
+        "dyno over {}, node {}, amplitude {} m",
+        args.bus, args.node, args.amplitude
+    )?;
+    writeln!(
+        out,
+        "{:<12} {:>10} {:>16} {:>14}",
+        "damper", "freq [Hz]", "peak |dZ| [m/s]", "peak |F| [N]"
+    )?;
+    for run in &runs {
+        for p in &run.peaks {
+            writeln!(
+                out,
+                "{:<12} {:>10.3} {:>16.4} {:>14.2}",
+                run.damper.name(),
+                p.frequency_hz,
+                p.peak_velocity_m_s,
+                p.peak_force_n
+            )?;
+        }
+    }
+    create_dir(&args.out)?;
+    let csv_path = args.out.join("dyno.csv");
+    write_csv(&csv_path, &runs)?;
+    writeln!(out, "wrote {}", csv_path.display())?;
+    let json = args.out.join("metrics.json");
+    write_json(&json, &runs)?;
+    writeln!(out, "wrote {}", json.display())?;
+    let png = args.out.join("dyno.png");
+    match draw_panels(&png, &panels(&runs), "see panel titles", false) {
+        Ok(()) => writeln!(out, "wrote {}", png.display())?,
+        Err(err) => eprintln!("warning: no plot: {err}"),
+    }
+    Ok(())
+}
+
+fn sweep<L: DamperLink<1>>(
+    link: &mut L,
+    args: &Args,
+    period: f64,
+) -> Result<Vec<DynoSample>, CommandError> {
+    let mut samples = Vec::new();
+    let mut step = 0;
+    for &f in &args.freq {
+        let (mut recorded, next) = drive(link, step, args.amplitude, f, args.cycles, period)?;
+        step = next;
+        samples.append(&mut recorded);
+    }
+    Ok(samples)
+}
+
+fn on_bus<T: Transport>(
+    mut transport: T,
+    node: NodeId,
+    strut: StrutConfig,
+    spring: f64,
+    args: &Args,
+    period: f64,
+) -> Result<Vec<DynoSample>, CommandError> {
+    let mut client = ParamClient::new(Duration::from_secs(1));
+    client.configure_strut(&mut transport, node, &strut)?;
+    client.resync(&mut transport, node)?;
+    let pacing = Pacing::Lockstep {
+        timeout: Duration::from_secs(1),
+    };
+    let mut link = BusLink::new(transport, [node], [strut], [spring as f32], pacing)?;
+    sweep(&mut link, args, period)
+}
+
+fn panels(runs: &[DynoRun]) -> Vec<Panel> {
+    let loops = |title: &str, x: fn(&DynoSample) -> f64| Panel {
+        title: title.to_string(),
+        y_label: "F_D [N]".into(),
+        series: runs
+            .iter()
+            .flat_map(|run| {
+                let mut freqs: Vec<f64> = run.samples.iter().map(|s| s.frequency_hz).collect();
+                freqs.dedup();
+                freqs.into_iter().map(move |f| Series {
+                    label: format!("{} {f} Hz", run.damper.name()),
+                    points: run
+                        .samples
+                        .iter()
+                        .filter(|s| s.frequency_hz == f)
+                        .map(|s| (x(s), s.force_n))
+                        .collect(),
+                })
+            })
+            .collect(),
+    };
+    vec![
+        loops("force against velocity dZ [m/s]", |s| {
+            s.relative_velocity_m_s
+        }),
+        loops("force against displacement Z [m]", |s| {
+            s.relative_displacement_m
+        }),
+        Panel {
+            title: "peak force against peak velocity [m/s]".into(),
+            y_label: "peak |F_D| [N]".into(),
+            series: runs
+                .iter()
+                .map(|run| Series {
+                    label: run.damper.name().to_string(),
+                    points: run
+                        .peaks
+                        .iter()
+                        .map(|p| (p.peak_velocity_m_s, p.peak_force_n))
+                        .collect(),
+                })
+                .collect(),
+        },
+    ]
+}
+
+fn write_csv(path: &std::path::Path, runs: &[DynoRun]) -> Result<(), WriteError> {
+    let mut csv = csv::Writer::from_path(path).map_err(|e| WriteError::at(path, e))?;
+    csv.write_record([
+        "damper",
+        "frequency_hz",
+        "time_s",
+        "relative_displacement_m",
+        "relative_velocity_m_s",
+        "force_n",
+    ])
+    .map_err(|e| WriteError::at(path, e))?;
+    for run in runs {
+        for s in &run.samples {
+            csv.write_record([
+                run.damper.name().to_string(),
+                format!("{}", s.frequency_hz),
+                format!("{:.6}", s.time_s),
+                format!("{:e}", s.relative_displacement_m),
+                format!("{:e}", s.relative_velocity_m_s),
+                format!("{:e}", s.force_n),
+            ])
+            .map_err(|e| WriteError::at(path, e))?;
+        }
+    }
+    csv.flush().map_err(|e| WriteError::at(path, e))
+}

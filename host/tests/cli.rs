@@ -1,0 +1,153 @@
+//! The command line as a user meets it: outputs of the bench tools, and one clear line with a
+//! non-zero exit for bad input.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn damper_host(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_damper-host"))
+        .args(args)
+        .output()
+        .expect("damper-host runs")
+}
+
+fn stdout(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stdout).into_owned()
+}
+
+fn assert_fails_with(args: &[&str], needle: &str) {
+    let output = damper_host(args);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success(), "{args:?} should fail");
+    assert!(
+        stderr.contains(needle),
+        "{args:?}: stderr {stderr:?} lacks {needle:?}"
+    );
+    assert!(!stderr.contains("panicked"), "{args:?} panicked: {stderr}");
+}
+
+#[test]
+fn tune_writes_its_table_files_and_a_recommendation() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let output = damper_host(&[
+        "tune",
+        "--tf",
+        "0.5,1,1.5",
+        "--inputs",
+        "half-round,sine-bump",
+        "--duration",
+        "2",
+        "--out",
+        out,
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let text = stdout(&output);
+    assert!(text.contains("recommended by WkRms: tf = "), "{text}");
+    for file in ["tune.csv", "metrics.json", "tune.png"] {
+        assert!(dir.path().join(file).exists(), "{file} missing");
+    }
+    let csv = std::fs::read_to_string(dir.path().join("tune.csv")).unwrap();
+    assert!(csv
+        .lines()
+        .any(|l| l.starts_with("sequential,1.5,") && l.contains("W_k RMS")));
+}
+
+#[test]
+fn dyno_shows_the_force_cap_of_the_sequential_damper() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = damper_host(&[
+        "dyno",
+        "--bus",
+        "loopback",
+        "--freq",
+        "1,8",
+        "--cycles",
+        "1",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("metrics.json")).unwrap())
+            .unwrap();
+    let peak =
+        |run: usize, point: usize| json[run]["peaks"][point]["peak_force_n"].as_f64().unwrap();
+    assert!(peak(0, 1) > 10_000.0, "constant orifice at 8 Hz");
+    assert!(
+        peak(1, 1) < 1240.0,
+        "sequential at 8 Hz is capped: {}",
+        peak(1, 1)
+    );
+}
+
+#[test]
+fn report_embeds_plots_and_metrics_in_one_page() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    assert!(
+        damper_host(&["run", "--bus", "loopback", "--duration", "1", "--out", out])
+            .status
+            .success()
+    );
+    assert!(damper_host(&["report", out]).status.success());
+    let html = std::fs::read_to_string(Path::new(out).join("report.html")).unwrap();
+    assert!(html.contains("data:image/png;base64,"));
+    assert!(html.contains("peak_heave_m"));
+    assert!(
+        html.contains("0x180"),
+        "traffic summary lists the Force frames"
+    );
+}
+
+#[test]
+fn bad_input_gets_one_line_and_a_non_zero_exit() {
+    assert_fails_with(
+        &["simulate", "--tf=-1"],
+        "tuning factor must be finite and > 0",
+    );
+    assert_fails_with(&["simulate", "--duration", "nan"], "must be finite and > 0");
+    assert_fails_with(
+        &["simulate", "--config", "/nonexistent/car.toml"],
+        "config /nonexistent/car.toml",
+    );
+    assert_fails_with(
+        &["run", "--bus", "nosuchcan0", "--duration", "0.1"],
+        "cannot open CAN interface nosuchcan0",
+    );
+    assert_fails_with(
+        &["run", "--bus", "loopback", "--rate", "2000"],
+        "--rate 2000: the frame set needs",
+    );
+    assert_fails_with(
+        &["timing", "--bitrate", "500000", "--rate", "1000"],
+        "need 108.",
+    );
+    assert_fails_with(
+        &["transmissibility", "--from", "10", "--to", "1"],
+        "--from (10) must be below --to (1)",
+    );
+    assert_fails_with(&["tune", "--inputs", "cobbles"], "unknown input 'cobbles'");
+}
+
+#[test]
+fn bad_config_values_name_file_key_and_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("car.toml");
+    std::fs::write(&path, "[half_car]\nsprung_mass_kg = -240\n").unwrap();
+    let path = path.to_str().unwrap();
+    assert_fails_with(
+        &["simulate", "--config", path],
+        "half_car.sprung_mass_kg must be finite and > 0, got -240",
+    );
+    std::fs::write(path, "[half_car\n").unwrap();
+    assert_fails_with(&["simulate", "--config", path], "car.toml");
+}
