@@ -88,7 +88,7 @@ mod tests {
     #[test]
     fn sequential_force_is_capped_where_constant_keeps_rising() {
         let freqs = [1.0, 8.0];
-        let mut peak_of = |config: StrutConfig| {
+        let peak_of = |config: StrutConfig| {
             let mut link = DirectLink::new(&[config], 1e-3).unwrap();
             let mut step = 0;
             freqs
