@@ -123,10 +123,8 @@ fn metrics_table(runs: &[serde_json::Value]) -> String {
     for run in runs {
         if let Some(m) = run.get("metrics").and_then(|m| m.as_object()) {
             for (k, v) in m {
-                if v.is_number() || v.is_null() {
-                    if !keys.contains(k) {
-                        keys.push(k.clone());
-                    }
+                if (v.is_number() || v.is_null()) && !keys.contains(k) {
+                    keys.push(k.clone());
                 }
             }
         }
