@@ -25,6 +25,8 @@ enum Command {
     Transmissibility(commands::transmissibility::Args),
     /// Damper dynamometer: sinusoidal relative motion into one strut, force loops.
     Dyno(commands::dyno::Args),
+    /// Measure the host-side performance figures (see bench/run for the whole set).
+    Bench(commands::bench::Args),
     /// Turn a run directory into one self-contained HTML page.
     Report(commands::report::Args),
     /// Sweep the relief setting (tf or P12_0) over inputs and recommend one.
@@ -51,6 +53,7 @@ fn main() -> ExitCode {
         Command::Tune(args) => commands::tune::run(&args),
         Command::Dyno(args) => commands::dyno::run(&args),
         Command::Report(args) => commands::report::run(&args),
+        Command::Bench(args) => commands::bench::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

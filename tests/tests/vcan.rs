@@ -351,3 +351,60 @@ fn closed_loop_through_emulated_sja1000_controllers_matches_loopback() {
         serde_json::json!([2000, 2000])
     );
 }
+
+/// Closed-loop rates for `bench/run`: lockstep throughput and real time at 1, 2 and 5 kHz
+/// over vcan0 (vcan has no bit timing: 2 and 5 kHz run past what a 1 Mbit/s bus carries).
+/// Prints one `BENCH {json}` line per run; asserts only that each run completed.
+#[cfg(feature = "vm-bench")]
+#[test]
+fn bench_closed_loop_rates() {
+    let _bus = lock();
+    require("vcan0");
+    let work = tempfile::tempdir().unwrap();
+    let cases: [(&str, &[&str]); 4] = [
+        ("lockstep", &["--lockstep", "--duration", "20"]),
+        (
+            "real-time 1 kHz",
+            &[
+                "--rate",
+                "1000",
+                "--duration",
+                "5",
+                "--max-held-steps",
+                "100000",
+            ],
+        ),
+        (
+            "real-time 2 kHz",
+            &[
+                "--rate",
+                "2000",
+                "--duration",
+                "5",
+                "--max-held-steps",
+                "100000",
+                "--ignore-budget",
+            ],
+        ),
+        (
+            "real-time 5 kHz",
+            &[
+                "--rate",
+                "5000",
+                "--duration",
+                "5",
+                "--max-held-steps",
+                "100000",
+                "--ignore-budget",
+            ],
+        ),
+    ];
+    for (i, (name, extra)) in cases.iter().enumerate() {
+        let dir = work.path().join(format!("case{i}"));
+        let mut args = vec!["--scenario", "ramp", "--damper", "sequential"];
+        args.extend_from_slice(extra);
+        closed_loop("vcan0", "vcan0", &dir, &args);
+        let stats = bus_stats(&dir, 0);
+        println!("BENCH {}", serde_json::json!({"case": name, "bus": stats}));
+    }
+}

@@ -1,5 +1,6 @@
 //! The CLI's commands, one module each, and what they share.
 
+pub mod bench;
 pub mod dyno;
 pub mod half_car_output;
 pub mod node;

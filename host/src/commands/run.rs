@@ -49,6 +49,10 @@ pub struct Args {
     /// Bus bitrate for the schedulability check [bit/s].
     #[arg(long, default_value_t = 1_000_000, value_parser = clap::value_parser!(u32).range(10_000..=1_000_000))]
     bitrate: u32,
+    /// Run even if the schedulability check fails (vcan has no bit timing, so benchmarks can
+    /// go past what a real bus carries); the budget is still printed.
+    #[arg(long)]
+    ignore_budget: bool,
     /// Lockstep: longest wait for a node's Force frame [ms].
     #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..=60_000))]
     timeout_ms: u64,
@@ -81,7 +85,7 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
         Some(rate) => {
             let budget = Budget::new(args.bitrate, rate, NODES.len() as u32);
             writeln!(out, "schedulability: {}", budget.report())?;
-            if !budget.fits() {
+            if !budget.fits() && !args.ignore_budget {
                 return Err(format!(
                     "--rate {rate}: the frame set needs {:.1} % of a {} bit/s bus; lower the rate \
                      (highest: {:.0} Hz) or raise --bitrate",

@@ -1,0 +1,217 @@
+//! `damper-host bench`: the host-side performance figures of the README, measured in one run
+//! and written as JSON (the `bench/run` script adds SciPy, the Cortex-M4 count and the VM).
+
+use std::hint::black_box;
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use damper_firmware::node::NodeConfig;
+use damper_firmware::Strut;
+use damper_host::bus::loopback::LoopbackBus;
+use damper_host::bus::{BusLink, Pacing};
+use damper_host::closed_loop::NODES;
+use damper_host::link::{DamperLink, StrutMotion};
+use damper_host::params::{Config, DamperKind};
+use damper_host::road::Scenario;
+use damper_host::simulate::simulate_half_car;
+use damper_host::transmissibility::{half_car_point, log_frequencies, SteadyState, SweepDamper};
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::CommandError;
+
+/// Arguments of `bench`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Repetitions of each timed run (the minimum is reported).
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    repeat: u32,
+    /// Output JSON file.
+    #[arg(long, default_value = "out/bench/host.json")]
+    out: PathBuf,
+}
+
+#[derive(Serialize)]
+struct RunFigure {
+    scenario: &'static str,
+    damper: &'static str,
+    wall_time_s: f64,
+    realtime_factor: f64,
+    peak_heave_m: f64,
+    peak_pitch_rad: f64,
+    peak_heave_accel_m_s2: f64,
+}
+
+#[derive(Serialize)]
+struct ScalingPoint {
+    parameter: f64,
+    wall_time_s: f64,
+}
+
+#[derive(Serialize)]
+struct HostBench {
+    half_car_5s: Vec<RunFigure>,
+    strut_evaluation_ns: f64,
+    loopback_exchange_ns: f64,
+    sweep_60_points_serial_s: f64,
+    sweep_60_points_parallel_s: f64,
+    parallel_threads: usize,
+    cost_vs_duration_s: Vec<ScalingPoint>,
+    cost_vs_substeps_per_exchange: Vec<ScalingPoint>,
+    cost_vs_sweep_points: Vec<ScalingPoint>,
+}
+
+fn min_time(repeat: u32, mut f: impl FnMut()) -> f64 {
+    (0..repeat)
+        .map(|_| {
+            let start = Instant::now();
+            f();
+            start.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn sweep(config: &Config, points: usize, threads: usize) -> Result<f64, CommandError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    let frequencies = log_frequencies(0.1, 10.0, points);
+    let settings = SteadyState::default();
+    let start = Instant::now();
+    pool.install(|| {
+        frequencies.par_iter().for_each(|&f| {
+            let _ = black_box(half_car_point(
+                config,
+                SweepDamper::Strut(DamperKind::Sequential),
+                f,
+                Default::default(),
+                &settings,
+            ));
+        })
+    });
+    Ok(start.elapsed().as_secs_f64())
+}
+
+/// Measures and writes the figures.
+pub fn run(args: &Args) -> Result<(), CommandError> {
+    let mut out = std::io::stdout().lock();
+    let config = Config::default();
+    let mut half_car_5s = Vec::new();
+    for scenario in Scenario::ALL {
+        for kind in [DamperKind::Constant, DamperKind::Sequential] {
+            let mut metrics = None;
+            let wall = min_time(args.repeat, || {
+                metrics = simulate_half_car(&config, scenario, kind, 5.0)
+                    .ok()
+                    .map(|r| r.metrics);
+            });
+            let m = metrics.ok_or("bench: a half-car run failed")?;
+            half_car_5s.push(RunFigure {
+                scenario: scenario.name(),
+                damper: kind.name(),
+                wall_time_s: wall,
+                realtime_factor: 5.0 / wall,
+                peak_heave_m: m.peak_heave_m,
+                peak_pitch_rad: m.peak_pitch_rad,
+                peak_heave_accel_m_s2: m.peak_heave_accel_m_s2,
+            });
+        }
+    }
+
+    let strut = Strut::new(&config.strut_config(DamperKind::Sequential, 19960.0))?;
+    let evaluations = 10_000_000u32;
+    let strut_wall = min_time(args.repeat, || {
+        let mut dz = 0.0f32;
+        for _ in 0..evaluations {
+            dz = if dz > 2.0 { -2.0 } else { dz + 0.001 };
+            black_box(strut.evaluate_ideal(black_box(0.01), black_box(dz)));
+        }
+    });
+
+    let bus = LoopbackBus::new(&NODES.map(NodeConfig::paper))?;
+    let pacing = Pacing::Lockstep {
+        timeout: Duration::from_millis(100),
+    };
+    let mut link = BusLink::new(
+        bus,
+        NODES,
+        config.half_car_struts(DamperKind::Sequential),
+        [19960.0, 17550.0],
+        pacing,
+    )?;
+    let exchanges = 200_000u64;
+    let start = Instant::now();
+    for step in 0..exchanges {
+        let v = (step as f64 * 0.01).sin();
+        let motion = StrutMotion {
+            relative_displacement_m: 0.01 * v,
+            relative_velocity_m_s: v,
+        };
+        black_box(link.exchange(step, &[motion; 2])?);
+    }
+    let loopback_ns = start.elapsed().as_secs_f64() / exchanges as f64 * 1e9;
+
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let serial = sweep(&config, 60, 1)?;
+    let parallel = sweep(&config, 60, threads)?;
+    let cost_vs_duration_s = [1.0, 2.0, 5.0, 10.0, 20.0]
+        .into_iter()
+        .map(|d| ScalingPoint {
+            parameter: d,
+            wall_time_s: min_time(args.repeat, || {
+                let _ = black_box(simulate_half_car(
+                    &config,
+                    Scenario::HalfRound,
+                    DamperKind::Sequential,
+                    d,
+                ));
+            }),
+        })
+        .collect();
+    let cost_vs_substeps_per_exchange = [2u32, 5, 10, 20, 40]
+        .into_iter()
+        .map(|n| {
+            let mut c = config;
+            c.numerics.substeps_per_exchange = n;
+            ScalingPoint {
+                parameter: f64::from(n),
+                wall_time_s: min_time(args.repeat, || {
+                    let _ = black_box(simulate_half_car(
+                        &c,
+                        Scenario::HalfRound,
+                        DamperKind::Sequential,
+                        5.0,
+                    ));
+                }),
+            }
+        })
+        .collect();
+    let cost_vs_sweep_points = [15usize, 30, 60]
+        .into_iter()
+        .map(|p| {
+            Ok(ScalingPoint {
+                parameter: p as f64,
+                wall_time_s: sweep(&config, p, threads)?,
+            })
+        })
+        .collect::<Result<_, CommandError>>()?;
+    let figures = HostBench {
+        half_car_5s,
+        strut_evaluation_ns: strut_wall / f64::from(evaluations) * 1e9,
+        loopback_exchange_ns: loopback_ns,
+        sweep_60_points_serial_s: serial,
+        sweep_60_points_parallel_s: parallel,
+        parallel_threads: threads,
+        cost_vs_duration_s,
+        cost_vs_substeps_per_exchange,
+        cost_vs_sweep_points,
+    };
+    if let Some(dir) = args.out.parent() {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| format!("bench: cannot create {}: {e}", dir.display()))?;
+    }
+    damper_host::report::write_json(&args.out, &figures)?;
+    writeln!(out, "wrote {}", args.out.display())?;
+    Ok(())
+}
