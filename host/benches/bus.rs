@@ -19,6 +19,7 @@ fn loopback_exchange(c: &mut Criterion) {
     let struts = Config::default().half_car_struts(DamperKind::Sequential);
     let pacing = Pacing::Lockstep {
         timeout: Duration::from_millis(100),
+        max_held_steps: 0,
     };
     let mut link = BusLink::new(bus, nodes, struts, [19960.0, 17550.0], pacing).expect("link");
     let mut step = 0u64;

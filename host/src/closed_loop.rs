@@ -13,7 +13,7 @@ use crate::bus::nodes::{ParamClient, ParamError};
 use crate::bus::{BusLink, Pacing, Transport};
 use crate::params::{Config, DamperKind};
 use crate::road::Scenario;
-use crate::simulate::{run_half_car, HalfCarRun};
+use crate::simulate::{run_half_car_partial, HalfCarRun};
 
 /// The two nodes of the half-car: front strut 0, rear strut 1.
 pub const NODES: [NodeId; 2] = [NodeId::FRONT, NodeId::REAR];
@@ -27,9 +27,6 @@ pub enum ClosedLoopError {
     /// The strut configuration is invalid.
     #[error("damper configuration rejected: {0}")]
     Damper(#[from] damper_firmware::ConfigError),
-    /// The run stopped early.
-    #[error(transparent)]
-    Simulation(#[from] crate::sim::SimError),
 }
 
 /// Bus statistics of one run.
@@ -67,9 +64,29 @@ pub struct BusReport {
     pub exchanges_per_s: f64,
     /// Steps each node took during the run (read back over the bus).
     pub node_steps: Vec<u32>,
+    /// Why the run stopped before its end (`null` if it ran to the end). Such a run is
+    /// *degraded* or aborted; its outputs hold what it recorded up to then.
+    pub stopped_early: Option<String>,
+    /// Whether any strut's previous force had to be held for a step.
+    pub degraded: bool,
+}
+
+/// A closed-loop run: what it recorded, its bus figures, the transport handed back, and why it
+/// stopped early if it did (its outputs are still worth writing).
+#[derive(Debug)]
+pub struct ClosedLoopRun<T> {
+    /// Trace and metrics.
+    pub run: HalfCarRun,
+    /// Bus figures.
+    pub report: BusReport,
+    /// The transport, for the next run.
+    pub transport: T,
+    /// Why the run stopped before its end.
+    pub error: Option<crate::sim::SimError>,
 }
 
 /// Configures the nodes for `kind`, runs the closed loop, reads back the nodes' step counts.
+/// Fails only if the nodes cannot be set up; a run that stops early is returned with its error.
 pub fn run_on_bus<T: Transport>(
     config: &Config,
     scenario: Scenario,
@@ -78,7 +95,7 @@ pub fn run_on_bus<T: Transport>(
     pacing: Pacing,
     mut transport: T,
     interface: &str,
-) -> Result<(HalfCarRun, BusReport, T), ClosedLoopError> {
+) -> Result<ClosedLoopRun<T>, ClosedLoopError> {
     let struts: [StrutConfig; 2] = config.half_car_struts(kind);
     let springs = [
         config.half_car.front_spring_n_per_m as f32,
@@ -86,7 +103,7 @@ pub fn run_on_bus<T: Transport>(
     ];
     let (watchdog, mode, ack_timeout) = match pacing {
         // In lockstep the host may pause (e.g. a slow VM); the watchdog covers the timeout.
-        Pacing::Lockstep { timeout } => (
+        Pacing::Lockstep { timeout, .. } => (
             (timeout.as_secs_f64() / config.numerics.exchange_period_s)
                 .ceil()
                 .clamp(10.0, 60_000.0) as u32,
@@ -114,13 +131,15 @@ pub fn run_on_bus<T: Transport>(
     }
     let link = BusLink::new(transport, NODES, struts, springs, pacing)?;
     let started = Instant::now();
-    let (run, link) = run_half_car(config, scenario, link, duration_s)?;
+    let partial = run_half_car_partial(config, scenario, link, duration_s);
+    let (run, link, error) = (partial.run, partial.link, partial.error);
     let wall_time_s = started.elapsed().as_secs_f64();
     let stats = link.stats().clone();
     let mut transport = link.into_transport();
     let mut node_steps = Vec::new();
     for (i, node) in NODES.iter().enumerate() {
-        if let ParamValue::Count(n) = client.get(&mut transport, *node, ParamId::StepCount)? {
+        // After a failed run a node may be gone: its step count is then left out.
+        if let Ok(ParamValue::Count(n)) = client.get(&mut transport, *node, ParamId::StepCount) {
             node_steps.push(n.wrapping_sub(steps_before[i]));
         }
     }
@@ -141,6 +160,13 @@ pub fn run_on_bus<T: Transport>(
         wall_time_s,
         exchanges_per_s: stats.exchanges as f64 / wall_time_s.max(1e-9),
         node_steps,
+        stopped_early: error.as_ref().map(ToString::to_string),
+        degraded: stats.late > 0,
     };
-    Ok((run, report, transport))
+    Ok(ClosedLoopRun {
+        run,
+        report,
+        transport,
+        error,
+    })
 }

@@ -43,6 +43,15 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // SIGINT/SIGTERM end a run at the next exchange; it still writes its CSV, metrics and
+    // candump log, then exits non-zero.
+    if ctrlc::set_handler(|| {
+        damper_host::simulate::INTERRUPTED.store(true, std::sync::atomic::Ordering::SeqCst)
+    })
+    .is_err()
+    {
+        eprintln!("warning: no SIGINT/SIGTERM handler: an interrupted run loses its outputs");
+    }
     let result = match cli.command {
         Command::Simulate(args) => commands::simulate::run(&args),
         Command::Transmissibility(args) => commands::transmissibility::run(&args),

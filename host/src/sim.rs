@@ -70,6 +70,12 @@ pub enum SimError {
         /// Z at that time [m].
         relative_displacement_m: f64,
     },
+    /// The run was interrupted (SIGINT/SIGTERM).
+    #[error("interrupted at t = {time_s:.4} s")]
+    Interrupted {
+        /// Time [s].
+        time_s: f64,
+    },
     /// The state stopped being finite: the integration is unstable.
     #[error("state not finite at t = {time_s:.4} s: the integration is unstable")]
     NotFinite {

@@ -1,5 +1,7 @@
 //! The half-car over one of the paper's road inputs: a run, its trace and its metrics.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use damper_firmware::ConfigError;
 use nalgebra::SVector;
 
@@ -42,6 +44,64 @@ pub fn half_car(config: &Config, scenario: Scenario) -> HalfCar {
     }
 }
 
+/// Set (e.g. by a SIGINT/SIGTERM handler) to end runs early; they stop at the next exchange
+/// with [`SimError::Interrupted`] and keep what they recorded.
+pub static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// A run that may have stopped early: what it recorded up to then, and why it stopped.
+#[derive(Debug)]
+pub struct PartialRun<L> {
+    /// Trace and metrics up to the stop.
+    pub run: HalfCarRun,
+    /// The damper link, handed back.
+    pub link: L,
+    /// Why the run stopped before its end, if it did.
+    pub error: Option<SimError>,
+}
+
+/// Runs the half-car from rest over `scenario` for `duration_s`, keeping what was recorded
+/// if the run stops early (link failure, bottoming out, [`INTERRUPTED`]).
+pub fn run_half_car_partial<L: DamperLink<2>>(
+    config: &Config,
+    scenario: Scenario,
+    link: L,
+    duration_s: f64,
+) -> PartialRun<L> {
+    let plant = half_car(config, scenario);
+    let mut observers = (
+        PeakTracker::<2>::default(),
+        Trace::new(HalfCar::STRUT_NAMES),
+    );
+    let mut sim = Simulator::new(&plant, link, SVector::zeros(), config.steps());
+    let last_step = (duration_s / config.numerics.exchange_period_s - 1e-9)
+        .ceil()
+        .max(0.0) as u64;
+    let mut error = None;
+    while sim.steps_taken() < last_step {
+        if INTERRUPTED.load(Ordering::SeqCst) {
+            error = Some(SimError::Interrupted {
+                time_s: sim.time_s(),
+            });
+            break;
+        }
+        if let Err(e) = sim.advance(&mut observers) {
+            error = Some(e);
+            break;
+        }
+    }
+    let (peaks, trace) = observers;
+    let metrics = peaks.metrics(
+        HalfCar::STRUT_NAMES,
+        trace.rows(),
+        plant.road.final_height_m(),
+    );
+    PartialRun {
+        run: HalfCarRun { trace, metrics },
+        link: sim.into_link(),
+        error,
+    }
+}
+
 /// Runs the half-car from rest over `scenario` for `duration_s` with the dampers behind `link`.
 pub fn run_half_car<L: DamperLink<2>>(
     config: &Config,
@@ -49,20 +109,11 @@ pub fn run_half_car<L: DamperLink<2>>(
     link: L,
     duration_s: f64,
 ) -> Result<(HalfCarRun, L), SimError> {
-    let plant = half_car(config, scenario);
-    let mut observers = (
-        PeakTracker::<2>::default(),
-        Trace::new(HalfCar::STRUT_NAMES),
-    );
-    let mut sim = Simulator::new(&plant, link, SVector::zeros(), config.steps());
-    sim.run_until(duration_s, &mut observers)?;
-    let (peaks, trace) = observers;
-    let metrics = peaks.metrics(
-        HalfCar::STRUT_NAMES,
-        trace.rows(),
-        plant.road.final_height_m(),
-    );
-    Ok((HalfCarRun { trace, metrics }, sim.into_link()))
+    let partial = run_half_car_partial(config, scenario, link, duration_s);
+    match partial.error {
+        Some(e) => Err(e),
+        None => Ok((partial.run, partial.link)),
+    }
 }
 
 /// Runs the half-car with both struts of `kind`, called in-process.

@@ -4,7 +4,8 @@
 //!
 //! Pacing:
 //! - lockstep: the next exchange starts only when every Force of this one has arrived; a
-//!   node silent for the timeout ends the run with an error naming it;
+//!   node silent for the timeout ends the run with an error naming it, unless
+//!   `max_held_steps` allows holding its previous force for that many steps in a row;
 //! - real time: exchange k starts at the absolute deadline t0 + k T (monotonic clock); a
 //!   Force not in by t0 + k T + 0.8 T is *late*: the host holds that strut's previous force
 //!   (linearised about its own point) for this step, counts it, and discards the frame when
@@ -30,6 +31,9 @@ pub enum Pacing {
     Lockstep {
         /// Longest wait for a node's Force frame.
         timeout: Duration,
+        /// Consecutive missing Force frames per strut replaced by the previous force before
+        /// the run is aborted (0: abort at the first).
+        max_held_steps: u32,
     },
     /// Absolute deadlines every `period`.
     RealTime {
@@ -238,7 +242,7 @@ impl<T: Transport, const S: usize> DamperLink<S> for BusLink<T, S> {
     ) -> Result<[StrutForce; S], LinkError> {
         let counter = AliveCounter::for_step(step);
         let answer_deadline = match self.pacing {
-            Pacing::Lockstep { timeout } => Instant::now() + timeout,
+            Pacing::Lockstep { timeout, .. } => Instant::now() + timeout,
             Pacing::RealTime { period, .. } => {
                 let started = *self.started.get_or_insert_with(Instant::now);
                 let start = started + period.mul_f64(step as f64);
@@ -296,25 +300,33 @@ impl<T: Transport, const S: usize> DamperLink<S> for BusLink<T, S> {
                     self.held_in_a_row[i] = 0;
                     force
                 }
-                (None, Pacing::Lockstep { timeout }) => {
-                    return Err(LinkError::Transport(format!(
-                        "node {}: no Force frame for exchange {step} within {} ms \
-                         ({} Force frames used so far, {} stale, {} corrupt)",
-                        self.nodes[i].value(),
-                        timeout.as_millis(),
-                        self.stats.forces_used,
-                        self.stats.stale_discarded,
-                        self.stats.corrupt
-                    )))
-                }
-                (None, Pacing::RealTime { max_held_steps, .. }) => {
+                (None, pacing) => {
+                    let (max_held, what) = match pacing {
+                        Pacing::Lockstep {
+                            timeout,
+                            max_held_steps,
+                        } => (
+                            max_held_steps,
+                            format!(
+                                "no Force frame for exchange {step} within {} ms",
+                                timeout.as_millis()
+                            ),
+                        ),
+                        Pacing::RealTime { max_held_steps, .. } => (
+                            max_held_steps,
+                            format!("Force frame for exchange {step} late"),
+                        ),
+                    };
                     self.stats.late += 1;
                     self.held_in_a_row[i] += 1;
-                    if self.held_in_a_row[i] > max_held_steps {
+                    if self.held_in_a_row[i] > max_held {
                         return Err(LinkError::Transport(format!(
-                            "node {}: {} consecutive late Force frames at exchange {step}",
+                            "node {}: {what} ({} in a row; {} Force frames used so far, {} stale, {} corrupt)",
                             self.nodes[i].value(),
-                            self.held_in_a_row[i]
+                            self.held_in_a_row[i],
+                            self.stats.forces_used,
+                            self.stats.stale_discarded,
+                            self.stats.corrupt
                         )));
                     }
                     self.last[i].unwrap_or_default()

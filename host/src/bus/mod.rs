@@ -4,6 +4,7 @@
 
 pub mod budget;
 pub mod candump;
+pub mod fault;
 pub mod frame;
 pub mod link;
 pub mod loopback;

@@ -132,6 +132,7 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
     let bus = LoopbackBus::new(&NODES.map(NodeConfig::paper))?;
     let pacing = Pacing::Lockstep {
         timeout: Duration::from_millis(100),
+        max_held_steps: 0,
     };
     let mut link = BusLink::new(
         bus,

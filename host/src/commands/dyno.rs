@@ -177,6 +177,7 @@ fn on_bus<T: Transport>(
     client.resync(&mut transport, node)?;
     let pacing = Pacing::Lockstep {
         timeout: Duration::from_secs(1),
+        max_held_steps: 0,
     };
     let mut link = BusLink::new(transport, [node], [strut], [spring as f32], pacing)?;
     sweep(&mut link, args, period)

@@ -12,7 +12,7 @@ use damper_host::bus::candump;
 use damper_host::bus::loopback::LoopbackBus;
 use damper_host::bus::socket::SocketTransport;
 use damper_host::bus::Pacing;
-use damper_host::closed_loop::{run_on_bus, BusReport, NODES};
+use damper_host::closed_loop::{run_on_bus, BusReport, ClosedLoopRun, NODES};
 use damper_host::params::DamperKind;
 use damper_host::road::Scenario;
 use damper_host::simulate::{HalfCarRun, DEFAULT_DURATION_S};
@@ -56,9 +56,11 @@ pub struct Args {
     /// Lockstep: longest wait for a node's Force frame [ms].
     #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u64).range(1..=60_000))]
     timeout_ms: u64,
-    /// Real time: consecutive late steps per strut held before the run is aborted.
-    #[arg(long, default_value_t = 50)]
-    max_held_steps: u32,
+    /// Consecutive steps per strut for which a missing Force frame is replaced by the
+    /// strut's previous force (the run is flagged degraded) before the run is aborted.
+    /// Default: 0 in lockstep (abort at the first missing frame), 50 in real time.
+    #[arg(long)]
+    max_held_steps: Option<u32>,
     /// Simulated duration [s].
     #[arg(long, default_value_t = DEFAULT_DURATION_S, value_parser = parse_positive)]
     duration: f64,
@@ -98,7 +100,7 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
             config.numerics.exchange_period_s = 1.0 / rate;
             Pacing::RealTime {
                 period: Duration::from_secs_f64(1.0 / rate),
-                max_held_steps: args.max_held_steps,
+                max_held_steps: args.max_held_steps.unwrap_or(50),
             }
         }
         None => {
@@ -111,6 +113,7 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
             )?;
             Pacing::Lockstep {
                 timeout: Duration::from_millis(args.timeout_ms),
+                max_held_steps: args.max_held_steps.unwrap_or(0),
             }
         }
     };
@@ -124,11 +127,12 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
         .map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
 
     let mut runs: Vec<(DamperKind, HalfCarRun, BusReport)> = Vec::new();
+    let mut stopped: Option<String> = None;
     if args.bus == LOOPBACK {
         let mut bus = LoopbackBus::new(&NODES.map(NodeConfig::paper))?;
         bus.record_traffic();
         for &kind in &kinds {
-            let (run, report, returned) = run_on_bus(
+            let result = run_on_bus(
                 &config,
                 args.scenario,
                 kind,
@@ -137,15 +141,18 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
                 bus,
                 "loopback",
             )?;
-            bus = returned;
-            runs.push((kind, run, report));
+            let failed = result.error.is_some();
+            bus = keep(kind, result, &mut runs, &mut stopped);
+            if failed {
+                break;
+            }
         }
         write_loopback_log(&args.out, &bus, config.numerics.exchange_period_s)?;
     } else {
         let log = args.out.join("traffic.log");
         let mut transport = SocketTransport::open(&args.bus, Some(&log))?;
         for &kind in &kinds {
-            let (run, report, returned) = run_on_bus(
+            let result = run_on_bus(
                 &config,
                 args.scenario,
                 kind,
@@ -154,17 +161,20 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
                 transport,
                 &args.bus,
             )?;
-            transport = returned;
-            runs.push((kind, run, report));
+            let failed = result.error.is_some();
+            transport = keep(kind, result, &mut runs, &mut stopped);
+            if failed {
+                break;
+            }
         }
+        // Closing joins the logger thread: the candump log is complete on disk.
         transport.close()?;
         writeln!(out, "wrote {}", log.display())?;
     }
-
     for (kind, _, bus) in &runs {
         writeln!(
             out,
-            "{} over {} ({}): {} exchanges in {:.2} s ({:.0}/s), {} late (held), {} stale discarded, \
+            "{} over {} ({}): {} exchanges in {:.2} s ({:.0}/s), {} late (held){}, {} stale discarded, \
              {} corrupt, {} deadline misses; latency p50 {} us, p99 {} us, max {} us; node steps {:?}",
             kind.name(),
             bus.interface,
@@ -173,6 +183,7 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
             bus.wall_time_s,
             bus.exchanges_per_s,
             bus.late_held,
+            if bus.degraded { ", DEGRADED" } else { "" },
             bus.stale_discarded,
             bus.corrupt,
             bus.deadline_misses,
@@ -204,6 +215,20 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
         &coupling,
         &labelled,
     )
+}
+
+/// Keeps a run's outputs and notes why it stopped early; hands back the transport.
+fn keep<T>(
+    kind: DamperKind,
+    result: ClosedLoopRun<T>,
+    runs: &mut Vec<(DamperKind, HalfCarRun, BusReport)>,
+    stopped: &mut Option<String>,
+) -> T {
+    if let Some(e) = &result.error {
+        *stopped = Some(format!("{} run stopped early: {e}", kind.name()));
+    }
+    runs.push((kind, result.run, result.report));
+    result.transport
 }
 
 fn show(value: Option<u32>) -> String {

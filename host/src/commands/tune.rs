@@ -229,6 +229,7 @@ fn evaluate_on_bus<T: Transport>(
     let config = setting.apply(config);
     let pacing = Pacing::Lockstep {
         timeout: Duration::from_secs(1),
+        max_held_steps: 0,
     };
     let mut inputs = Vec::new();
     for &input in &args.inputs {
@@ -244,7 +245,10 @@ fn evaluate_on_bus<T: Transport>(
                     borrowed,
                     interface,
                 ) {
-                    Ok((run, _, _)) => road_result(input, run.metrics),
+                    Ok(done) => match done.error {
+                        None => road_result(input, done.run.metrics),
+                        Some(e) => failed(input, e.to_string()),
+                    },
                     Err(e) => failed(input, e.to_string()),
                 }
             }
