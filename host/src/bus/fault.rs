@@ -65,6 +65,14 @@ pub struct InjectedFaults {
     pub foreign: u64,
     /// Bursts started.
     pub bursts: u64,
+    /// Protocol frames (foreign ones not counted) delivered host -> nodes.
+    pub delivered_to_nodes: u64,
+    /// Protocol frames delivered nodes -> host.
+    pub delivered_to_host: u64,
+    /// Frames with a flipped bit or a wrong length delivered host -> nodes (copies counted).
+    pub corrupted_to_nodes: u64,
+    /// Frames with a flipped bit or a wrong length delivered nodes -> host (copies counted).
+    pub corrupted_to_host: u64,
 }
 
 /// Ids a wrong-id fault picks from: every id of the protocol for nodes 0 and 1.
@@ -74,10 +82,13 @@ const PROTOCOL_IDS: [u16; 10] = [
 /// Id of injected foreign traffic (not one of the protocol's).
 pub const FOREIGN_ID: u16 = 0x050;
 
+/// A frame in flight and whether it was corrupted.
+type Tagged = (BusFrame, bool);
+
 #[derive(Debug)]
 struct Direction {
-    held: Option<BusFrame>,
-    delayed: VecDeque<BusFrame>,
+    held: Option<Tagged>,
+    delayed: VecDeque<Tagged>,
     burst_left: u32,
 }
 
@@ -137,6 +148,29 @@ impl<T: Transport> FaultInjector<T> {
 
     /// Applies the faults to one frame; returns the frames to deliver, in order.
     fn mangle(&mut self, frame: BusFrame, outgoing: bool) -> Vec<BusFrame> {
+        let tagged = self.mangle_tagged(frame, outgoing);
+        self.deliver(tagged, outgoing)
+    }
+
+    /// Counts what is delivered and strips the tags.
+    fn deliver(&mut self, frames: Vec<Tagged>, outgoing: bool) -> Vec<BusFrame> {
+        self.counts.frames_out += frames.len() as u64;
+        let corrupted = frames.iter().filter(|(_, c)| *c).count() as u64;
+        let protocol = frames
+            .iter()
+            .filter(|(f, _)| f.raw_id() != FOREIGN_ID)
+            .count() as u64;
+        if outgoing {
+            self.counts.corrupted_to_nodes += corrupted;
+            self.counts.delivered_to_nodes += protocol;
+        } else {
+            self.counts.corrupted_to_host += corrupted;
+            self.counts.delivered_to_host += protocol;
+        }
+        frames.into_iter().map(|(f, _)| f).collect()
+    }
+
+    fn mangle_tagged(&mut self, frame: BusFrame, outgoing: bool) -> Vec<Tagged> {
         self.counts.frames_in += 1;
         let mut out = Vec::with_capacity(2);
         {
@@ -168,17 +202,20 @@ impl<T: Transport> FaultInjector<T> {
             return out;
         }
         let mut frame = frame;
+        let mut corrupted = false;
         if self.chance(rates.bit_flip) && !frame.bytes().is_empty() {
             let mut bytes = frame.bytes().to_vec();
             let bit = self.below(bytes.len() as u64 * 8) as usize;
             bytes[bit / 8] ^= 1 << (bit % 8);
             frame = BusFrame::new_standard(frame.raw_id(), &bytes).unwrap_or(frame);
             self.counts.bit_flips += 1;
+            corrupted = true;
         }
         if self.chance(rates.wrong_length) && !frame.bytes().is_empty() {
             let len = self.below(frame.bytes().len() as u64) as usize;
             frame = BusFrame::new_standard(frame.raw_id(), &frame.bytes()[..len]).unwrap_or(frame);
             self.counts.wrong_length += 1;
+            corrupted = true;
         }
         if self.chance(rates.wrong_id) {
             let choices: Vec<u16> = PROTOCOL_IDS
@@ -197,7 +234,7 @@ impl<T: Transport> FaultInjector<T> {
             } else {
                 &mut self.incoming
             };
-            direction.delayed.push_back(frame);
+            direction.delayed.push_back((frame, corrupted));
             return out;
         }
         let duplicate = self.chance(rates.duplicate);
@@ -209,10 +246,10 @@ impl<T: Transport> FaultInjector<T> {
             &mut self.incoming
         };
         if reorder && direction.held.is_none() {
-            direction.held = Some(frame);
+            direction.held = Some((frame, corrupted));
             self.counts.reordered += 1;
         } else {
-            out.push(frame);
+            out.push((frame, corrupted));
             if let Some(held) = direction.held.take() {
                 out.push(held);
             }
@@ -229,11 +266,10 @@ impl<T: Transport> FaultInjector<T> {
                 *byte = self.rng.next_u64() as u8;
             }
             if let Some(f) = BusFrame::new_standard(FOREIGN_ID, &bytes) {
-                out.push(f);
+                out.push((f, false));
                 self.counts.foreign += 1;
             }
         }
-        self.counts.frames_out += out.len() as u64;
         out
     }
 
@@ -244,10 +280,20 @@ impl<T: Transport> FaultInjector<T> {
         } else {
             &mut self.incoming
         };
-        let mut frames: Vec<BusFrame> = direction.delayed.drain(..).collect();
+        let mut frames: Vec<Tagged> = direction.delayed.drain(..).collect();
         frames.extend(direction.held.take());
-        self.counts.frames_out += frames.len() as u64;
-        frames
+        self.deliver(frames, outgoing)
+    }
+
+    /// Frames on their way to the nodes, held back or delayed, not yet delivered.
+    pub fn in_flight_to_nodes(&self) -> u64 {
+        self.outgoing.delayed.len() as u64 + u64::from(self.outgoing.held.is_some())
+    }
+
+    /// Frames held back or delayed and not yet delivered.
+    pub fn in_flight(&self) -> u64 {
+        let count = |d: &Direction| d.delayed.len() as u64 + u64::from(d.held.is_some());
+        count(&self.outgoing) + count(&self.incoming) + self.ready.len() as u64
     }
 }
 

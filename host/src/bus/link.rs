@@ -64,19 +64,88 @@ pub struct ExchangeStats {
     pub corrupt: u64,
     /// Real-time exchanges that started after their deadline (the host itself was late).
     pub deadline_misses: u64,
-    /// Response latency of every used Force frame (send of Motion to arrival of Force) [us].
-    pub latencies_us: Vec<u32>,
+    /// Response latency of every used Force frame (send of Motion to arrival of Force).
+    pub latency: LatencyHistogram,
     /// Parameter acknowledges seen during the run (live tuning by another client).
     pub live_acks: u64,
+    /// Valid heartbeats received.
+    pub heartbeats: u64,
 }
 
 impl ExchangeStats {
-    /// p-th percentile of the latencies [us] (0 <= p <= 100), if any were measured.
+    /// p-th percentile of the latencies [us] (0 <= p <= 100), if any were measured; the
+    /// 100th is the exact maximum.
     pub fn latency_percentile_us(&self, p: f64) -> Option<u32> {
-        let mut sorted = self.latencies_us.clone();
-        sorted.sort_unstable();
-        let index = ((p / 100.0) * (sorted.len().max(1) - 1) as f64).round() as usize;
-        sorted.get(index).copied()
+        self.latency.percentile_us(p)
+    }
+}
+
+/// Width of a latency bucket [us].
+pub const LATENCY_BUCKET_US: u32 = 10;
+const LATENCY_BUCKETS: usize = 10_000;
+
+/// Latencies in fixed buckets of [`LATENCY_BUCKET_US`] up to 100 ms (the last bucket takes
+/// everything longer), so that memory stays flat however long a run is; the maximum is exact.
+#[derive(Clone, PartialEq)]
+pub struct LatencyHistogram {
+    buckets: Vec<u64>,
+    count: u64,
+    max_us: u32,
+}
+
+impl Default for LatencyHistogram {
+    fn default() -> Self {
+        Self {
+            buckets: vec![0; LATENCY_BUCKETS],
+            count: 0,
+            max_us: 0,
+        }
+    }
+}
+
+impl std::fmt::Debug for LatencyHistogram {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LatencyHistogram")
+            .field("count", &self.count)
+            .field("p50_us", &self.percentile_us(50.0))
+            .field("p99_us", &self.percentile_us(99.0))
+            .field("max_us", &self.max_us)
+            .finish()
+    }
+}
+
+impl LatencyHistogram {
+    /// Records one latency.
+    pub fn record(&mut self, latency: Duration) {
+        let us = latency.as_micros().min(u128::from(u32::MAX)) as u32;
+        let bucket = ((us / LATENCY_BUCKET_US) as usize).min(LATENCY_BUCKETS - 1);
+        self.buckets[bucket] += 1;
+        self.count += 1;
+        self.max_us = self.max_us.max(us);
+    }
+
+    /// Latencies recorded.
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+
+    /// p-th percentile [us] (upper edge of its bucket, at most the maximum), if any.
+    pub fn percentile_us(&self, p: f64) -> Option<u32> {
+        if self.count == 0 {
+            return None;
+        }
+        if p >= 100.0 {
+            return Some(self.max_us);
+        }
+        let rank = ((p / 100.0) * self.count as f64).ceil().max(1.0) as u64;
+        let mut seen = 0;
+        for (i, n) in self.buckets.iter().enumerate() {
+            seen += n;
+            if seen >= rank {
+                return Some(((i as u32 + 1) * LATENCY_BUCKET_US).min(self.max_us));
+            }
+        }
+        Some(self.max_us)
     }
 }
 
@@ -202,7 +271,10 @@ impl<T: Transport, const S: usize> BusLink<T, S> {
             }
             FrameId::Heartbeat(node) => {
                 match Heartbeat::parse(node, frame.bytes()) {
-                    Ok(beat) => self.heartbeats[index] = Some(beat),
+                    Ok(beat) => {
+                        self.heartbeats[index] = Some(beat);
+                        self.stats.heartbeats += 1;
+                    }
                     Err(_) => self.stats.corrupt += 1,
                 }
                 None
@@ -286,10 +358,9 @@ impl<T: Transport, const S: usize> DamperLink<S> for BusLink<T, S> {
                 continue;
             }
             answers[i] = Some(self.strut_force(i, &force, sent_velocity[i]));
-            let latency = received.at.saturating_duration_since(sent_at[i]);
             self.stats
-                .latencies_us
-                .push(latency.as_micros().min(u128::from(u32::MAX)) as u32);
+                .latency
+                .record(received.at.saturating_duration_since(sent_at[i]));
             self.stats.forces_used += 1;
         }
 

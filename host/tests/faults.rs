@@ -1,0 +1,176 @@
+//! Faults injected between the host and the nodes (loopback test double, in-process): the
+//! closed loop survives them, and every frame and every fault is accounted for exactly.
+
+use std::time::Duration;
+
+use damper_firmware::node::NodeConfig;
+use damper_host::bus::fault::{FaultInjector, FaultRates};
+use damper_host::bus::loopback::LoopbackBus;
+use damper_host::bus::nodes::ParamClient;
+use damper_host::bus::{BusLink, Pacing};
+use damper_host::closed_loop::NODES;
+use damper_host::metrics::PeakTracker;
+use damper_host::params::{Config, DamperKind};
+use damper_host::road::Scenario;
+use damper_host::sim::Simulator;
+use damper_host::simulate::half_car;
+use nalgebra::SVector;
+
+/// Resident set size of this process [pages].
+fn rss_pages() -> u64 {
+    std::fs::read_to_string("/proc/self/statm")
+        .ok()
+        .and_then(|s| s.split_whitespace().nth(1).and_then(|v| v.parse().ok()))
+        .unwrap_or(0)
+}
+
+const RATES: FaultRates = FaultRates {
+    drop: 1e-3,
+    duplicate: 1e-3,
+    delay: 5e-4,
+    reorder: 5e-4,
+    bit_flip: 1e-3,
+    wrong_length: 5e-4,
+    wrong_id: 0.0,
+    foreign: 1e-3,
+    burst: 1e-4,
+    burst_length: 3,
+};
+
+#[test]
+fn soak_with_faults_reconciles_every_frame() {
+    let exchanges: u64 = if cfg!(debug_assertions) {
+        50_000
+    } else {
+        1_000_000
+    };
+    let mut config = Config::default();
+    config.road.random_length_m = 2000.0;
+    let struts = config.half_car_struts(DamperKind::Sequential);
+    let mut bus = LoopbackBus::new(&NODES.map(NodeConfig::paper)).unwrap();
+    let mut client = ParamClient::new(Duration::from_millis(100));
+    for (node, strut) in NODES.iter().zip(&struts) {
+        client.configure_strut(&mut bus, *node, strut).unwrap();
+        client.resync(&mut bus, *node).unwrap();
+    }
+    let injector = FaultInjector::new(bus, RATES, 2026);
+    let pacing = Pacing::Lockstep {
+        timeout: Duration::from_millis(1),
+        max_held_steps: 20,
+    };
+    let link = BusLink::new(injector, NODES, struts, [19960.0, 17550.0], pacing).unwrap();
+    let plant = half_car(&config, Scenario::Random);
+    let mut sim = Simulator::new(&plant, link, SVector::zeros(), config.steps());
+    let mut peaks = PeakTracker::<2>::default();
+    let period = config.numerics.exchange_period_s;
+    sim.run_until(exchanges as f64 / 10.0 * period, &mut peaks)
+        .unwrap();
+    let warm = rss_pages();
+    sim.run_until(exchanges as f64 * period, &mut peaks)
+        .unwrap();
+    let end = rss_pages();
+
+    let link = sim.into_link();
+    let stats = link.stats().clone();
+    let injector = link.into_transport();
+    let faults = *injector.injected();
+    let nodes = injector.inner().nodes();
+    println!("{exchanges} exchanges; injected {faults:?}; host {stats:?}");
+
+    // Every step of every strut used a Force frame or held the previous force.
+    assert_eq!(stats.exchanges, exchanges);
+    assert_eq!(stats.motions_sent, 2 * exchanges);
+    assert_eq!(stats.forces_used + stats.late, 2 * exchanges);
+    assert!(
+        faults.dropped > 0 && faults.bit_flips > 0 && faults.bursts > 0,
+        "faults were injected"
+    );
+    // Host side: every protocol frame that reached the host was used, discarded as stale,
+    // rejected as corrupt, or was a heartbeat.
+    assert_eq!(
+        stats.forces_used + stats.stale_discarded + stats.corrupt + stats.heartbeats,
+        faults.delivered_to_host
+    );
+    // Every corruption on the way to the host was detected (CRC-8 catches every single-bit
+    // flip; a short frame fails its length check).
+    assert_eq!(stats.corrupt, faults.corrupted_to_host);
+    // Node side: every Motion that reached the nodes was answered, or dropped as corrupt,
+    // repeated or out of sequence; every corruption on the way was detected.
+    let sum = |f: fn(&damper_firmware::node::NodeCounters) -> u32| -> u64 {
+        nodes.iter().map(|n| u64::from(f(n.counters()))).sum()
+    };
+    let handled =
+        sum(|c| c.answered) + sum(|c| c.corrupt) + sum(|c| c.repeated) + sum(|c| c.wrong_sequence);
+    assert_eq!(handled, faults.delivered_to_nodes);
+    assert_eq!(sum(|c| c.corrupt), faults.corrupted_to_nodes);
+    // Memory stays flat: no per-exchange allocation that grows.
+    assert!(
+        end as f64 <= warm as f64 * 1.05,
+        "RSS grew from {warm} to {end} pages"
+    );
+}
+
+#[test]
+fn a_silent_node_is_held_then_the_run_aborts_with_its_name() {
+    let config = Config::default();
+    let struts = config.half_car_struts(DamperKind::Sequential);
+    let bus = LoopbackBus::new(&NODES.map(NodeConfig::paper)).unwrap();
+    // Every frame to and from the nodes lost after the first exchange: a burst without end.
+    let rates = FaultRates {
+        burst: 1.0,
+        burst_length: u32::MAX,
+        ..FaultRates::default()
+    };
+    let injector = FaultInjector::new(bus, rates, 1);
+    let pacing = Pacing::Lockstep {
+        timeout: Duration::from_millis(1),
+        max_held_steps: 5,
+    };
+    let link = BusLink::new(injector, NODES, struts, [19960.0, 17550.0], pacing).unwrap();
+    let partial =
+        damper_host::simulate::run_half_car_partial(&config, Scenario::HalfRound, link, 1.0);
+    let error = partial.error.expect("the run aborts").to_string();
+    assert!(
+        error.contains("node 0") && error.contains("6 in a row"),
+        "{error}"
+    );
+    assert_eq!(
+        partial.link.stats().late,
+        5 * 2 + 1,
+        "5 held steps per strut before the abort"
+    );
+    assert_eq!(
+        partial.run.trace.rows().len(),
+        5,
+        "what was recorded is kept"
+    );
+}
+
+#[test]
+fn same_seed_same_faults() {
+    let run = |seed| {
+        let bus = LoopbackBus::new(&NODES.map(NodeConfig::paper)).unwrap();
+        let config = Config::default();
+        let injector = FaultInjector::new(bus, RATES, seed);
+        let pacing = Pacing::Lockstep {
+            timeout: Duration::from_millis(1),
+            max_held_steps: 20,
+        };
+        let link = BusLink::new(
+            injector,
+            NODES,
+            config.half_car_struts(DamperKind::Sequential),
+            [19960.0, 17550.0],
+            pacing,
+        )
+        .unwrap();
+        let partial =
+            damper_host::simulate::run_half_car_partial(&config, Scenario::SineBump, link, 5.0);
+        (
+            *partial.link.into_transport().injected(),
+            partial.run.metrics.peak_heave_accel_m_s2,
+        )
+    };
+    assert_eq!(run(7), run(7));
+    assert_ne!(run(7).0, run(8).0);
+}
