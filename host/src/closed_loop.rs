@@ -52,6 +52,10 @@ pub struct BusReport {
     pub deadline_misses: u64,
     /// Parameter acknowledges from other clients seen during the run.
     pub live_parameter_acks: u64,
+    /// Valid heartbeats received during the run.
+    pub heartbeats: u64,
+    /// Motion frames the interface refused (e.g. while it was down).
+    pub send_errors: u64,
     /// Latency p50 [us].
     pub latency_p50_us: Option<u32>,
     /// Latency p99 [us].
@@ -154,6 +158,8 @@ pub fn run_on_bus<T: Transport>(
         corrupt: stats.corrupt,
         deadline_misses: stats.deadline_misses,
         live_parameter_acks: stats.live_acks,
+        heartbeats: stats.heartbeats,
+        send_errors: stats.send_errors,
         latency_p50_us: stats.latency_percentile_us(50.0),
         latency_p99_us: stats.latency_percentile_us(99.0),
         latency_max_us: stats.latency_percentile_us(100.0),

@@ -27,6 +27,8 @@ enum Command {
     Dyno(commands::dyno::Args),
     /// Measure the host-side performance figures (see bench/run for the whole set).
     Bench(commands::bench::Args),
+    /// Forward frames between two CAN interfaces, injecting faults (reproducibly, by seed).
+    Faultproxy(commands::faultproxy::Args),
     /// Turn a run directory into one self-contained HTML page.
     Report(commands::report::Args),
     /// Sweep the relief setting (tf or P12_0) over inputs and recommend one.
@@ -63,6 +65,7 @@ fn main() -> ExitCode {
         Command::Dyno(args) => commands::dyno::run(&args),
         Command::Report(args) => commands::report::run(&args),
         Command::Bench(args) => commands::bench::run(&args),
+        Command::Faultproxy(args) => commands::faultproxy::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -102,29 +102,26 @@ impl Direction {
     }
 }
 
-/// The fault injector around a transport.
+/// The faults of one link (both directions), drawn from a seeded stream: the engine behind
+/// [`FaultInjector`] (in-process) and `damper-host faultproxy` (between two interfaces).
 #[derive(Debug)]
-pub struct FaultInjector<T> {
-    inner: T,
+pub struct Mangler {
     rates: FaultRates,
     rng: ChaCha8Rng,
     counts: InjectedFaults,
     outgoing: Direction,
     incoming: Direction,
-    ready: VecDeque<BusFrame>,
 }
 
-impl<T: Transport> FaultInjector<T> {
-    /// Wraps `inner`; faults follow `rates`, drawn from a stream seeded with `seed`.
-    pub fn new(inner: T, rates: FaultRates, seed: u64) -> Self {
+impl Mangler {
+    /// Faults following `rates`, drawn from a stream seeded with `seed`.
+    pub fn new(rates: FaultRates, seed: u64) -> Self {
         Self {
-            inner,
             rates,
             rng: ChaCha8Rng::seed_from_u64(seed),
             counts: InjectedFaults::default(),
             outgoing: Direction::new(),
             incoming: Direction::new(),
-            ready: VecDeque::new(),
         }
     }
 
@@ -132,12 +129,6 @@ impl<T: Transport> FaultInjector<T> {
     pub fn injected(&self) -> &InjectedFaults {
         &self.counts
     }
-
-    /// The wrapped transport.
-    pub fn inner(&self) -> &T {
-        &self.inner
-    }
-
     fn chance(&mut self, p: f64) -> bool {
         p > 0.0 && ((self.rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64) < p
     }
@@ -146,8 +137,9 @@ impl<T: Transport> FaultInjector<T> {
         self.rng.next_u64() % n.max(1)
     }
 
-    /// Applies the faults to one frame; returns the frames to deliver, in order.
-    fn mangle(&mut self, frame: BusFrame, outgoing: bool) -> Vec<BusFrame> {
+    /// Applies the faults to one frame going toward the nodes (`outgoing`) or toward the
+    /// host; returns the frames to deliver now, in order.
+    pub fn mangle(&mut self, frame: BusFrame, outgoing: bool) -> Vec<BusFrame> {
         let tagged = self.mangle_tagged(frame, outgoing);
         self.deliver(tagged, outgoing)
     }
@@ -274,7 +266,7 @@ impl<T: Transport> FaultInjector<T> {
     }
 
     /// Delivers what was delayed or held back in a direction.
-    fn release(&mut self, outgoing: bool) -> Vec<BusFrame> {
+    pub fn release(&mut self, outgoing: bool) -> Vec<BusFrame> {
         let direction = if outgoing {
             &mut self.outgoing
         } else {
@@ -293,13 +285,52 @@ impl<T: Transport> FaultInjector<T> {
     /// Frames held back or delayed and not yet delivered.
     pub fn in_flight(&self) -> u64 {
         let count = |d: &Direction| d.delayed.len() as u64 + u64::from(d.held.is_some());
-        count(&self.outgoing) + count(&self.incoming) + self.ready.len() as u64
+        count(&self.outgoing) + count(&self.incoming)
+    }
+}
+
+/// The fault injector around a transport (see the module docs).
+#[derive(Debug)]
+pub struct FaultInjector<T> {
+    inner: T,
+    faults: Mangler,
+    ready: VecDeque<BusFrame>,
+}
+
+impl<T: Transport> FaultInjector<T> {
+    /// Wraps `inner`; faults follow `rates`, drawn from a stream seeded with `seed`.
+    pub fn new(inner: T, rates: FaultRates, seed: u64) -> Self {
+        Self {
+            inner,
+            faults: Mangler::new(rates, seed),
+            ready: VecDeque::new(),
+        }
+    }
+
+    /// What was injected so far.
+    pub fn injected(&self) -> &InjectedFaults {
+        self.faults.injected()
+    }
+
+    /// The wrapped transport.
+    pub fn inner(&self) -> &T {
+        &self.inner
+    }
+
+    /// Frames on their way to the nodes, held back or delayed, not yet delivered.
+    pub fn in_flight_to_nodes(&self) -> u64 {
+        self.faults.in_flight_to_nodes()
+    }
+
+    /// Frames held back or delayed and not yet delivered.
+    pub fn in_flight(&self) -> u64 {
+        self.faults.in_flight() + self.ready.len() as u64
     }
 }
 
 impl<T: Transport> Transport for FaultInjector<T> {
     fn send(&mut self, frame: &BusFrame) -> Result<(), LinkError> {
-        for f in self.mangle(*frame, true) {
+        for f in self.faults.mangle(*frame, true) {
             self.inner.send(&f)?;
         }
         Ok(())
@@ -315,17 +346,17 @@ impl<T: Transport> Transport for FaultInjector<T> {
             }
             match self.inner.receive_until(deadline)? {
                 Some(received) => {
-                    let frames = self.mangle(received.frame, false);
+                    let frames = self.faults.mangle(received.frame, false);
                     self.ready.extend(frames);
                 }
                 None => {
                     // The wait ended: what was delayed or held back now arrives, late; and
                     // outgoing frames held back are sent.
-                    let late_out = self.release(true);
+                    let late_out = self.faults.release(true);
                     for f in late_out {
                         self.inner.send(&f)?;
                     }
-                    let late_in = self.release(false);
+                    let late_in = self.faults.release(false);
                     if late_in.is_empty() {
                         return Ok(None);
                     }

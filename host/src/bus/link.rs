@@ -70,6 +70,9 @@ pub struct ExchangeStats {
     pub live_acks: u64,
     /// Valid heartbeats received.
     pub heartbeats: u64,
+    /// Motion frames the transport refused (e.g. the interface was down); the step then
+    /// counts as late for that strut if holding is allowed, else the run stops.
+    pub send_errors: u64,
 }
 
 impl ExchangeStats {
@@ -341,8 +344,16 @@ impl<T: Transport, const S: usize> DamperLink<S> for BusLink<T, S> {
             let frame = BusFrame::new_standard(FrameId::Motion(self.nodes[i]).raw(), &bytes)
                 .ok_or_else(|| LinkError::Transport("Motion frame does not fit".into()))?;
             sent_at[i] = Instant::now();
-            self.transport.send(&frame)?;
-            self.stats.motions_sent += 1;
+            let max_held = match self.pacing {
+                Pacing::Lockstep { max_held_steps, .. } | Pacing::RealTime { max_held_steps, .. } => {
+                    max_held_steps
+                }
+            };
+            match self.transport.send(&frame) {
+                Ok(()) => self.stats.motions_sent += 1,
+                Err(_) if max_held > 0 => self.stats.send_errors += 1,
+                Err(e) => return Err(e),
+            }
         }
 
         let mut answers: [Option<StrutForce>; S] = [None; S];

@@ -17,6 +17,9 @@ use socketcan::{CanDataFrame, CanFrame, CanSocket, EmbeddedFrame, Socket};
 use super::{candump, BusFrame, Received, Transport};
 use crate::link::LinkError;
 
+/// errno of a send or receive on an interface that is down.
+const ENETDOWN: i32 = 100;
+
 /// How often the receiver thread looks at its stop flag.
 const RECEIVE_POLL: Duration = Duration::from_millis(50);
 
@@ -128,6 +131,8 @@ fn receive_loop(
             Err(e)
                 if e.kind() == std::io::ErrorKind::WouldBlock
                     || e.kind() == std::io::ErrorKind::TimedOut => {}
+            // The interface went down (ENETDOWN): keep listening, it may come back up.
+            Err(e) if e.raw_os_error() == Some(ENETDOWN) => std::thread::sleep(RECEIVE_POLL / 10),
             Err(e) => {
                 let _ = errors.send(format!("receive: {e}"));
                 return;
@@ -154,19 +159,29 @@ fn write_log(
     }
 }
 
-fn to_bus_frame(frame: &CanDataFrame) -> Option<BusFrame> {
+/// The host's view of a SocketCAN data frame (11-bit ids only).
+pub fn to_bus_frame(frame: &CanDataFrame) -> Option<BusFrame> {
     match frame.id() {
         embedded_can::Id::Standard(id) => BusFrame::new_standard(id.as_raw(), frame.data()),
         embedded_can::Id::Extended(_) => None,
     }
 }
 
+/// A SocketCAN data frame of the host's frame.
+pub fn to_can_frame(frame: &BusFrame) -> Result<CanDataFrame, LinkError> {
+    let id = embedded_can::StandardId::new(frame.raw_id())
+        .ok_or_else(|| LinkError::Transport("id out of range".into()))?;
+    CanDataFrame::new(id, frame.bytes()).ok_or_else(|| LinkError::Transport("frame too long".into()))
+}
+
+/// Opens a SocketCAN interface with a clear error if it is missing.
+pub fn open_interface(interface: &str) -> Result<CanSocket, LinkError> {
+    open(interface)
+}
+
 impl Transport for SocketTransport {
     fn send(&mut self, frame: &BusFrame) -> Result<(), LinkError> {
-        let id = embedded_can::StandardId::new(frame.raw_id())
-            .ok_or_else(|| LinkError::Transport("id out of range".into()))?;
-        let data = CanDataFrame::new(id, frame.bytes())
-            .ok_or_else(|| LinkError::Transport("frame too long".into()))?;
+        let data = to_can_frame(frame)?;
         self.tx
             .write_frame_insist(&data)
             .map_err(|e| LinkError::Transport(format!("{}: send: {e}", self.interface)))

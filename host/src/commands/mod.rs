@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod dyno;
+pub mod faultproxy;
 pub mod half_car_output;
 pub mod node;
 pub mod params;
