@@ -411,3 +411,28 @@ fn poll_drains_the_receive_queue() {
     assert_eq!(node.poll().unwrap(), 5);
     assert_eq!(node.counters().answered, 5);
 }
+
+#[test]
+fn motion_flagged_invalid_is_stepped_as_missing_and_answered_with_fault() {
+    let mut node = node();
+    node.handle_frame(&motion(0, 0.3, 0.0)).unwrap();
+    let (bytes, _) = Motion::new(AliveCounter::for_step(1), f32::NAN, 0.0).emit(NodeId::FRONT);
+    let force = answered(
+        node.handle_frame(&frame(FrameId::Motion(NodeId::FRONT), bytes))
+            .unwrap(),
+    );
+    assert!(
+        force.fault,
+        "the answer says the force rests on a held sample"
+    );
+    assert!(force.force_n.is_finite());
+    assert_eq!(node.counters().invalid_samples, 1);
+}
+
+#[test]
+fn saturated_motion_is_used_as_clamped() {
+    let mut node = node();
+    let force = answered(node.handle_frame(&motion(0, 500.0, 0.0)).unwrap());
+    let cap = node.core().strut().force_cap_n();
+    assert!((force.force_n - force.gas_force_n - cap).abs() < 0.05);
+}

@@ -115,6 +115,7 @@ fn bad_input_gets_one_line_and_a_non_zero_exit() {
         "tuning factor must be finite and > 0",
     );
     assert_fails_with(&["simulate", "--duration", "nan"], "must be finite and > 0");
+    assert_fails_with(&["simulate", "--duration", "1e9"], "at most 3600 s");
     assert_fails_with(
         &["simulate", "--config", "/nonexistent/car.toml"],
         "config /nonexistent/car.toml",
@@ -150,4 +151,54 @@ fn bad_config_values_name_file_key_and_reason() {
     );
     std::fs::write(path, "[half_car\n").unwrap();
     assert_fails_with(&["simulate", "--config", path], "car.toml");
+}
+
+#[test]
+fn sigterm_ends_a_run_with_its_outputs_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_damper-host"))
+        .args([
+            "run",
+            "--bus",
+            "loopback",
+            "--damper",
+            "sequential",
+            "--scenario",
+            "random",
+            "--duration",
+            "3600",
+            "--out",
+        ])
+        .arg(dir.path())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let killed = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let output = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        !output.status.success(),
+        "an interrupted run exits non-zero"
+    );
+    assert!(stderr.contains("interrupted at t ="), "{stderr}");
+    for file in ["random-sequential.csv", "metrics.json", "traffic.log"] {
+        let path = dir.path().join(file);
+        assert!(
+            path.metadata().map(|m| m.len() > 0).unwrap_or(false),
+            "{file} missing or empty"
+        );
+    }
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("metrics.json")).unwrap())
+            .unwrap();
+    assert!(json["runs"][0]["bus"]["stopped_early"]
+        .as_str()
+        .unwrap()
+        .contains("interrupted"));
 }

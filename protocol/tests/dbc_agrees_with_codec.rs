@@ -211,6 +211,17 @@ proptest! {
     }
 
     #[test]
+    fn dbc_decoding_takes_any_payload(index in 0usize..10, payload in any::<[u8; 8]>()) {
+        let dbc = dbc();
+        let id = match dbc.messages()[index].message_id() {
+            MessageId::Standard(id) => *id,
+            MessageId::Extended(_) => unreachable!("the DBC has 11-bit ids only"),
+        };
+        let values = decode(&dbc, id, &payload);
+        prop_assert!(values.contains_key("CRC") && values.contains_key("Counter"));
+    }
+
+    #[test]
     fn heartbeat_signals_agree(n in 0u8..2, counter in 0u8..15, state in 0u8..3, c in any::<[u8; 6]>()) {
         let dbc = dbc();
         let heartbeat = Heartbeat {

@@ -415,8 +415,19 @@ fn counter(summary: &str, node: u8, name: &str) -> u64 {
         .find(|l| l.starts_with(&format!("damper-node {node}:")))
         .unwrap_or_else(|| panic!("no summary of node {node} in {summary:?}"));
     let words: Vec<&str> = line.split_whitespace().collect();
-    let at = words.iter().position(|w| *w == name).unwrap_or_else(|| panic!("no {name} in {line}"));
+    let at = words
+        .iter()
+        .position(|w| *w == name)
+        .unwrap_or_else(|| panic!("no {name} in {line}"));
     words[at + 1].parse().unwrap()
+}
+
+/// Exchanges of the VM soak: 100,000 in CI; `DAMPER_SOAK_EXCHANGES=1000000` for the long one.
+fn soak_exchanges() -> u64 {
+    std::env::var("DAMPER_SOAK_EXCHANGES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(100_000)
 }
 
 #[test]
@@ -429,24 +440,65 @@ fn soak_100k_exchanges_through_the_fault_proxy_reconciles() {
     let front = NodeProcess::start(0, "vcan1");
     let rear = NodeProcess::start(1, "vcan1");
     let proxy = std::process::Command::new(system_tests::bin("damper-host"))
-        .args(["faultproxy", "--host-side", "vcan0", "--node-side", "vcan1", "--seed", "7",
-               "--drop", "0.001", "--duplicate", "0.001", "--delay", "0.0005", "--reorder", "0.0005",
-               "--bit-flip", "0.001", "--wrong-length", "0.0005", "--foreign", "0.001",
-               "--burst", "0.0001", "--burst-length", "3"])
+        .args([
+            "faultproxy",
+            "--host-side",
+            "vcan0",
+            "--node-side",
+            "vcan1",
+            "--seed",
+            "7",
+            "--drop",
+            "0.001",
+            "--duplicate",
+            "0.001",
+            "--delay",
+            "0.0005",
+            "--reorder",
+            "0.0005",
+            "--bit-flip",
+            "0.001",
+            "--wrong-length",
+            "0.0005",
+            "--foreign",
+            "0.001",
+            "--burst",
+            "0.0001",
+            "--burst-length",
+            "3",
+        ])
         .stdout(std::process::Stdio::piped())
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_millis(300));
     let started = std::time::Instant::now();
-    let output = host(&["run", "--bus", "vcan0", "--lockstep", "--timeout-ms", "5", "--max-held-steps", "50",
-                        "--scenario", "ramp", "--damper", "sequential", "--duration", "100",
-                        "--out", dir.to_str().unwrap()]);
+    let output = host(&[
+        "run",
+        "--bus",
+        "vcan0",
+        "--lockstep",
+        "--timeout-ms",
+        "5",
+        "--max-held-steps",
+        "50",
+        "--scenario",
+        "ramp",
+        "--damper",
+        "sequential",
+        "--duration",
+        &(soak_exchanges() as f64 / 1000.0).to_string(),
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
     let host_wall_s = started.elapsed().as_secs_f64();
     println!("{}", String::from_utf8_lossy(&output.stdout));
-    let _ = Command::new("kill").args(["-TERM", &proxy.id().to_string()]).status();
+    let _ = Command::new("kill")
+        .args(["-TERM", &proxy.id().to_string()])
+        .status();
     let proxy_out = proxy.wait_with_output().unwrap();
     let proxy_summary: serde_json::Value =
-        serde_json::from_str(String::from_utf8_lossy(&proxy_out.stdout).trim()).expect("proxy summary");
+        serde_json::from_str(String::from_utf8_lossy(&proxy_out.stdout).trim())
+            .expect("proxy summary");
     std::thread::sleep(Duration::from_millis(200));
     let nodes = format!("{}\n{}", front.stop(), rear.stop());
     println!("proxy: {proxy_summary}\n{nodes}");
@@ -455,10 +507,19 @@ fn soak_100k_exchanges_through_the_fault_proxy_reconciles() {
     let faults = &proxy_summary["injected"];
     let n = |v: &serde_json::Value| v.as_u64().unwrap();
     let exchanges = n(&stats["exchanges"]);
-    assert_eq!(exchanges, 100_000);
-    assert_eq!(n(&stats["motions_sent"]) + n(&stats["send_errors"]), 2 * exchanges);
-    assert_eq!(n(&stats["forces_used"]) + n(&stats["late_held"]), 2 * exchanges);
-    assert!(n(&faults["dropped"]) > 0 && n(&faults["bit_flips"]) > 0, "faults were injected");
+    assert_eq!(exchanges, soak_exchanges());
+    assert_eq!(
+        n(&stats["motions_sent"]) + n(&stats["send_errors"]),
+        2 * exchanges
+    );
+    assert_eq!(
+        n(&stats["forces_used"]) + n(&stats["late_held"]),
+        2 * exchanges
+    );
+    assert!(
+        n(&faults["dropped"]) > 0 && n(&faults["bit_flips"]) > 0,
+        "faults were injected"
+    );
     // Nodes: every Motion the proxy delivered was answered or dropped as corrupt, repeated or
     // out of sequence, and every corruption was caught.
     let sum = |name| counter(&nodes, 0, name) + counter(&nodes, 1, name);
@@ -469,15 +530,22 @@ fn soak_100k_exchanges_through_the_fault_proxy_reconciles() {
     // Outside the run's exchanges (process start, node set-up, read-back) the host does not
     // count frames: at most the nodes' heartbeats of that time (10 Hz each) and the last
     // exchange's delayed frames.
-    let counted = n(&stats["forces_used"]) + n(&stats["stale_discarded"]) + n(&stats["corrupt"]) + n(&stats["heartbeats"]);
+    let counted = n(&stats["forces_used"])
+        + n(&stats["stale_discarded"])
+        + n(&stats["corrupt"])
+        + n(&stats["heartbeats"]);
     let delivered = n(&faults["delivered_to_host"]);
     let outside_s = host_wall_s - stats["wall_time_s"].as_f64().unwrap() + 0.3;
     let allowance = (2.0 * 10.0 * outside_s).ceil() as u64 + 4;
-    assert!(counted <= delivered && delivered - counted <= allowance,
-            "host counted {counted} of {delivered} (allowance {allowance} outside the run)");
+    assert!(
+        counted <= delivered && delivered - counted <= allowance,
+        "host counted {counted} of {delivered} (allowance {allowance} outside the run)"
+    );
     let (corrupt, injected) = (n(&stats["corrupt"]), n(&faults["corrupted_to_host"]));
-    assert!(corrupt <= injected && injected - corrupt <= allowance / 50 + 2,
-            "host caught {corrupt} of {injected} corruptions");
+    assert!(
+        corrupt <= injected && injected - corrupt <= allowance / 50 + 2,
+        "host caught {corrupt} of {injected} corruptions"
+    );
 }
 
 #[test]
@@ -488,13 +556,35 @@ fn bus_going_down_and_up_degrades_the_run_but_it_completes() {
     let dir = work.path().join("down");
     let flap = std::thread::spawn(|| {
         std::thread::sleep(Duration::from_millis(2500));
-        let down = Command::new("ip").args(["link", "set", "vcan0", "down"]).status().unwrap();
+        let down = Command::new("ip")
+            .args(["link", "set", "vcan0", "down"])
+            .status()
+            .unwrap();
         std::thread::sleep(Duration::from_millis(300));
-        let up = Command::new("ip").args(["link", "set", "vcan0", "up"]).status().unwrap();
+        let up = Command::new("ip")
+            .args(["link", "set", "vcan0", "up"])
+            .status()
+            .unwrap();
         assert!(down.success() && up.success());
     });
-    let report = closed_loop("vcan0", "vcan0", &dir, &["--lockstep", "--timeout-ms", "5", "--max-held-steps", "100000",
-                                                      "--scenario", "ramp", "--damper", "sequential", "--duration", "8"]);
+    let report = closed_loop(
+        "vcan0",
+        "vcan0",
+        &dir,
+        &[
+            "--lockstep",
+            "--timeout-ms",
+            "5",
+            "--max-held-steps",
+            "100000",
+            "--scenario",
+            "ramp",
+            "--damper",
+            "sequential",
+            "--duration",
+            "8",
+        ],
+    );
     flap.join().unwrap();
     println!("{report}");
     let stats = bus_stats(&dir, 0);

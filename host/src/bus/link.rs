@@ -345,9 +345,8 @@ impl<T: Transport, const S: usize> DamperLink<S> for BusLink<T, S> {
                 .ok_or_else(|| LinkError::Transport("Motion frame does not fit".into()))?;
             sent_at[i] = Instant::now();
             let max_held = match self.pacing {
-                Pacing::Lockstep { max_held_steps, .. } | Pacing::RealTime { max_held_steps, .. } => {
-                    max_held_steps
-                }
+                Pacing::Lockstep { max_held_steps, .. }
+                | Pacing::RealTime { max_held_steps, .. } => max_held_steps,
             };
             match self.transport.send(&frame) {
                 Ok(()) => self.stats.motions_sent += 1,

@@ -171,7 +171,8 @@ pub fn to_bus_frame(frame: &CanDataFrame) -> Option<BusFrame> {
 pub fn to_can_frame(frame: &BusFrame) -> Result<CanDataFrame, LinkError> {
     let id = embedded_can::StandardId::new(frame.raw_id())
         .ok_or_else(|| LinkError::Transport("id out of range".into()))?;
-    CanDataFrame::new(id, frame.bytes()).ok_or_else(|| LinkError::Transport("frame too long".into()))
+    CanDataFrame::new(id, frame.bytes())
+        .ok_or_else(|| LinkError::Transport("frame too long".into()))
 }
 
 /// Opens a SocketCAN interface with a clear error if it is missing.

@@ -65,7 +65,9 @@ pub struct Args {
 }
 
 fn parse_probability(text: &str) -> Result<f64, String> {
-    let p: f64 = text.parse().map_err(|_| format!("'{text}' is not a number"))?;
+    let p: f64 = text
+        .parse()
+        .map_err(|_| format!("'{text}' is not a number"))?;
     if (0.0..=1.0).contains(&p) {
         Ok(p)
     } else {
@@ -106,22 +108,30 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
     }
     let mangler = Arc::new(Mutex::new(Mangler::new(rates, args.seed)));
     let passed = Arc::new(std::sync::atomic::AtomicU64::new(0));
-    let deadline = args.duration.map(|d| Instant::now() + Duration::from_secs_f64(d));
-    eprintln!("faultproxy: {} <-> {}, seed {}", args.host_side, args.node_side, args.seed);
+    let deadline = args
+        .duration
+        .map(|d| Instant::now() + Duration::from_secs_f64(d));
+    eprintln!(
+        "faultproxy: {} <-> {}, seed {}",
+        args.host_side, args.node_side, args.seed
+    );
     let forward = |from: Arc<CanSocket>, to: Arc<CanSocket>, toward_nodes: bool| {
         let mangler = Arc::clone(&mangler);
         let passed = Arc::clone(&passed);
         std::thread::spawn(move || -> Result<(), String> {
             let send = |frame: &BusFrame| -> Result<(), String> {
                 let data = to_can_frame(frame).map_err(|e| e.to_string())?;
-                to.write_frame_insist(&data).map_err(|e| format!("forward: {e}"))
+                to.write_frame_insist(&data)
+                    .map_err(|e| format!("forward: {e}"))
             };
-            while !INTERRUPTED.load(Ordering::SeqCst) && deadline.is_none_or(|d| Instant::now() < d) {
+            while !INTERRUPTED.load(Ordering::SeqCst) && deadline.is_none_or(|d| Instant::now() < d)
+            {
                 let out = match from.read_frame() {
                     Ok(CanFrame::Data(data)) => match to_bus_frame(&data) {
-                        Some(frame) if is_cyclic(&frame) => {
-                            mangler.lock().map_err(|_| "poisoned")?.mangle(frame, toward_nodes)
-                        }
+                        Some(frame) if is_cyclic(&frame) => mangler
+                            .lock()
+                            .map_err(|_| "poisoned")?
+                            .mangle(frame, toward_nodes),
                         Some(frame) => {
                             passed.fetch_add(1, Ordering::SeqCst);
                             vec![frame]
@@ -129,8 +139,16 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
                         None => Vec::new(),
                     },
                     Ok(_) => Vec::new(),
-                    Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {
-                        mangler.lock().map_err(|_| "poisoned")?.release(toward_nodes)
+                    Err(e)
+                        if matches!(
+                            e.kind(),
+                            std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                        ) =>
+                    {
+                        mangler
+                            .lock()
+                            .map_err(|_| "poisoned")?
+                            .release(toward_nodes)
                     }
                     Err(e) => return Err(format!("read: {e}")),
                 };
@@ -152,7 +170,11 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
             passed_unchanged: passed.load(Ordering::SeqCst),
         }
     };
-    writeln!(std::io::stdout().lock(), "{}", serde_json::to_string(&summary)?)?;
+    writeln!(
+        std::io::stdout().lock(),
+        "{}",
+        serde_json::to_string(&summary)?
+    )?;
     for result in results {
         match result {
             Ok(Ok(())) => {}

@@ -73,6 +73,22 @@ pub fn parse_tuning_factor(text: &str) -> Result<f64, String> {
     }
 }
 
+/// Longest simulated duration a traced run accepts [s]: the trace keeps one row per
+/// exchange (about 200 bytes at 1 kHz), so an hour is about 0.7 GB.
+pub const MAX_DURATION_S: f64 = 3600.0;
+
+/// Parses a simulated duration: finite, > 0 and at most [`MAX_DURATION_S`].
+pub fn parse_duration(text: &str) -> Result<f64, String> {
+    let value = parse_positive(text)?;
+    if value <= MAX_DURATION_S {
+        Ok(value)
+    } else {
+        Err(format!(
+            "at most {MAX_DURATION_S} s (the run keeps its whole time series), got {value}"
+        ))
+    }
+}
+
 /// Parses a finite, strictly positive number.
 pub fn parse_positive(text: &str) -> Result<f64, String> {
     let value: f64 = text

@@ -19,7 +19,9 @@ use damper_host::simulate::{HalfCarRun, DEFAULT_DURATION_S};
 use damper_protocol::NodeId;
 
 use super::half_car_output::{report, LabelledRun};
-use super::{parse_positive, parse_tuning_factor, CommandError, DamperChoice, ModelArgs};
+use super::{
+    parse_duration, parse_positive, parse_tuning_factor, CommandError, DamperChoice, ModelArgs,
+};
 
 /// The `--bus` value that selects the in-process loopback test double.
 pub const LOOPBACK: &str = "loopback";
@@ -62,7 +64,7 @@ pub struct Args {
     #[arg(long)]
     max_held_steps: Option<u32>,
     /// Simulated duration [s].
-    #[arg(long, default_value_t = DEFAULT_DURATION_S, value_parser = parse_positive)]
+    #[arg(long, default_value_t = DEFAULT_DURATION_S, value_parser = parse_duration)]
     duration: f64,
     /// Output directory for CSV, PNG, metrics.json and the candump log.
     #[arg(long, value_name = "DIR", default_value = "out/run")]
@@ -214,7 +216,12 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
         args.duration,
         &coupling,
         &labelled,
-    )
+    )?;
+    match stopped {
+        // The outputs above hold what was recorded; the exit status says the run failed.
+        Some(reason) => Err(format!("{reason} (outputs written to {})", args.out.display()).into()),
+        None => Ok(()),
+    }
 }
 
 /// Keeps a run's outputs and notes why it stopped early; hands back the transport.

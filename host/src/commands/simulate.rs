@@ -6,7 +6,7 @@ use damper_host::road::Scenario;
 use damper_host::simulate::{simulate_half_car, HalfCarRun, DEFAULT_DURATION_S};
 
 use super::half_car_output::{report, LabelledRun};
-use super::{parse_positive, parse_tuning_factor, CommandError, DamperChoice, ModelArgs};
+use super::{parse_duration, parse_tuning_factor, CommandError, DamperChoice, ModelArgs};
 
 /// Arguments of `simulate`.
 #[derive(Debug, clap::Args)]
@@ -21,7 +21,7 @@ pub struct Args {
     #[arg(long, value_parser = parse_tuning_factor)]
     tf: Option<f64>,
     /// Simulated duration [s].
-    #[arg(long, default_value_t = DEFAULT_DURATION_S, value_parser = parse_positive)]
+    #[arg(long, default_value_t = DEFAULT_DURATION_S, value_parser = parse_duration)]
     duration: f64,
     /// Output directory for CSV, PNG and metrics.json.
     #[arg(long, value_name = "DIR", default_value = "out/simulate")]
