@@ -156,7 +156,7 @@ fn bad_config_values_name_file_key_and_reason() {
 #[test]
 fn sigterm_ends_a_run_with_its_outputs_written() {
     let dir = tempfile::tempdir().unwrap();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_damper-host"))
+    let child = Command::new(env!("CARGO_BIN_EXE_damper-host"))
         .args([
             "run",
             "--bus",
