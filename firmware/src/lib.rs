@@ -14,6 +14,8 @@
 //! - [`core`]: the fixed-step integrator that a node runs once per exchange period.
 //! - [`node`]: the node runtime: Motion frames in, Force frames out through `embedded_can`,
 //!   the valve actuator through `embedded_hal` PWM, watchdog, failsafe, parameters, heartbeat.
+//! - [`recording`]: a valve actuator and a status pin that only remember their state, for
+//!   nodes without hardware.
 //!
 //! Nothing here allocates or panics: every fallible operation returns a `Result`, and the
 //! strut reports bottoming-out as a status instead of producing a NaN.
@@ -23,6 +25,7 @@ pub mod config;
 pub mod core;
 pub mod geometry;
 pub mod node;
+pub mod recording;
 #[cfg(feature = "selftest")]
 pub mod selftest;
 pub mod strut;

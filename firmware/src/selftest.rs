@@ -4,8 +4,6 @@
 //!
 //! Built with the `selftest` feature; no allocation, no std.
 
-use core::convert::Infallible;
-
 use damper_protocol::frame::force::Force;
 use damper_protocol::frame::motion::Motion;
 use damper_protocol::frame::param::{Command, ParamId, ParamRequest, ParamValue};
@@ -16,6 +14,7 @@ use crate::config::{StrutConfig, ValveDynamics};
 use crate::core::{DamperCore, MotionSample};
 use crate::geometry::DamperGeometry;
 use crate::node::{Node, NodeConfig};
+use crate::recording::{RecordingPin, RecordingValve};
 use crate::strut::Strut;
 use crate::tuning::ReliefTuning;
 use damper_protocol::frame::heartbeat::NodeState;
@@ -268,54 +267,16 @@ impl embedded_can::nb::Can for TestBus {
     }
 }
 
-/// A mock valve actuator: remembers its duty cycle.
-#[derive(Debug, Default)]
-pub struct TestValve {
-    /// Duty cycle out of 1000.
-    pub duty: u16,
-}
-
-impl embedded_hal::pwm::ErrorType for TestValve {
-    type Error = Infallible;
-}
-
-impl embedded_hal::pwm::SetDutyCycle for TestValve {
-    fn max_duty_cycle(&self) -> u16 {
-        1000
-    }
-    fn set_duty_cycle(&mut self, duty: u16) -> Result<(), Infallible> {
-        self.duty = duty;
-        Ok(())
-    }
-}
-
-/// A mock status pin.
-#[derive(Debug, Default)]
-pub struct TestPin;
-
-impl embedded_hal::digital::ErrorType for TestPin {
-    type Error = Infallible;
-}
-
-impl embedded_hal::digital::OutputPin for TestPin {
-    fn set_low(&mut self) -> Result<(), Infallible> {
-        Ok(())
-    }
-    fn set_high(&mut self) -> Result<(), Infallible> {
-        Ok(())
-    }
-}
-
 /// The node the frame checks (and the cycle benchmark of `firmware/qemu`) run.
-pub type TestNode = Node<TestBus, TestValve, TestPin>;
+pub type TestNode = Node<TestBus, RecordingValve, RecordingPin>;
 
 /// A front node on mock peripherals, started.
 pub fn test_node() -> Option<TestNode> {
     let mut node = Node::new(
         NodeConfig::paper(NodeId::FRONT),
         TestBus::default(),
-        TestValve::default(),
-        TestPin,
+        RecordingValve::default(),
+        RecordingPin::default(),
     )
     .ok()?;
     node.start().ok()?;

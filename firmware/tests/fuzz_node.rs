@@ -9,9 +9,8 @@
     clippy::indexing_slicing
 )]
 
-use std::convert::Infallible;
-
 use damper_firmware::node::{Node, NodeConfig};
+use damper_firmware::recording::{RecordingPin, RecordingValve};
 use damper_protocol::e2e::{protect, AliveCounter};
 use damper_protocol::frame::param::ParamAck;
 use damper_protocol::NodeId;
@@ -69,36 +68,14 @@ impl embedded_can::nb::Can for Bus {
     }
 }
 
-#[derive(Debug)]
-struct Valve;
-impl embedded_hal::pwm::ErrorType for Valve {
-    type Error = Infallible;
-}
-impl embedded_hal::pwm::SetDutyCycle for Valve {
-    fn max_duty_cycle(&self) -> u16 {
-        1000
-    }
-    fn set_duty_cycle(&mut self, _: u16) -> Result<(), Infallible> {
-        Ok(())
-    }
-}
-
-#[derive(Debug)]
-struct Pin;
-impl embedded_hal::digital::ErrorType for Pin {
-    type Error = Infallible;
-}
-impl embedded_hal::digital::OutputPin for Pin {
-    fn set_low(&mut self) -> Result<(), Infallible> {
-        Ok(())
-    }
-    fn set_high(&mut self) -> Result<(), Infallible> {
-        Ok(())
-    }
-}
-
-fn node() -> Node<Bus, Valve, Pin> {
-    let mut node = Node::new(NodeConfig::paper(NodeId::FRONT), Bus::default(), Valve, Pin).unwrap();
+fn node() -> Node<Bus, RecordingValve, RecordingPin> {
+    let mut node = Node::new(
+        NodeConfig::paper(NodeId::FRONT),
+        Bus::default(),
+        RecordingValve::default(),
+        RecordingPin::default(),
+    )
+    .unwrap();
     node.start().unwrap();
     node
 }

@@ -8,9 +8,9 @@
 )]
 
 use std::collections::VecDeque;
-use std::convert::Infallible;
 
 use damper_firmware::node::{DropReason, FrameOutcome, Node, NodeConfig, FAILSAFE_VALVE_OPENING};
+use damper_firmware::recording::{RecordingPin, RecordingValve};
 use damper_firmware::Strut;
 use damper_protocol::frame::force::Force;
 use damper_protocol::frame::heartbeat::{Heartbeat, NodeState};
@@ -72,53 +72,14 @@ impl embedded_can::nb::Can for MockBus {
     }
 }
 
-#[derive(Debug, Default)]
-struct MockPwm {
-    duty: u16,
-}
-
-impl embedded_hal::pwm::ErrorType for MockPwm {
-    type Error = Infallible;
-}
-
-impl embedded_hal::pwm::SetDutyCycle for MockPwm {
-    fn max_duty_cycle(&self) -> u16 {
-        1000
-    }
-    fn set_duty_cycle(&mut self, duty: u16) -> Result<(), Infallible> {
-        self.duty = duty;
-        Ok(())
-    }
-}
-
-#[derive(Debug, Default)]
-struct MockPin {
-    high: bool,
-}
-
-impl embedded_hal::digital::ErrorType for MockPin {
-    type Error = Infallible;
-}
-
-impl embedded_hal::digital::OutputPin for MockPin {
-    fn set_low(&mut self) -> Result<(), Infallible> {
-        self.high = false;
-        Ok(())
-    }
-    fn set_high(&mut self) -> Result<(), Infallible> {
-        self.high = true;
-        Ok(())
-    }
-}
-
-type TestNode = Node<MockBus, MockPwm, MockPin>;
+type TestNode = Node<MockBus, RecordingValve, RecordingPin>;
 
 fn node() -> TestNode {
     let mut node = Node::new(
         NodeConfig::paper(NodeId::FRONT),
         MockBus::default(),
-        MockPwm::default(),
-        MockPin::default(),
+        RecordingValve::default(),
+        RecordingPin::default(),
     )
     .unwrap();
     node.start().unwrap();

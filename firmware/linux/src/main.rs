@@ -6,7 +6,6 @@
 //! monotonic-clock period timer, so frames are answered as they arrive and the watchdog and
 //! heartbeat run on time. SIGINT/SIGTERM end it cleanly with a summary line of its counters.
 
-use std::convert::Infallible;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -14,6 +13,7 @@ use std::time::{Duration, Instant};
 
 use clap::Parser;
 use damper_firmware::node::{Node, NodeConfig};
+use damper_firmware::recording::{RecordingPin, RecordingValve};
 use damper_firmware::DamperMode;
 use damper_protocol::NodeId;
 use socketcan::{CanSocket, Socket};
@@ -34,43 +34,6 @@ struct Args {
     /// Start as a constant-orifice damper instead of sequential.
     #[arg(long)]
     constant: bool,
-}
-
-/// A simulated valve actuator: remembers its duty cycle.
-#[derive(Debug, Default)]
-struct SimulatedValve {
-    duty: u16,
-}
-
-impl embedded_hal::pwm::ErrorType for SimulatedValve {
-    type Error = Infallible;
-}
-
-impl embedded_hal::pwm::SetDutyCycle for SimulatedValve {
-    fn max_duty_cycle(&self) -> u16 {
-        1000
-    }
-    fn set_duty_cycle(&mut self, duty: u16) -> Result<(), Infallible> {
-        self.duty = duty;
-        Ok(())
-    }
-}
-
-/// A simulated status pin.
-#[derive(Debug, Default)]
-struct SimulatedPin;
-
-impl embedded_hal::digital::ErrorType for SimulatedPin {
-    type Error = Infallible;
-}
-
-impl embedded_hal::digital::OutputPin for SimulatedPin {
-    fn set_low(&mut self) -> Result<(), Infallible> {
-        Ok(())
-    }
-    fn set_high(&mut self) -> Result<(), Infallible> {
-        Ok(())
-    }
 }
 
 fn main() -> ExitCode {
@@ -102,8 +65,13 @@ fn run(args: &Args) -> Result<(), String> {
     let flag = Arc::clone(&stop);
     ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
         .map_err(|e| format!("cannot install the signal handler: {e}"))?;
-    let mut node = Node::new(config, socket, SimulatedValve::default(), SimulatedPin)
-        .map_err(|e| format!("node configuration: {e}"))?;
+    let mut node = Node::new(
+        config,
+        socket,
+        RecordingValve::default(),
+        RecordingPin::default(),
+    )
+    .map_err(|e| format!("node configuration: {e}"))?;
     node.start().map_err(|e| format!("start: {e:?}"))?;
     eprintln!("damper-node {}: listening on {}", args.node, args.bus);
 

@@ -6,10 +6,10 @@
 //! and is not SocketCAN.
 
 use std::collections::VecDeque;
-use std::convert::Infallible;
 use std::time::Instant;
 
 use damper_firmware::node::{Node, NodeConfig};
+use damper_firmware::recording::{RecordingPin, RecordingValve};
 use damper_protocol::FrameId;
 
 use super::{BusFrame, Received, Transport};
@@ -32,56 +32,6 @@ impl embedded_can::nb::Can for LoopbackPort {
 
     fn receive(&mut self) -> nb::Result<BusFrame, Self::Error> {
         Err(nb::Error::WouldBlock)
-    }
-}
-
-/// A valve actuator that only remembers its duty cycle.
-#[derive(Debug, Default, Clone, Copy)]
-pub struct RecordingValve {
-    /// Last duty cycle, out of [`RecordingValve::MAX_DUTY`].
-    pub duty: u16,
-}
-
-impl RecordingValve {
-    /// Full-scale duty cycle.
-    pub const MAX_DUTY: u16 = 1000;
-}
-
-impl embedded_hal::pwm::ErrorType for RecordingValve {
-    type Error = Infallible;
-}
-
-impl embedded_hal::pwm::SetDutyCycle for RecordingValve {
-    fn max_duty_cycle(&self) -> u16 {
-        Self::MAX_DUTY
-    }
-
-    fn set_duty_cycle(&mut self, duty: u16) -> Result<(), Infallible> {
-        self.duty = duty;
-        Ok(())
-    }
-}
-
-/// A status pin that only remembers its level.
-#[derive(Debug, Default, Clone, Copy)]
-pub struct RecordingPin {
-    /// Whether the pin is high.
-    pub high: bool,
-}
-
-impl embedded_hal::digital::ErrorType for RecordingPin {
-    type Error = Infallible;
-}
-
-impl embedded_hal::digital::OutputPin for RecordingPin {
-    fn set_low(&mut self) -> Result<(), Infallible> {
-        self.high = false;
-        Ok(())
-    }
-
-    fn set_high(&mut self) -> Result<(), Infallible> {
-        self.high = true;
-        Ok(())
     }
 }
 
