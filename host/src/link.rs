@@ -85,11 +85,6 @@ impl<const S: usize> DirectLink<S> {
         }
         Ok(Self { cores })
     }
-
-    /// The cores, e.g. to read their step counts.
-    pub fn cores(&self) -> &[DamperCore; S] {
-        &self.cores
-    }
 }
 
 impl<const S: usize> DamperLink<S> for DirectLink<S> {

@@ -150,11 +150,6 @@ where
         &self.state
     }
 
-    /// The damper link (to read its counters after a run).
-    pub fn link(&self) -> &L {
-        &self.link
-    }
-
     /// Ends the run and hands back the damper link.
     pub fn into_link(self) -> L {
         self.link

@@ -277,11 +277,6 @@ impl Mangler {
         self.deliver(frames, outgoing)
     }
 
-    /// Frames on their way to the nodes, held back or delayed, not yet delivered.
-    pub fn in_flight_to_nodes(&self) -> u64 {
-        self.outgoing.delayed.len() as u64 + u64::from(self.outgoing.held.is_some())
-    }
-
     /// Frames held back or delayed and not yet delivered.
     pub fn in_flight(&self) -> u64 {
         let count = |d: &Direction| d.delayed.len() as u64 + u64::from(d.held.is_some());
@@ -315,11 +310,6 @@ impl<T: Transport> FaultInjector<T> {
     /// The wrapped transport.
     pub fn inner(&self) -> &T {
         &self.inner
-    }
-
-    /// Frames on their way to the nodes, held back or delayed, not yet delivered.
-    pub fn in_flight_to_nodes(&self) -> u64 {
-        self.faults.in_flight_to_nodes()
     }
 
     /// Frames held back or delayed and not yet delivered.

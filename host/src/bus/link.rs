@@ -127,11 +127,6 @@ impl LatencyHistogram {
         self.max_us = self.max_us.max(us);
     }
 
-    /// Latencies recorded.
-    pub fn count(&self) -> u64 {
-        self.count
-    }
-
     /// p-th percentile [us] (upper edge of its bucket, at most the maximum), if any.
     pub fn percentile_us(&self, p: f64) -> Option<u32> {
         if self.count == 0 {
@@ -163,7 +158,6 @@ pub struct BusLink<T, const S: usize> {
     started: Option<Instant>,
     last: [Option<StrutForce>; S],
     held_in_a_row: [u32; S],
-    heartbeats: [Option<Heartbeat>; S],
     stats: ExchangeStats,
 }
 
@@ -191,7 +185,6 @@ impl<T: Transport, const S: usize> BusLink<T, S> {
             started: None,
             last: [None; S],
             held_in_a_row: [0; S],
-            heartbeats: [None; S],
             stats: ExchangeStats::default(),
         })
     }
@@ -199,16 +192,6 @@ impl<T: Transport, const S: usize> BusLink<T, S> {
     /// Counts and timings so far.
     pub fn stats(&self) -> &ExchangeStats {
         &self.stats
-    }
-
-    /// The latest heartbeat of each node, if one was seen.
-    pub fn heartbeats(&self) -> &[Option<Heartbeat>; S] {
-        &self.heartbeats
-    }
-
-    /// The transport (e.g. to talk to the nodes after the run).
-    pub fn transport_mut(&mut self) -> &mut T {
-        &mut self.transport
     }
 
     /// Ends the link, handing back the transport.
@@ -274,10 +257,7 @@ impl<T: Transport, const S: usize> BusLink<T, S> {
             }
             FrameId::Heartbeat(node) => {
                 match Heartbeat::parse(node, frame.bytes()) {
-                    Ok(beat) => {
-                        self.heartbeats[index] = Some(beat);
-                        self.stats.heartbeats += 1;
-                    }
+                    Ok(_) => self.stats.heartbeats += 1,
                     Err(_) => self.stats.corrupt += 1,
                 }
                 None
