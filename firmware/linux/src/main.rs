@@ -76,6 +76,7 @@ fn run(args: &Args) -> Result<(), String> {
     eprintln!("damper-node {}: listening on {}", args.node, args.bus);
 
     let mut next_tick = Instant::now() + period;
+    let mut bus_error = false;
     while !stop.load(Ordering::SeqCst) {
         let wait = next_tick
             .saturating_duration_since(Instant::now())
@@ -86,12 +87,20 @@ fn run(args: &Args) -> Result<(), String> {
         // One frame per pass, so that a steady stream of frames cannot hold back the ticks.
         match embedded_can::nb::Can::receive(node.bus()) {
             Ok(frame) => {
+                bus_error = false;
                 if let Err(e) = node.handle_frame(&frame) {
                     eprintln!("damper-node {}: {e:?}", args.node);
                 }
             }
             Err(nb::Error::WouldBlock) => {}
-            Err(nb::Error::Other(e)) => eprintln!("damper-node {}: bus: {e}", args.node),
+            Err(nb::Error::Other(e)) => {
+                // E.g. the interface is down: say so once, then poll gently until it is back.
+                if !bus_error {
+                    eprintln!("damper-node {}: bus: {e}", args.node);
+                }
+                bus_error = true;
+                std::thread::sleep(Duration::from_millis(1));
+            }
         }
         let now = Instant::now();
         while now >= next_tick {
