@@ -12,8 +12,9 @@ use serde::Serialize;
 use crate::bus::nodes::{ParamClient, ParamError};
 use crate::bus::{BusLink, Pacing, Transport};
 use crate::params::{Config, DamperKind};
+use crate::record::Trace;
 use crate::road::Scenario;
-use crate::simulate::{run_half_car_partial, HalfCarRun};
+use crate::simulate::{run_half_car_traced, HalfCarRun};
 
 /// The two nodes of the half-car: front strut 0, rear strut 1.
 pub const NODES: [NodeId; 2] = [NodeId::FRONT, NodeId::REAR];
@@ -75,6 +76,17 @@ pub struct BusReport {
     pub degraded: bool,
 }
 
+/// What one closed-loop run drives: the road input, the damper kind and the duration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Experiment {
+    /// Road input.
+    pub scenario: Scenario,
+    /// Damper on both struts.
+    pub kind: DamperKind,
+    /// Simulated duration [s].
+    pub duration_s: f64,
+}
+
 /// A closed-loop run: what it recorded, its bus figures, the transport handed back, and why it
 /// stopped early if it did (its outputs are still worth writing).
 #[derive(Debug)]
@@ -93,13 +105,17 @@ pub struct ClosedLoopRun<T> {
 /// Fails only if the nodes cannot be set up; a run that stops early is returned with its error.
 pub fn run_on_bus<T: Transport>(
     config: &Config,
-    scenario: Scenario,
-    kind: DamperKind,
-    duration_s: f64,
+    experiment: Experiment,
     pacing: Pacing,
     mut transport: T,
     interface: &str,
+    trace: Trace<2>,
 ) -> Result<ClosedLoopRun<T>, ClosedLoopError> {
+    let Experiment {
+        scenario,
+        kind,
+        duration_s,
+    } = experiment;
     let struts: [StrutConfig; 2] = config.half_car_struts(kind);
     let springs = [
         config.half_car.front_spring_n_per_m as f32,
@@ -135,8 +151,9 @@ pub fn run_on_bus<T: Transport>(
     }
     let link = BusLink::new(transport, NODES, struts, springs, pacing)?;
     let started = Instant::now();
-    let partial = run_half_car_partial(config, scenario, link, duration_s);
+    let partial = run_half_car_traced(config, scenario, link, duration_s, trace);
     let (run, link, error) = (partial.run, partial.link, partial.error);
+    let trace_error = partial.trace_error.map(|e| format!("time series CSV: {e}"));
     let wall_time_s = started.elapsed().as_secs_f64();
     let stats = link.stats().clone();
     let mut transport = link.into_transport();
@@ -166,7 +183,7 @@ pub fn run_on_bus<T: Transport>(
         wall_time_s,
         exchanges_per_s: stats.exchanges as f64 / wall_time_s.max(1e-9),
         node_steps,
-        stopped_early: error.as_ref().map(ToString::to_string),
+        stopped_early: error.as_ref().map(ToString::to_string).or(trace_error),
         degraded: stats.late > 0,
     };
     Ok(ClosedLoopRun {

@@ -2,7 +2,7 @@
 
 use serde::Serialize;
 
-use crate::comfort::wk_weighted_rms;
+use crate::comfort::WkFilter;
 use crate::link::StrutMotion;
 use crate::plant::BodyMotion;
 use crate::record::TraceRow;
@@ -47,7 +47,47 @@ pub struct Metrics {
     pub struts: Vec<StrutMetrics>,
 }
 
-/// Tracks peaks and the RMS sum at every sub-step.
+/// W_k-weighted RMS of the heave acceleration sampled at the exchange instants, computed as
+/// the run goes (the filter is set up from the first two sample times).
+#[derive(Debug, Clone, Default)]
+struct WeightedRms {
+    first: Option<(f64, f64)>,
+    filter: Option<WkFilter>,
+    square_sum: f64,
+    samples: u64,
+}
+
+impl WeightedRms {
+    fn push(&mut self, time_s: f64, accel: f64) {
+        match (&mut self.filter, self.first) {
+            (Some(filter), _) => {
+                let y = filter.process(accel);
+                self.square_sum += y * y;
+                self.samples += 1;
+            }
+            (None, None) => self.first = Some((time_s, accel)),
+            (None, Some((t0, a0))) => {
+                let mut filter = WkFilter::new(1.0 / (time_s - t0).max(1e-9));
+                for a in [a0, accel] {
+                    let y = filter.process(a);
+                    self.square_sum += y * y;
+                    self.samples += 1;
+                }
+                self.filter = Some(filter);
+            }
+        }
+    }
+
+    fn rms(&self) -> f64 {
+        if self.samples == 0 {
+            0.0
+        } else {
+            (self.square_sum / self.samples as f64).sqrt()
+        }
+    }
+}
+
+/// Tracks peaks and the RMS sums as the run goes (peaks at every sub-step).
 #[derive(Debug, Clone)]
 pub struct PeakTracker<const S: usize> {
     peak_heave_m: f64,
@@ -57,6 +97,8 @@ pub struct PeakTracker<const S: usize> {
     samples: u64,
     peak_force_n: [f64; S],
     peak_velocity_m_s: [f64; S],
+    weighted: WeightedRms,
+    at_exchange: bool,
 }
 
 impl<const S: usize> Default for PeakTracker<S> {
@@ -69,14 +111,25 @@ impl<const S: usize> Default for PeakTracker<S> {
             samples: 0,
             peak_force_n: [0.0; S],
             peak_velocity_m_s: [0.0; S],
+            weighted: WeightedRms::default(),
+            at_exchange: false,
         }
     }
 }
 
 impl<const S: usize> Observer<S> for PeakTracker<S> {
-    fn substep(
+    fn exchange(
         &mut self,
         _time_s: f64,
+        _motions: &[StrutMotion; S],
+        _forces: &[crate::link::StrutForce; S],
+    ) {
+        self.at_exchange = true;
+    }
+
+    fn substep(
+        &mut self,
+        time_s: f64,
         body: &BodyMotion,
         motions: &[StrutMotion; S],
         damper_forces_n: &[f64; S],
@@ -85,6 +138,10 @@ impl<const S: usize> Observer<S> for PeakTracker<S> {
         self.peak_pitch_rad = self.peak_pitch_rad.max(body.pitch_rad.abs());
         self.peak_accel_m_s2 = self.peak_accel_m_s2.max(body.heave_accel_m_s2.abs());
         self.accel_square_sum += body.heave_accel_m_s2 * body.heave_accel_m_s2;
+        if self.at_exchange {
+            self.at_exchange = false;
+            self.weighted.push(time_s, body.heave_accel_m_s2);
+        }
         self.samples += 1;
         for i in 0..S {
             if let (Some(peak), Some(force)) =
@@ -123,17 +180,13 @@ impl<const S: usize> PeakTracker<S> {
         let times: Vec<f64> = trace.iter().map(|r| r.time_s).collect();
         let heave: Vec<f64> = trace.iter().map(|r| r.body.heave_m).collect();
         let pitch: Vec<f64> = trace.iter().map(|r| r.body.pitch_rad).collect();
-        let accel: Vec<f64> = trace.iter().map(|r| r.body.heave_accel_m_s2).collect();
-        let sample_rate_hz = match (times.first(), times.get(1)) {
-            (Some(a), Some(b)) if b > a => 1.0 / (b - a),
-            _ => 1.0,
-        };
+
         Metrics {
             peak_heave_m: self.peak_heave_m,
             peak_pitch_rad: self.peak_pitch_rad,
             peak_heave_accel_m_s2: self.peak_accel_m_s2,
             rms_heave_accel_m_s2: rms,
-            wk_rms_heave_accel_m_s2: wk_weighted_rms(&accel, sample_rate_hz),
+            wk_rms_heave_accel_m_s2: self.weighted.rms(),
             heave_settling_time_s: settling_time_s(&times, &heave, final_heave_m),
             pitch_settling_time_s: settling_time_s(&times, &pitch, 0.0),
             struts,

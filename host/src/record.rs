@@ -23,34 +23,88 @@ pub struct TraceRow<const S: usize> {
     pub status: [StrutStatus; S],
 }
 
-/// Records a [`TraceRow`] at every exchange instant.
-#[derive(Debug, Clone)]
+/// Most rows a trace keeps in memory; past that it keeps every other one (and doubles the
+/// interval), so memory stays bounded however long a run is. At 1 kHz the limit is 131 s.
+pub const MAX_TRACE_ROWS: usize = 1 << 17;
+
+/// Where a streaming trace writes its CSV.
+pub type CsvSink = csv::Writer<Box<dyn Write + Send>>;
+
+/// Records a [`TraceRow`] at every exchange instant: all of them to a CSV sink if it has one
+/// (streamed as the run goes), and in memory at most [`MAX_TRACE_ROWS`] of them, evenly
+/// spaced (every one for runs up to that length), for metrics and plots.
 pub struct Trace<const S: usize> {
     rows: Vec<TraceRow<S>>,
+    keep_every: u64,
+    recorded: u64,
     strut_names: [&'static str; S],
     last_status: [StrutStatus; S],
     awaiting_first_substep: bool,
+    sink: Option<CsvSink>,
+    sink_error: Option<csv::Error>,
+}
+
+impl<const S: usize> std::fmt::Debug for Trace<S> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Trace")
+            .field("rows_kept", &self.rows.len())
+            .field("keep_every", &self.keep_every)
+            .field("recorded", &self.recorded)
+            .field("streaming", &self.sink.is_some())
+            .finish()
+    }
 }
 
 impl<const S: usize> Trace<S> {
-    /// An empty trace for struts with these names.
+    /// An empty in-memory trace for struts with these names.
     pub fn new(strut_names: [&'static str; S]) -> Self {
         Self {
             rows: Vec::new(),
+            keep_every: 1,
+            recorded: 0,
             strut_names,
             last_status: [StrutStatus::default(); S],
             awaiting_first_substep: false,
+            sink: None,
+            sink_error: None,
         }
     }
 
-    /// The rows, in time order.
+    /// A trace that also streams every row as CSV (header first) into `writer`.
+    pub fn streaming(
+        strut_names: [&'static str; S],
+        writer: Box<dyn Write + Send>,
+    ) -> Result<Self, csv::Error> {
+        let mut trace = Self::new(strut_names);
+        let mut sink = csv::Writer::from_writer(writer);
+        sink.write_record(trace.header())?;
+        trace.sink = Some(sink);
+        Ok(trace)
+    }
+
+    /// The rows kept in memory, in time order (every row unless the run passed
+    /// [`MAX_TRACE_ROWS`]; see [`Trace::keep_every`]).
     pub fn rows(&self) -> &[TraceRow<S>] {
         &self.rows
     }
 
-    /// Writes the trace as CSV with a header naming each column and its unit.
-    pub fn write_csv<W: Write>(&self, writer: W) -> Result<(), csv::Error> {
-        let mut csv = csv::Writer::from_writer(writer);
+    /// Interval, in exchanges, of the rows kept in memory.
+    pub fn keep_every(&self) -> u64 {
+        self.keep_every
+    }
+
+    /// Flushes the CSV sink, if any; reports the first write error of the run.
+    pub fn finish(&mut self) -> Result<(), csv::Error> {
+        if let Some(e) = self.sink_error.take() {
+            return Err(e);
+        }
+        match self.sink.as_mut() {
+            Some(sink) => sink.flush().map_err(csv::Error::from),
+            None => Ok(()),
+        }
+    }
+
+    fn header(&self) -> Vec<String> {
         let mut header = vec![
             "time_s".to_string(),
             "heave_m".to_string(),
@@ -63,26 +117,57 @@ impl<const S: usize> Trace<S> {
             header.push(format!("{name}_damper_force_n"));
             header.push(format!("{name}_relief_open"));
         }
-        csv.write_record(&header)?;
-        let mut record = Vec::with_capacity(header.len());
+        header
+    }
+
+    fn record(row: &TraceRow<S>) -> Vec<String> {
+        let mut record = Vec::with_capacity(4 + 4 * S);
+        record.push(format!("{:.6}", row.time_s));
+        record.push(format!("{:e}", row.body.heave_m));
+        record.push(format!("{:e}", row.body.pitch_rad));
+        record.push(format!("{:e}", row.body.heave_accel_m_s2));
+        for i in 0..S {
+            let motion = row.motions.get(i).copied().unwrap_or_default();
+            record.push(format!("{:e}", motion.relative_displacement_m));
+            record.push(format!("{:e}", motion.relative_velocity_m_s));
+            record.push(format!("{:e}", row.damper_forces_n.get(i).unwrap_or(&0.0)));
+            let open = row.status.get(i).is_some_and(|s| s.relief_open);
+            record.push(u8::from(open).to_string());
+        }
+        record
+    }
+
+    /// Writes the rows kept in memory as CSV with a header naming each column and its unit.
+    pub fn write_csv<W: Write>(&self, writer: W) -> Result<(), csv::Error> {
+        let mut csv = csv::Writer::from_writer(writer);
+        csv.write_record(self.header())?;
         for row in &self.rows {
-            record.clear();
-            record.push(format!("{:.6}", row.time_s));
-            record.push(format!("{:e}", row.body.heave_m));
-            record.push(format!("{:e}", row.body.pitch_rad));
-            record.push(format!("{:e}", row.body.heave_accel_m_s2));
-            for i in 0..S {
-                let motion = row.motions.get(i).copied().unwrap_or_default();
-                record.push(format!("{:e}", motion.relative_displacement_m));
-                record.push(format!("{:e}", motion.relative_velocity_m_s));
-                record.push(format!("{:e}", row.damper_forces_n.get(i).unwrap_or(&0.0)));
-                let open = row.status.get(i).is_some_and(|s| s.relief_open);
-                record.push(u8::from(open).to_string());
-            }
-            csv.write_record(&record)?;
+            csv.write_record(Self::record(row))?;
         }
         csv.flush()?;
         Ok(())
+    }
+
+    fn push(&mut self, row: TraceRow<S>) {
+        if let Some(sink) = self.sink.as_mut() {
+            if self.sink_error.is_none() {
+                if let Err(e) = sink.write_record(Self::record(&row)) {
+                    self.sink_error = Some(e);
+                }
+            }
+        }
+        if self.recorded % self.keep_every == 0 {
+            self.rows.push(row);
+            if self.rows.len() > MAX_TRACE_ROWS {
+                let mut index = 0;
+                self.rows.retain(|_| {
+                    index += 1;
+                    index % 2 == 1
+                });
+                self.keep_every *= 2;
+            }
+        }
+        self.recorded += 1;
     }
 }
 
@@ -101,7 +186,7 @@ impl<const S: usize> Observer<S> for Trace<S> {
     ) {
         if self.awaiting_first_substep {
             self.awaiting_first_substep = false;
-            self.rows.push(TraceRow {
+            self.push(TraceRow {
                 time_s,
                 body: *body,
                 motions: *motions,
@@ -128,5 +213,79 @@ impl<const S: usize, A: Observer<S>, B: Observer<S>> Observer<S> for (A, B) {
     ) {
         self.0.substep(time_s, body, motions, damper_forces_n);
         self.1.substep(time_s, body, motions, damper_forces_n);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::{Arc, Mutex};
+
+    /// A writer that appends to a shared buffer, so the test can read what was streamed.
+    #[derive(Clone, Default)]
+    struct Shared(Arc<Mutex<Vec<u8>>>);
+
+    impl Write for Shared {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            self.0.lock().unwrap().extend_from_slice(buf);
+            Ok(buf.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    fn feed(trace: &mut Trace<1>, rows: usize) {
+        for i in 0..rows {
+            trace.exchange(
+                i as f64,
+                &[StrutMotion::default()],
+                &[StrutForce::default()],
+            );
+            let body = BodyMotion {
+                heave_m: i as f64,
+                ..BodyMotion::default()
+            };
+            trace.substep(i as f64 * 1e-3, &body, &[StrutMotion::default()], &[0.0]);
+            trace.substep(
+                i as f64 * 1e-3 + 1e-4,
+                &body,
+                &[StrutMotion::default()],
+                &[0.0],
+            );
+        }
+    }
+
+    #[test]
+    fn a_long_trace_stays_bounded_but_streams_every_row() {
+        let buffer = Shared::default();
+        let mut trace = Trace::streaming(["strut"], Box::new(buffer.clone())).unwrap();
+        let rows = MAX_TRACE_ROWS * 3;
+        feed(&mut trace, rows);
+        trace.finish().unwrap();
+        assert!(trace.rows().len() <= MAX_TRACE_ROWS);
+        assert_eq!(trace.keep_every(), 4);
+        assert!(trace
+            .rows()
+            .windows(2)
+            .all(|w| w[1].body.heave_m - w[0].body.heave_m == 4.0));
+        let text = String::from_utf8(buffer.0.lock().unwrap().clone()).unwrap();
+        assert_eq!(
+            text.lines().count(),
+            rows + 1,
+            "header and every row streamed"
+        );
+    }
+
+    #[test]
+    fn a_short_trace_keeps_every_row_and_streams_what_write_csv_writes() {
+        let buffer = Shared::default();
+        let mut trace = Trace::streaming(["strut"], Box::new(buffer.clone())).unwrap();
+        feed(&mut trace, 1000);
+        trace.finish().unwrap();
+        assert_eq!(trace.rows().len(), 1000);
+        let mut written = Vec::new();
+        trace.write_csv(&mut written).unwrap();
+        assert_eq!(*buffer.0.lock().unwrap(), written);
     }
 }

@@ -17,7 +17,7 @@ use crate::sim::{SimError, Simulator};
 pub const DEFAULT_DURATION_S: f64 = 5.0;
 
 /// A finished half-car run.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct HalfCarRun {
     /// Samples at every exchange instant.
     pub trace: Trace<2>,
@@ -34,6 +34,9 @@ pub enum RunError {
     /// The integration stopped early.
     #[error(transparent)]
     Simulation(#[from] SimError),
+    /// The streamed time series could not be written.
+    #[error("time series CSV: {0}")]
+    Trace(csv::Error),
 }
 
 /// The half-car plant of a scenario.
@@ -57,6 +60,8 @@ pub struct PartialRun<L> {
     pub link: L,
     /// Why the run stopped before its end, if it did.
     pub error: Option<SimError>,
+    /// Why the streamed CSV could not be written, if it could not.
+    pub trace_error: Option<csv::Error>,
 }
 
 /// Runs the half-car from rest over `scenario` for `duration_s`, keeping what was recorded
@@ -67,11 +72,25 @@ pub fn run_half_car_partial<L: DamperLink<2>>(
     link: L,
     duration_s: f64,
 ) -> PartialRun<L> {
-    let plant = half_car(config, scenario);
-    let mut observers = (
-        PeakTracker::<2>::default(),
+    run_half_car_traced(
+        config,
+        scenario,
+        link,
+        duration_s,
         Trace::new(HalfCar::STRUT_NAMES),
-    );
+    )
+}
+
+/// As [`run_half_car_partial`], recording into `trace` (e.g. one that streams its CSV).
+pub fn run_half_car_traced<L: DamperLink<2>>(
+    config: &Config,
+    scenario: Scenario,
+    link: L,
+    duration_s: f64,
+    trace: Trace<2>,
+) -> PartialRun<L> {
+    let plant = half_car(config, scenario);
+    let mut observers = (PeakTracker::<2>::default(), trace);
     let mut sim = Simulator::new(&plant, link, SVector::zeros(), config.steps());
     let last_step = (duration_s / config.numerics.exchange_period_s - 1e-9)
         .ceil()
@@ -89,7 +108,8 @@ pub fn run_half_car_partial<L: DamperLink<2>>(
             break;
         }
     }
-    let (peaks, trace) = observers;
+    let (peaks, mut trace) = observers;
+    let trace_error = trace.finish().err();
     let metrics = peaks.metrics(
         HalfCar::STRUT_NAMES,
         trace.rows(),
@@ -99,6 +119,7 @@ pub fn run_half_car_partial<L: DamperLink<2>>(
         run: HalfCarRun { trace, metrics },
         link: sim.into_link(),
         error,
+        trace_error,
     }
 }
 
@@ -123,10 +144,34 @@ pub fn simulate_half_car(
     kind: DamperKind,
     duration_s: f64,
 ) -> Result<HalfCarRun, RunError> {
+    simulate_half_car_traced(
+        config,
+        scenario,
+        kind,
+        duration_s,
+        Trace::new(HalfCar::STRUT_NAMES),
+    )
+}
+
+/// As [`simulate_half_car`], recording into `trace` (e.g. one that streams its CSV).
+pub fn simulate_half_car_traced(
+    config: &Config,
+    scenario: Scenario,
+    kind: DamperKind,
+    duration_s: f64,
+    trace: Trace<2>,
+) -> Result<HalfCarRun, RunError> {
     let link = DirectLink::new(
         &config.half_car_struts(kind),
         config.numerics.exchange_period_s,
     )
     .map_err(RunError::Damper)?;
-    Ok(run_half_car(config, scenario, link, duration_s)?.0)
+    let partial = run_half_car_traced(config, scenario, link, duration_s, trace);
+    if let Some(e) = partial.error {
+        return Err(e.into());
+    }
+    if let Some(e) = partial.trace_error {
+        return Err(RunError::Trace(e));
+    }
+    Ok(partial.run)
 }

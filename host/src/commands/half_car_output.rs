@@ -3,12 +3,13 @@
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use damper_host::metrics::Metrics;
 use damper_host::params::{Config, DamperKind};
+use damper_host::plant::{HalfCar, Plant};
 use damper_host::plot::{draw_panels, Panel, Series};
-use damper_host::record::TraceRow;
+use damper_host::record::{Trace, TraceRow};
 use damper_host::report::{create_dir, metrics_table, write_json, WriteError};
 use damper_host::road::Scenario;
 use damper_host::simulate::HalfCarRun;
@@ -44,6 +45,22 @@ pub struct LabelledRun<'a, E> {
     pub run: &'a HalfCarRun,
     /// Bus statistics, for `run`.
     pub bus: Option<&'a E>,
+    /// Where its time series was streamed.
+    pub csv: PathBuf,
+}
+
+/// A trace that streams the time series of `kind` on `scenario` to `dir` as it runs.
+pub fn streaming_trace(
+    dir: &Path,
+    scenario: Scenario,
+    kind: DamperKind,
+) -> Result<(Trace<2>, PathBuf), CommandError> {
+    create_dir(dir)?;
+    let path = dir.join(format!("{}-{}.csv", scenario.name(), kind.name()));
+    let file = File::create(&path).map_err(|e| WriteError::at(&path, e))?;
+    let trace = Trace::streaming(HalfCar::STRUT_NAMES, Box::new(BufWriter::new(file)))
+        .map_err(|e| WriteError::at(&path, e))?;
+    Ok((trace, path))
 }
 
 /// Prints the table and writes CSV, metrics.json and PNG into `dir`.
@@ -71,13 +88,7 @@ pub fn report<E: Serialize>(
 
     create_dir(dir)?;
     for run in runs {
-        let path = dir.join(format!("{}-{}.csv", scenario.name(), run.kind.name()));
-        let file = File::create(&path).map_err(|e| WriteError::at(&path, e))?;
-        run.run
-            .trace
-            .write_csv(BufWriter::new(file))
-            .map_err(|e| WriteError::at(&path, e))?;
-        writeln!(out, "wrote {}", path.display())?;
+        writeln!(out, "wrote {}", run.csv.display())?;
     }
     let json = dir.join("metrics.json");
     write_json(

@@ -12,13 +12,13 @@ use damper_host::bus::candump;
 use damper_host::bus::loopback::LoopbackBus;
 use damper_host::bus::socket::SocketTransport;
 use damper_host::bus::Pacing;
-use damper_host::closed_loop::{run_on_bus, BusReport, ClosedLoopRun, NODES};
+use damper_host::closed_loop::{run_on_bus, BusReport, ClosedLoopRun, Experiment, NODES};
 use damper_host::params::DamperKind;
 use damper_host::road::Scenario;
 use damper_host::simulate::{HalfCarRun, DEFAULT_DURATION_S};
 use damper_protocol::NodeId;
 
-use super::half_car_output::{report, LabelledRun};
+use super::half_car_output::{report, streaming_trace, LabelledRun};
 use super::{
     parse_duration, parse_positive, parse_tuning_factor, CommandError, DamperChoice, ModelArgs,
 };
@@ -128,23 +128,27 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
     std::fs::create_dir_all(&args.out)
         .map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
 
-    let mut runs: Vec<(DamperKind, HalfCarRun, BusReport)> = Vec::new();
+    let mut runs: Vec<(DamperKind, HalfCarRun, BusReport, PathBuf)> = Vec::new();
     let mut stopped: Option<String> = None;
     if args.bus == LOOPBACK {
         let mut bus = LoopbackBus::new(&NODES.map(NodeConfig::paper))?;
         bus.record_traffic();
         for &kind in &kinds {
+            let (trace, csv) = streaming_trace(&args.out, args.scenario, kind)?;
             let result = run_on_bus(
                 &config,
-                args.scenario,
-                kind,
-                args.duration,
+                Experiment {
+                    scenario: args.scenario,
+                    kind,
+                    duration_s: args.duration,
+                },
                 pacing,
                 bus,
                 "loopback",
+                trace,
             )?;
             let failed = result.error.is_some();
-            bus = keep(kind, result, &mut runs, &mut stopped);
+            bus = keep(kind, result, csv, &mut runs, &mut stopped);
             if failed {
                 break;
             }
@@ -154,17 +158,21 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
         let log = args.out.join("traffic.log");
         let mut transport = SocketTransport::open(&args.bus, Some(&log))?;
         for &kind in &kinds {
+            let (trace, csv) = streaming_trace(&args.out, args.scenario, kind)?;
             let result = run_on_bus(
                 &config,
-                args.scenario,
-                kind,
-                args.duration,
+                Experiment {
+                    scenario: args.scenario,
+                    kind,
+                    duration_s: args.duration,
+                },
                 pacing,
                 transport,
                 &args.bus,
+                trace,
             )?;
             let failed = result.error.is_some();
-            transport = keep(kind, result, &mut runs, &mut stopped);
+            transport = keep(kind, result, csv, &mut runs, &mut stopped);
             if failed {
                 break;
             }
@@ -173,7 +181,7 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
         transport.close()?;
         writeln!(out, "wrote {}", log.display())?;
     }
-    for (kind, _, bus) in &runs {
+    for (kind, _, bus, _) in &runs {
         writeln!(
             out,
             "{} over {} ({}): {} exchanges in {:.2} s ({:.0}/s), {} late (held){}, {} stale discarded, \
@@ -197,10 +205,11 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
     }
     let labelled: Vec<LabelledRun<'_, BusReport>> = runs
         .iter()
-        .map(|(kind, run, bus)| LabelledRun {
+        .map(|(kind, run, bus, csv)| LabelledRun {
             kind: *kind,
             run,
             bus: Some(bus),
+            csv: csv.clone(),
         })
         .collect();
     let coupling = if args.bus == LOOPBACK {
@@ -228,13 +237,14 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
 fn keep<T>(
     kind: DamperKind,
     result: ClosedLoopRun<T>,
-    runs: &mut Vec<(DamperKind, HalfCarRun, BusReport)>,
+    csv: PathBuf,
+    runs: &mut Vec<(DamperKind, HalfCarRun, BusReport, PathBuf)>,
     stopped: &mut Option<String>,
 ) -> T {
-    if let Some(e) = &result.error {
+    if let Some(e) = &result.report.stopped_early {
         *stopped = Some(format!("{} run stopped early: {e}", kind.name()));
     }
-    runs.push((kind, result.run, result.report));
+    runs.push((kind, result.run, result.report, csv));
     result.transport
 }
 

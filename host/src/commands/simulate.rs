@@ -3,9 +3,9 @@
 use std::path::PathBuf;
 
 use damper_host::road::Scenario;
-use damper_host::simulate::{simulate_half_car, HalfCarRun, DEFAULT_DURATION_S};
+use damper_host::simulate::{simulate_half_car_traced, HalfCarRun, DEFAULT_DURATION_S};
 
-use super::half_car_output::{report, LabelledRun};
+use super::half_car_output::{report, streaming_trace, LabelledRun};
 use super::{parse_duration, parse_tuning_factor, CommandError, DamperChoice, ModelArgs};
 
 /// Arguments of `simulate`.
@@ -38,17 +38,22 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
         config.relief.tuning_factor = tf;
     }
     let kinds = args.damper.kinds();
-    let runs = kinds
-        .iter()
-        .map(|&kind| simulate_half_car(&config, args.scenario, kind, args.duration))
-        .collect::<Result<Vec<HalfCarRun>, _>>()?;
+    let mut runs: Vec<(HalfCarRun, PathBuf)> = Vec::new();
+    for &kind in &kinds {
+        let (trace, csv) = streaming_trace(&args.out, args.scenario, kind)?;
+        runs.push((
+            simulate_half_car_traced(&config, args.scenario, kind, args.duration, trace)?,
+            csv,
+        ));
+    }
     let labelled: Vec<LabelledRun<'_, ()>> = kinds
         .iter()
         .zip(&runs)
-        .map(|(&kind, run)| LabelledRun {
+        .map(|(&kind, (run, csv))| LabelledRun {
             kind,
             run,
             bus: None,
+            csv: csv.clone(),
         })
         .collect();
     report(

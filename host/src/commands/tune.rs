@@ -8,9 +8,11 @@ use damper_firmware::node::NodeConfig;
 use damper_host::bus::loopback::LoopbackBus;
 use damper_host::bus::socket::SocketTransport;
 use damper_host::bus::{Pacing, Transport};
-use damper_host::closed_loop::{run_on_bus, NODES};
+use damper_host::closed_loop::{run_on_bus, Experiment, NODES};
 use damper_host::params::{Config, DamperKind};
+use damper_host::plant::{HalfCar, Plant};
 use damper_host::plot::{draw_panels, Panel, Series};
+use damper_host::record::Trace;
 use damper_host::report::{create_dir, write_json, WriteError};
 use damper_host::transmissibility::log_frequencies;
 use damper_host::tune::{
@@ -238,12 +240,15 @@ fn evaluate_on_bus<T: Transport>(
                 let borrowed = BorrowedTransport(transport);
                 match run_on_bus(
                     &config,
-                    scenario,
-                    DamperKind::Sequential,
-                    args.duration,
+                    Experiment {
+                        scenario,
+                        kind: DamperKind::Sequential,
+                        duration_s: args.duration,
+                    },
                     pacing,
                     borrowed,
                     interface,
+                    Trace::new(HalfCar::STRUT_NAMES),
                 ) {
                     Ok(done) => match done.error {
                         None => road_result(input, done.run.metrics),
