@@ -24,8 +24,9 @@ pub struct TraceRow<const S: usize> {
 }
 
 /// Most rows a trace keeps in memory; past that it keeps every other one (and doubles the
-/// interval), so memory stays bounded however long a run is. At 1 kHz the limit is 131 s.
-pub const MAX_TRACE_ROWS: usize = 1 << 17;
+/// interval), so memory stays bounded however long a run is. At 1 kHz the limit is 8.2 s;
+/// longer runs keep every 2nd, 4th, ... row in memory (the CSV sink still gets every row).
+pub const MAX_TRACE_ROWS: usize = 1 << 13;
 
 /// Where a streaming trace writes its CSV.
 pub type CsvSink = csv::Writer<Box<dyn Write + Send>>;

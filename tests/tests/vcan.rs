@@ -472,24 +472,46 @@ fn soak_100k_exchanges_through_the_fault_proxy_reconciles() {
         .unwrap();
     std::thread::sleep(Duration::from_millis(300));
     let started = std::time::Instant::now();
-    let output = host(&[
-        "run",
-        "--bus",
-        "vcan0",
-        "--lockstep",
-        "--timeout-ms",
-        "5",
-        "--max-held-steps",
-        "50",
-        "--scenario",
-        "ramp",
-        "--damper",
-        "sequential",
-        "--duration",
-        &(soak_exchanges() as f64 / 1000.0).to_string(),
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
+    let duration = (soak_exchanges() as f64 / 1000.0).to_string();
+    let mut run = std::process::Command::new(system_tests::bin("damper-host"))
+        .args([
+            "run",
+            "--bus",
+            "vcan0",
+            "--lockstep",
+            "--timeout-ms",
+            "5",
+            "--max-held-steps",
+            "50",
+            "--scenario",
+            "ramp",
+            "--damper",
+            "sequential",
+            "--duration",
+            &duration,
+            "--out",
+            dir.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Resident memory of the host process while it runs, sampled every 200 ms.
+    let mut rss: Vec<(f64, u64)> = Vec::new();
+    while run.try_wait().unwrap().is_none() {
+        if let Some(pages) = std::fs::read_to_string(format!("/proc/{}/statm", run.id()))
+            .ok()
+            .and_then(|s| s.split_whitespace().nth(1).and_then(|v| v.parse().ok()))
+        {
+            rss.push((started.elapsed().as_secs_f64(), pages));
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let output = run.wait_with_output().unwrap();
+    assert!(
+        output.status.success(),
+        "the soak run failed: {}",
+        String::from_utf8_lossy(&output.stdout)
+    );
     let host_wall_s = started.elapsed().as_secs_f64();
     println!("{}", String::from_utf8_lossy(&output.stdout));
     let _ = Command::new("kill")
@@ -545,6 +567,25 @@ fn soak_100k_exchanges_through_the_fault_proxy_reconciles() {
     assert!(
         corrupt <= injected && injected - corrupt <= allowance / 50 + 2,
         "host caught {corrupt} of {injected} corruptions"
+    );
+    // Memory stays flat: every sample from a tenth into the run until 2 s before the process
+    // ended (then it writes its outputs and draws the plot) within 5 % of the first of them.
+    let run_wall = stats["wall_time_s"].as_f64().unwrap();
+    let warm_at = host_wall_s - run_wall + 0.1 * run_wall;
+    let steady: Vec<u64> = rss
+        .iter()
+        .filter(|(t, _)| *t >= warm_at && *t <= host_wall_s - 2.0)
+        .map(|(_, p)| *p)
+        .collect();
+    let warm = *steady.first().expect("RSS samples during the run");
+    let peak = *steady.iter().max().unwrap();
+    println!(
+        "host RSS: {warm} pages after warm-up, at most {peak} during the run ({} samples)",
+        steady.len()
+    );
+    assert!(
+        peak as f64 <= warm as f64 * 1.05,
+        "host RSS grew from {warm} to {peak} pages"
     );
 }
 
