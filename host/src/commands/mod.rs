@@ -62,19 +62,11 @@ impl DamperChoice {
 
 /// Parses a tuning factor: finite and > 0.
 pub fn parse_tuning_factor(text: &str) -> Result<f64, String> {
-    let value: f64 = text
-        .trim()
-        .parse()
-        .map_err(|_| format!("'{text}' is not a number"))?;
-    if value.is_finite() && value > 0.0 {
-        Ok(value)
-    } else {
-        Err(format!("tuning factor must be finite and > 0, got {value}"))
-    }
+    parse_positive(text).map_err(|reason| format!("tuning factor {reason}"))
 }
 
-/// Longest simulated duration a traced run accepts [s]: the trace keeps one row per
-/// exchange (about 200 bytes at 1 kHz), so an hour is about 0.7 GB.
+/// Longest simulated duration a run accepts [s]: its CSV holds one row per exchange (about
+/// 120 bytes), so an hour at 1 kHz is about 0.4 GB of disk.
 pub const MAX_DURATION_S: f64 = 3600.0;
 
 /// Parses a simulated duration: finite, > 0 and at most [`MAX_DURATION_S`].
@@ -84,7 +76,7 @@ pub fn parse_duration(text: &str) -> Result<f64, String> {
         Ok(value)
     } else {
         Err(format!(
-            "at most {MAX_DURATION_S} s (the run keeps its whole time series), got {value}"
+            "at most {MAX_DURATION_S} s (the run writes one CSV row per exchange), got {value}"
         ))
     }
 }
