@@ -7,6 +7,7 @@
 //! within [`SteadyState::max_periods`] is reported as not periodic; one whose response grows
 //! without bound (or bottoms out a strut, or becomes non-finite) as unbounded.
 
+use damper_firmware::StrutConfig;
 use nalgebra::SVector;
 use serde::Serialize;
 
@@ -244,35 +245,8 @@ pub fn one_dof_point(
         base_amplitude_m: amplitude,
         base_angular_frequency_rad_s: 2.0 * std::f64::consts::PI * frequency_hz,
     };
-    let steps = config.steps();
-    Ok(match damper {
-        SweepDamper::Strut(kind) => {
-            let strut = config.strut_config(kind, config.one_dof.spring_n_per_m);
-            let (aligned, _) = aligned_steps(steps, frequency_hz);
-            let link = DirectLink::new(&[strut], aligned.exchange_period_s)?;
-            run_point(
-                &plant,
-                link,
-                start,
-                frequency_hz,
-                amplitude,
-                steps,
-                settings,
-            )
-        }
-        SweepDamper::Linear { damping_n_s_per_m } => {
-            let link = LinearDamperLink { damping_n_s_per_m };
-            run_point::<_, _, 2, 1>(
-                &plant,
-                link,
-                start,
-                frequency_hz,
-                amplitude,
-                steps,
-                settings,
-            )
-        }
-    })
+    let strut = |kind| [config.strut_config(kind, config.one_dof.spring_n_per_m)];
+    damped_point(&plant, strut, config, damper, frequency_hz, start, settings)
 }
 
 /// One point of the half-car sweep (front input X sin(w t), rear delayed by (l_f + l_r)/V).
@@ -292,32 +266,43 @@ pub fn half_car_point(
             rear_delay_s: config.half_car.wheelbase_m() / config.road.speed_m_s,
         },
     };
+    let struts = |kind| config.half_car_struts(kind);
+    damped_point(
+        &plant,
+        struts,
+        config,
+        damper,
+        frequency_hz,
+        start,
+        settings,
+    )
+}
+
+/// One point of `plant` with the sweep's damper: the firmware struts `struts(kind)`, or a
+/// linear viscous damper.
+fn damped_point<P, const D: usize, const S: usize>(
+    plant: &P,
+    struts: impl FnOnce(DamperKind) -> [StrutConfig; S],
+    config: &Config,
+    damper: SweepDamper,
+    frequency_hz: f64,
+    start: SVector<f64, D>,
+    settings: &SteadyState,
+) -> Result<Point<D>, damper_firmware::ConfigError>
+where
+    P: Plant<D, S>,
+{
+    let amplitude = config.road.harmonic_amplitude_m;
     let steps = config.steps();
     Ok(match damper {
         SweepDamper::Strut(kind) => {
             let (aligned, _) = aligned_steps(steps, frequency_hz);
-            let link = DirectLink::new(&config.half_car_struts(kind), aligned.exchange_period_s)?;
-            run_point(
-                &plant,
-                link,
-                start,
-                frequency_hz,
-                amplitude,
-                steps,
-                settings,
-            )
+            let link = DirectLink::new(&struts(kind), aligned.exchange_period_s)?;
+            run_point(plant, link, start, frequency_hz, amplitude, steps, settings)
         }
         SweepDamper::Linear { damping_n_s_per_m } => {
             let link = LinearDamperLink { damping_n_s_per_m };
-            run_point::<_, _, 8, 2>(
-                &plant,
-                link,
-                start,
-                frequency_hz,
-                amplitude,
-                steps,
-                settings,
-            )
+            run_point(plant, link, start, frequency_hz, amplitude, steps, settings)
         }
     })
 }
