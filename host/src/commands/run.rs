@@ -11,9 +11,9 @@ use damper_host::bus::budget::Budget;
 use damper_host::bus::candump;
 use damper_host::bus::loopback::LoopbackBus;
 use damper_host::bus::socket::SocketTransport;
-use damper_host::bus::Pacing;
+use damper_host::bus::{Pacing, Transport};
 use damper_host::closed_loop::{run_on_bus, BusReport, ClosedLoopRun, Experiment, NODES};
-use damper_host::params::DamperKind;
+use damper_host::params::{Config, DamperKind};
 use damper_host::road::Scenario;
 use damper_host::simulate::{HalfCarRun, DEFAULT_DURATION_S};
 use damper_protocol::NodeId;
@@ -133,50 +133,30 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
     if args.bus == LOOPBACK {
         let mut bus = LoopbackBus::new(&NODES.map(NodeConfig::paper))?;
         bus.record_traffic();
-        for &kind in &kinds {
-            let (trace, csv) = streaming_trace(&args.out, args.scenario, kind)?;
-            let result = run_on_bus(
-                &config,
-                Experiment {
-                    scenario: args.scenario,
-                    kind,
-                    duration_s: args.duration,
-                },
-                pacing,
-                bus,
-                "loopback",
-                trace,
-            )?;
-            let failed = result.error.is_some();
-            bus = keep(kind, result, csv, &mut runs, &mut stopped);
-            if failed {
-                break;
-            }
-        }
+        let bus = run_kinds(
+            &config,
+            args,
+            pacing,
+            &kinds,
+            bus,
+            "loopback",
+            &mut runs,
+            &mut stopped,
+        )?;
         write_loopback_log(&args.out, &bus, config.numerics.exchange_period_s)?;
     } else {
         let log = args.out.join("traffic.log");
-        let mut transport = SocketTransport::open(&args.bus, Some(&log))?;
-        for &kind in &kinds {
-            let (trace, csv) = streaming_trace(&args.out, args.scenario, kind)?;
-            let result = run_on_bus(
-                &config,
-                Experiment {
-                    scenario: args.scenario,
-                    kind,
-                    duration_s: args.duration,
-                },
-                pacing,
-                transport,
-                &args.bus,
-                trace,
-            )?;
-            let failed = result.error.is_some();
-            transport = keep(kind, result, csv, &mut runs, &mut stopped);
-            if failed {
-                break;
-            }
-        }
+        let transport = SocketTransport::open(&args.bus, Some(&log))?;
+        let transport = run_kinds(
+            &config,
+            args,
+            pacing,
+            &kinds,
+            transport,
+            &args.bus,
+            &mut runs,
+            &mut stopped,
+        )?;
         // Closing joins the logger thread: the candump log is complete on disk.
         transport.close()?;
         writeln!(out, "wrote {}", log.display())?;
@@ -231,6 +211,36 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
         Some(reason) => Err(format!("{reason} (outputs written to {})", args.out.display()).into()),
         None => Ok(()),
     }
+}
+
+/// Runs each damper kind in turn on one transport, stopping after a run that stopped early;
+/// hands the transport back.
+#[allow(clippy::too_many_arguments)]
+fn run_kinds<T: Transport>(
+    config: &Config,
+    args: &Args,
+    pacing: Pacing,
+    kinds: &[DamperKind],
+    mut transport: T,
+    interface: &str,
+    runs: &mut Vec<(DamperKind, HalfCarRun, BusReport, PathBuf)>,
+    stopped: &mut Option<String>,
+) -> Result<T, CommandError> {
+    for &kind in kinds {
+        let (trace, csv) = streaming_trace(&args.out, args.scenario, kind)?;
+        let experiment = Experiment {
+            scenario: args.scenario,
+            kind,
+            duration_s: args.duration,
+        };
+        let result = run_on_bus(config, experiment, pacing, transport, interface, trace)?;
+        let failed = result.error.is_some();
+        transport = keep(kind, result, csv, runs, stopped);
+        if failed {
+            break;
+        }
+    }
+    Ok(transport)
 }
 
 /// Keeps a run's outputs and notes why it stopped early; hands back the transport.
