@@ -41,10 +41,7 @@ pub enum RunError {
 
 /// The half-car plant of a scenario.
 pub fn half_car(config: &Config, scenario: Scenario) -> HalfCar {
-    HalfCar {
-        params: config.half_car,
-        road: config.road_input(scenario),
-    }
+    HalfCar::new(config.half_car, config.road_input(scenario))
 }
 
 /// Set (e.g. by a SIGINT/SIGTERM handler) to end runs early; they stop at the next exchange
@@ -113,7 +110,7 @@ pub fn run_half_car_traced<L: DamperLink<2>>(
     let metrics = peaks.metrics(
         HalfCar::STRUT_NAMES,
         trace.rows(),
-        plant.road.final_height_m(),
+        plant.road().final_height_m(),
     );
     PartialRun {
         run: HalfCarRun { trace, metrics },

@@ -258,14 +258,14 @@ pub fn half_car_point(
     settings: &SteadyState,
 ) -> Result<Point<8>, damper_firmware::ConfigError> {
     let amplitude = config.road.harmonic_amplitude_m;
-    let plant = HalfCar {
-        params: config.half_car,
-        road: RoadInput::Harmonic {
+    let plant = HalfCar::new(
+        config.half_car,
+        RoadInput::Harmonic {
             amplitude_m: amplitude,
             angular_frequency_rad_s: 2.0 * std::f64::consts::PI * frequency_hz,
             rear_delay_s: config.half_car.wheelbase_m() / config.road.speed_m_s,
         },
-    };
+    );
     let struts = |kind| config.half_car_struts(kind);
     damped_point(
         &plant,

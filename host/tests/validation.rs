@@ -235,15 +235,15 @@ fn applied_orifice_force_never_exceeds_the_cap() {
 #[test]
 fn half_car_at_rest_on_a_flat_road_stays_at_rest() {
     let config = Config::default();
-    let plant = HalfCar {
-        params: config.half_car,
-        road: RoadInput::Obstacle {
+    let plant = HalfCar::new(
+        config.half_car,
+        RoadInput::Obstacle {
             obstacle: Obstacle::Flat,
             speed_m_s: 11.11,
             initial_distance_m: 0.0,
             wheelbase_m: config.half_car.wheelbase_m(),
         },
-    };
+    );
     for kind in [DamperKind::Constant, DamperKind::Sequential] {
         let link = DirectLink::new(&config.half_car_struts(kind), 1e-3).unwrap();
         let mut sim = Simulator::new(&plant, link, SVector::zeros(), StepSizes::DEFAULT);
@@ -380,15 +380,15 @@ fn the_slope_makes_the_sampled_coupling_more_accurate_than_a_held_force() {
 fn half_car_plant_is_the_corrected_equations() {
     // One spring deflection at a time, the accelerations follow DESIGN 3.3 by hand.
     let p = Config::default().half_car;
-    let plant = HalfCar {
-        params: p,
-        road: RoadInput::Obstacle {
+    let plant = HalfCar::new(
+        p,
+        RoadInput::Obstacle {
             obstacle: Obstacle::Flat,
             speed_m_s: 1.0,
             initial_distance_m: 0.0,
             wheelbase_m: p.wheelbase_m(),
         },
-    };
+    );
     let mut x = SVector::<f64, 8>::zeros();
     x[2] = 0.01; // front wheel up 1 cm: Z_f = -0.01
     let motions = plant.strut_motions(0.0, &x);

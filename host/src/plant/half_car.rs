@@ -94,10 +94,36 @@ pub mod state {
 /// The half-car driven by a road input. Displacements from static equilibrium.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HalfCar {
+    params: HalfCarParams,
+    road: RoadInput,
+    /// 1/m_s, 1/I_p, 1/m_uf, 1/m_ur: the right-hand side multiplies instead of dividing.
+    inverse_inertias: [f64; 4],
+}
+
+impl HalfCar {
+    /// The half-car with `params` over `road`.
+    pub fn new(params: HalfCarParams, road: RoadInput) -> Self {
+        Self {
+            params,
+            road,
+            inverse_inertias: [
+                params.sprung_mass_kg.recip(),
+                params.pitch_inertia_kg_m2.recip(),
+                params.front_unsprung_mass_kg.recip(),
+                params.rear_unsprung_mass_kg.recip(),
+            ],
+        }
+    }
+
     /// Vehicle parameters.
-    pub params: HalfCarParams,
+    pub fn params(&self) -> &HalfCarParams {
+        &self.params
+    }
+
     /// Road under the wheels.
-    pub road: RoadInput,
+    pub fn road(&self) -> &RoadInput {
+        &self.road
+    }
 }
 
 /// Index of the front strut.
@@ -140,15 +166,16 @@ impl Plant<8, 2> for HalfCar {
             p.rear_spring_n_per_m * motions[REAR].relative_displacement_m + damper_forces_n[REAR];
         let front_tyre = p.front_tyre_n_per_m * (x[2] - self.road.front_m(t_s));
         let rear_tyre = p.rear_tyre_n_per_m * (x[3] - self.road.rear_m(t_s));
+        let [inv_sprung, inv_pitch, inv_front, inv_rear] = self.inverse_inertias;
         SVector::<f64, 8>::from([
             x[4],
             x[5],
             x[6],
             x[7],
-            (-front - rear) / p.sprung_mass_kg,
-            (-p.cg_to_front_axle_m * front + p.cg_to_rear_axle_m * rear) / p.pitch_inertia_kg_m2,
-            (front - front_tyre) / p.front_unsprung_mass_kg,
-            (rear - rear_tyre) / p.rear_unsprung_mass_kg,
+            (-front - rear) * inv_sprung,
+            (-p.cg_to_front_axle_m * front + p.cg_to_rear_axle_m * rear) * inv_pitch,
+            (front - front_tyre) * inv_front,
+            (rear - rear_tyre) * inv_rear,
         ])
     }
 
