@@ -15,8 +15,10 @@ def load(name):
 
 
 host = load("host.json")
-scipy_free = load("scipy.json")
-scipy_1ms = load("scipy_1ms.json")
+sampled_reference = load("scipy_sampled_reference.json")
+sampled_rk45 = [load(f"scipy_sampled_rk45_1e-{e}.json") for e in (3, 4, 5, 6)]
+continuous_reference = load("scipy_continuous_reference.json")
+continuous_rk45 = load("scipy_continuous_rk45.json")
 qemu = open(os.path.join(out, "qemu.txt")).read()
 budget = open(os.path.join(out, "budget.txt")).read().strip()
 vm = []
@@ -28,28 +30,77 @@ if os.path.exists(os.path.join(out, "vm.txt")):
 instructions = int(re.search(r"cycles: exchange (\d+) instructions", qemu).group(1))
 step_instructions = int(re.search(r"cycles: damper step (\d+) instructions", qemu).group(1))
 
-rows = []
-worst_agreement = 0.0
-for ours in host["half_car_5s"]:
-    def match(sc):
-        return next(r for r in sc["runs"] if r["scenario"] == ours["scenario"] and r["damper"] == ours["damper"])
-    free, capped = match(scipy_free), match(scipy_1ms)
-    diffs = [abs(ours[k] - free[k]) / abs(free[k]) for k in ("peak_heave_m", "peak_pitch_rad", "peak_heave_accel_m_s2")]
-    worst_agreement = max(worst_agreement, max(diffs))
-    rows.append({
-        "scenario": ours["scenario"], "damper": ours["damper"],
-        "ours_ms": ours["wall_time_s"] * 1e3,
-        "scipy_free_ms": free["wall_time_s"] * 1e3, "scipy_1ms_ms": capped["wall_time_s"] * 1e3,
-        "ratio_free": free["wall_time_s"] / ours["wall_time_s"],
-        "ratio_1ms": capped["wall_time_s"] / ours["wall_time_s"],
-        "worst_peak_difference": max(diffs),
-    })
+# Matched accuracy: the worst relative difference of peak heave, pitch and C.G. acceleration
+# from the reference (the same equations, DOP853 at rtol 1e-10) must stay within this.
+TOLERANCE = 5e-4
+PEAKS = ("peak_heave_m", "peak_pitch_rad", "peak_heave_accel_m_s2")
+CASES = [(r["scenario"], r["damper"]) for r in sampled_reference["runs"]]
+DEFAULT_SUBSTEPS = host["default_substeps_per_exchange"]
+
+
+def run_of(runs, case):
+    return next(r for r in runs if (r["scenario"], r["damper"]) == case)
+
+
+def worst_difference(run, reference):
+    if not run.get("success", True):
+        return float("inf")
+    return max(abs(run[k] - reference[k]) / abs(reference[k]) for k in PEAKS)
+
+
+# Every setting of either tool, per case: its error against the reference and its wall time.
+settings = []
+for substeps in sorted({r["substeps_per_exchange"] for r in host["half_car_5s"]}):
+    ours = [r for r in host["half_car_5s"] if r["substeps_per_exchange"] == substeps]
+    settings.append({"tool": "ours", "setting": f"RK4, {substeps} sub-steps per exchange",
+                     "substeps": substeps, "runs": ours})
+for scipy in sampled_rk45:
+    settings.append({"tool": "scipy", "setting": f"RK45, rtol {scipy['rtol']:.0e}, atol {scipy['atol']:.0e}",
+                     "rtol": scipy["rtol"], "runs": scipy["runs"]})
+for setting in settings:
+    setting["cases"] = []
+    for case in CASES:
+        run = run_of(setting["runs"], case)
+        setting["cases"].append({"scenario": case[0], "damper": case[1],
+                                 "worst_difference": worst_difference(run, run_of(sampled_reference["runs"], case)),
+                                 "wall_time_s": run.get("wall_time_s", float("inf"))})
+    del setting["runs"]
+
+
+def cheapest(tool, case_index):
+    """The cheapest setting of `tool` within the tolerance on a case (fewest sub-steps, loosest rtol)."""
+    within = [s for s in settings if s["tool"] == tool and s["cases"][case_index]["worst_difference"] <= TOLERANCE]
+    return min(within, key=lambda s: s["cases"][case_index]["wall_time_s"], default=None)
+
+
+matched = []
+for i, case in enumerate(CASES):
+    ours, scipy = cheapest("ours", i), cheapest("scipy", i)
+    row = {"scenario": case[0], "damper": case[1], "ours": None, "scipy": None, "ratio": None}
+    for name, chosen in (("ours", ours), ("scipy", scipy)):
+        if chosen is not None:
+            row[name] = {"setting": chosen["setting"], **chosen["cases"][i]}
+    if ours is not None and scipy is not None:
+        row["ratio"] = row["scipy"]["wall_time_s"] / row["ours"]["wall_time_s"]
+    matched.append(row)
+
+continuous = []
+for ours in (r for r in host["half_car_5s"] if r["substeps_per_exchange"] == DEFAULT_SUBSTEPS):
+    case = (ours["scenario"], ours["damper"])
+    reference = run_of(continuous_reference["runs"], case)
+    scipy = run_of(continuous_rk45["runs"], case)
+    continuous.append({"scenario": case[0], "damper": case[1], "ours_ms": ours["wall_time_s"] * 1e3,
+                       "scipy_ms": scipy["wall_time_s"] * 1e3, "scipy_rhs_evaluations": scipy["rhs_evaluations"],
+                       "ratio": scipy["wall_time_s"] / ours["wall_time_s"],
+                       "ours_difference": worst_difference(ours, reference),
+                       "scipy_difference": worst_difference(scipy, reference)})
 
 merged = {
     "machine": {"processor": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
                 "python": platform.python_version()},
-    "scipy_vs_ours": rows, "worst_peak_difference": worst_agreement,
-    "scipy_tolerance": {"rtol": scipy_free["rtol"], "atol": scipy_free["atol"]},
+    "tolerance": TOLERANCE, "sampled_data_settings": settings, "sampled_data_matched_accuracy": matched,
+    "continuous_model": {"scipy": {"method": continuous_rk45["method"], "rtol": continuous_rk45["rtol"],
+                                   "atol": continuous_rk45["atol"]}, "cases": continuous},
     "host": host, "cortex_m4_instructions_per_exchange": instructions,
     "cortex_m4_instructions_per_damper_step": step_instructions,
     "bus_budget": budget, "vm_closed_loop": vm,
@@ -57,13 +108,40 @@ merged = {
 with open(os.path.join(out, "bench.json"), "w") as f:
     json.dump(merged, f, indent=2)
 
+
+def percent(x):
+    return "failed" if x == float("inf") else f"{x * 100:.4f} %"
+
+
 md = []
 md.append(f"Machine: {merged['machine']['cpus']} CPUs ({merged['machine']['processor']}), one run of `bench/run`.\n")
-md.append("| half-car 5 s | ours [ms] | SciPy RK45 free step [ms] | ratio | SciPy max_step 1 ms [ms] | ratio | worst peak difference |")
+md.append(f"Sampled-data equations (our simulator's), matched accuracy: worst peak difference from the reference "
+          f"within {TOLERANCE * 100:.2f} %, each tool at its cheapest setting that meets it.\n")
+md.append("| half-car 5 s | ours: setting | difference | [ms] | SciPy: setting | difference | [ms] | ratio |")
+md.append("| --- | --- | --- | --- | --- | --- | --- | --- |")
+for r in matched:
+    cells = []
+    for name in ("ours", "scipy"):
+        c = r[name]
+        cells += ["none within tolerance", "", ""] if c is None else [c["setting"], percent(c["worst_difference"]), f"{c['wall_time_s'] * 1e3:.1f}"]
+    ratio = "n/a" if r["ratio"] is None else f"{r['ratio']:.0f}x"
+    md.append(f"| {r['scenario']}, {r['damper']} | " + " | ".join(cells) + f" | {ratio} |")
+md.append("")
+md.append("Every setting (worst over the six cases; time per 5 s run, slowest case):\n")
+md.append("| tool, setting | worst peak difference | [ms] |")
+md.append("| --- | --- | --- |")
+for s_ in settings:
+    worst = max(c["worst_difference"] for c in s_["cases"])
+    slowest = max(c["wall_time_s"] for c in s_["cases"])
+    md.append(f"| {'ours' if s_['tool'] == 'ours' else 'SciPy'}, {s_['setting']} | {percent(worst)} | {slowest * 1e3:.1f} |")
+md.append("")
+md.append(f"Continuous equations (the paper's; damper inside the right-hand side), SciPy {continuous_rk45['method']} "
+          f"rtol {continuous_rk45['rtol']:.0e}, free step, against ours at the default {DEFAULT_SUBSTEPS} sub-steps:\n")
+md.append("| half-car 5 s | ours [ms] | SciPy [ms] | SciPy RHS evaluations | ratio | ours: difference from continuous reference | SciPy: difference |")
 md.append("| --- | --- | --- | --- | --- | --- | --- |")
-for r in rows:
-    md.append(f"| {r['scenario']}, {r['damper']} | {r['ours_ms']:.2f} | {r['scipy_free_ms']:.1f} | {r['ratio_free']:.0f}x | "
-              f"{r['scipy_1ms_ms']:.1f} | {r['ratio_1ms']:.0f}x | {r['worst_peak_difference'] * 100:.2f} % |")
+for r in continuous:
+    md.append(f"| {r['scenario']}, {r['damper']} | {r['ours_ms']:.2f} | {r['scipy_ms']:.1f} | {r['scipy_rhs_evaluations']} | "
+              f"{r['ratio']:.0f}x | {percent(r['ours_difference'])} | {percent(r['scipy_difference'])} |")
 md.append("")
 md.append("| figure | value |")
 md.append("| --- | --- |")

@@ -36,6 +36,7 @@ pub struct Args {
 struct RunFigure {
     scenario: &'static str,
     damper: &'static str,
+    substeps_per_exchange: u32,
     wall_time_s: f64,
     realtime_factor: f64,
     peak_heave_m: f64,
@@ -51,6 +52,7 @@ struct ScalingPoint {
 
 #[derive(Serialize)]
 struct HostBench {
+    default_substeps_per_exchange: u32,
     half_car_5s: Vec<RunFigure>,
     strut_evaluation_ns: f64,
     loopback_exchange_ns: f64,
@@ -70,6 +72,36 @@ fn min_time(repeat: u32, mut f: impl FnMut()) -> f64 {
             start.elapsed().as_secs_f64()
         })
         .fold(f64::INFINITY, f64::min)
+}
+
+/// RK4 sub-steps per exchange of the timed half-car runs: the default and coarser settings, for
+/// the accuracy-against-cost comparison with SciPy.
+const SUBSTEP_SETTINGS: [u32; 4] = [1, 2, 5, 10];
+
+/// One 5 s half-car run in-process: its best wall time of `repeat` and its peaks.
+fn timed_run(
+    config: &Config,
+    scenario: Scenario,
+    kind: DamperKind,
+    repeat: u32,
+) -> Result<RunFigure, CommandError> {
+    let mut metrics = None;
+    let wall = min_time(repeat, || {
+        metrics = simulate_half_car(config, scenario, kind, 5.0)
+            .ok()
+            .map(|r| r.metrics);
+    });
+    let m = metrics.ok_or("bench: a half-car run failed")?;
+    Ok(RunFigure {
+        scenario: scenario.name(),
+        damper: kind.name(),
+        substeps_per_exchange: config.numerics.substeps_per_exchange,
+        wall_time_s: wall,
+        realtime_factor: 5.0 / wall,
+        peak_heave_m: m.peak_heave_m,
+        peak_pitch_rad: m.peak_pitch_rad,
+        peak_heave_accel_m_s2: m.peak_heave_accel_m_s2,
+    })
 }
 
 fn sweep(config: &Config, points: usize, threads: usize) -> Result<f64, CommandError> {
@@ -98,24 +130,13 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
     let mut out = std::io::stdout().lock();
     let config = Config::default();
     let mut half_car_5s = Vec::new();
-    for scenario in Scenario::ALL {
-        for kind in [DamperKind::Constant, DamperKind::Sequential] {
-            let mut metrics = None;
-            let wall = min_time(args.repeat, || {
-                metrics = simulate_half_car(&config, scenario, kind, 5.0)
-                    .ok()
-                    .map(|r| r.metrics);
-            });
-            let m = metrics.ok_or("bench: a half-car run failed")?;
-            half_car_5s.push(RunFigure {
-                scenario: scenario.name(),
-                damper: kind.name(),
-                wall_time_s: wall,
-                realtime_factor: 5.0 / wall,
-                peak_heave_m: m.peak_heave_m,
-                peak_pitch_rad: m.peak_pitch_rad,
-                peak_heave_accel_m_s2: m.peak_heave_accel_m_s2,
-            });
+    for substeps in SUBSTEP_SETTINGS {
+        let mut run_config = config;
+        run_config.numerics.substeps_per_exchange = substeps;
+        for scenario in Scenario::ALL {
+            for kind in [DamperKind::Constant, DamperKind::Sequential] {
+                half_car_5s.push(timed_run(&run_config, scenario, kind, args.repeat)?);
+            }
         }
     }
 
@@ -198,6 +219,7 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
         })
         .collect::<Result<_, CommandError>>()?;
     let figures = HostBench {
+        default_substeps_per_exchange: config.numerics.substeps_per_exchange,
         half_car_5s,
         strut_evaluation_ns: strut_wall / f64::from(evaluations) * 1e9,
         loopback_exchange_ns: loopback_ns,
