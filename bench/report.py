@@ -52,7 +52,7 @@ def worst_difference(run, reference):
 settings = []
 for substeps in sorted({r["substeps_per_exchange"] for r in host["half_car_5s"]}):
     ours = [r for r in host["half_car_5s"] if r["substeps_per_exchange"] == substeps]
-    settings.append({"tool": "ours", "setting": f"RK4, {substeps} sub-steps per exchange",
+    settings.append({"tool": "ours", "setting": f"RK4, {substeps} sub-step{'s' if substeps > 1 else ''} per exchange",
                      "substeps": substeps, "runs": ours})
 for scipy in sampled_rk45:
     settings.append({"tool": "scipy", "setting": f"RK45, rtol {scipy['rtol']:.0e}, atol {scipy['atol']:.0e}",
