@@ -95,9 +95,26 @@ for ours in (r for r in host["half_car_5s"] if r["substeps_per_exchange"] == DEF
                        "ours_difference": worst_difference(ours, reference),
                        "scipy_difference": worst_difference(scipy, reference)})
 
+def cpu_model():
+    try:
+        with open("/proc/cpuinfo") as f:
+            return next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        return platform.processor() or platform.machine()
+
+
+def memory_gib():
+    try:
+        with open("/proc/meminfo") as f:
+            kib = next(int(line.split()[1]) for line in f if line.startswith("MemTotal"))
+        return round(kib / 2**20, 1)
+    except (OSError, StopIteration, ValueError):
+        return None
+
+
 merged = {
-    "machine": {"processor": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
-                "python": platform.python_version()},
+    "machine": {"processor": cpu_model(), "architecture": platform.machine(), "cpus": os.cpu_count(),
+                "memory_gib": memory_gib(), "kernel": platform.release(), "python": platform.python_version()},
     "tolerance": TOLERANCE, "sampled_data_settings": settings, "sampled_data_matched_accuracy": matched,
     "continuous_model": {"scipy": {"method": continuous_rk45["method"], "rtol": continuous_rk45["rtol"],
                                    "atol": continuous_rk45["atol"]}, "cases": continuous},
@@ -114,7 +131,9 @@ def percent(x):
 
 
 md = []
-md.append(f"Machine: {merged['machine']['cpus']} CPUs ({merged['machine']['processor']}), one run of `bench/run`.\n")
+m = merged["machine"]
+md.append(f"Machine: {m['processor']} ({m['architecture']}), {m['cpus']} CPUs, {m['memory_gib']} GiB, "
+          f"Linux {m['kernel']}, Python {m['python']}; shared with other jobs. One run of `bench/run`.\n")
 md.append(f"Sampled-data equations (our simulator's), matched accuracy: worst peak difference from the reference "
           f"within {TOLERANCE * 100:.2f} %, each tool at its cheapest setting that meets it.\n")
 md.append("| half-car 5 s | ours: setting | difference | [ms] | SciPy: setting | difference | [ms] | ratio |")
