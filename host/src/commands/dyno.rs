@@ -63,10 +63,7 @@ struct DynoRun {
 /// Runs the dyno.
 pub fn run(args: &Args) -> Result<(), CommandError> {
     let mut out = std::io::stdout().lock();
-    let mut config = args.model.load()?;
-    if let Some(tf) = args.tf {
-        config.relief.tuning_factor = tf;
-    }
+    let config = args.model.load_with_tuning_factor(args.tf)?;
     let node = NodeId::new(args.node).ok_or("node id out of range")?;
     let spring = if node == NodeId::REAR {
         config.half_car.rear_spring_n_per_m

@@ -36,6 +36,19 @@ impl ModelArgs {
             None => Config::default(),
         })
     }
+
+    /// The configuration in effect, with the tuning factor tf overridden if `tuning_factor` is
+    /// given (the `--tf` option of the commands that have one).
+    pub fn load_with_tuning_factor(
+        &self,
+        tuning_factor: Option<f64>,
+    ) -> Result<Config, CommandError> {
+        let mut config = self.load()?;
+        if let Some(tf) = tuning_factor {
+            config.relief.tuning_factor = tf;
+        }
+        Ok(config)
+    }
 }
 
 /// Which dampers to run.

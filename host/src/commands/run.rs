@@ -76,10 +76,7 @@ pub struct Args {
 /// Runs the closed loop and writes the same outputs as `simulate`, plus the traffic log.
 pub fn run(args: &Args) -> Result<(), CommandError> {
     let mut out = std::io::stdout().lock();
-    let mut config = args.model.load()?;
-    if let Some(tf) = args.tf {
-        config.relief.tuning_factor = tf;
-    }
+    let mut config = args.model.load_with_tuning_factor(args.tf)?;
     if config.damper != DamperGeometry::PAPER {
         return Err("config: damper geometry must be the paper's when running against nodes \
                     (the node firmware carries it; only relief and valve settings travel on the bus)"

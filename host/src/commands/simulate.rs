@@ -33,10 +33,7 @@ pub struct Args {
 /// Runs the scenario with each damper, prints the table, writes the files.
 pub fn run(args: &Args) -> Result<(), CommandError> {
     let mut out = std::io::stdout().lock();
-    let mut config = args.model.load()?;
-    if let Some(tf) = args.tf {
-        config.relief.tuning_factor = tf;
-    }
+    let config = args.model.load_with_tuning_factor(args.tf)?;
     let kinds = args.damper.kinds();
     let mut runs: Vec<(HalfCarRun, PathBuf)> = Vec::new();
     for &kind in &kinds {
