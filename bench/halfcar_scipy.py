@@ -1,10 +1,10 @@
 #!/usr/bin/env python3
-"""The half-car of DESIGN 3.3 with the strut law of DESIGN 3.1, integrated by SciPy's solve_ivp,
+"""The half-car of docs/design.md §3.3 with the strut law of §3.1, integrated by SciPy's solve_ivp,
 for the benchmark (bench/run). Same parameters (paper Tables 1 and 2), ideal relief valve.
 
 Two models:
 
-- ``sampled``: the equations our simulator solves (DESIGN 4). At every exchange t_k = k T the
+- ``sampled``: the equations our simulator solves (docs/design.md §4). At every exchange t_k = k T the
   damper is evaluated once from the state (force F_k, slope dF/d(dZ), gas force, relief cap);
   over [t_k, t_k + T] the plant sees ``gas + clamp(F_k - gas + slope (dZ - dZ_k), -cap, cap)``.
   The right-hand side changes at every exchange, so solve_ivp is called once per period, as
