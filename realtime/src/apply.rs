@@ -148,6 +148,21 @@ impl fmt::Display for RealTimeError {
 
 impl std::error::Error for RealTimeError {}
 
+/// Turns transparent huge pages off for the whole calling process and the processes it starts
+/// afterwards (prctl `PR_SET_THP_DISABLE`, inherited across fork and exec); [`apply()`] always
+/// does it.
+///
+/// With THP on (Debian's default is "always"), the kernel's khugepaged collapses a process's
+/// 4 KiB pages into a 2 MiB page in the background, holding the process's memory-map lock while
+/// it copies 2 MiB, and every thread of the process that faults or maps memory meanwhile waits;
+/// on a machine with one core, the copy also holds up every other process. In the VM's virtual
+/// time a collapse in the host's own memory stalled its loop for 3.2-3.6 ms (10-26 late frames
+/// in a 10 s run; the runs without a collapse had none), and one in the test harness's memory,
+/// with one vCPU, for 1.5-2.0 ms. A huge-page fault likewise zeroes 2 MiB in one go.
+pub fn disable_transparent_huge_pages() -> Result<(), Errno> {
+    prctl::set_thp_disable(true)
+}
+
 /// Puts `options` in force: CPU affinity, then memory locking, then the stack prefault, then
 /// SCHED_FIFO (last, so that the setup itself does not run at real-time priority). The
 /// scheduling policy and the affinity are those of the calling thread (threads it starts
@@ -179,14 +194,8 @@ pub fn apply(options: &RealTimeOptions) -> Result<AppliedRealTime, RealTimeError
     let timer_slack_ns = prctl::set_timerslack(TIMER_SLACK_NS)
         .ok()
         .map(|()| TIMER_SLACK_NS);
-    // Not an option either: transparent huge pages off for the whole process
-    // (prctl PR_SET_THP_DISABLE, inherited by children): with THP on (Debian's default is
-    // "always"), the kernel's khugepaged collapses a process's 4 KiB pages into a 2 MiB page in
-    // the background, holding the process's memory-map lock while it copies 2 MiB, and every
-    // thread of the process that faults or maps memory meanwhile waits. In the VM's virtual time
-    // each collapse stalled the host's loop for 3.2-3.6 ms (10-26 late frames in a 10 s run; the
-    // runs without a collapse had none). A huge-page fault likewise zeroes 2 MiB in one go.
-    let transparent_huge_pages_disabled = prctl::set_thp_disable(true).is_ok();
+    // Not an option either (see disable_transparent_huge_pages).
+    let transparent_huge_pages_disabled = disable_transparent_huge_pages().is_ok();
     Ok(AppliedRealTime {
         transparent_huge_pages_disabled,
         timer_slack_ns,

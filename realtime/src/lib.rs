@@ -24,7 +24,7 @@ pub mod options;
 pub mod tick;
 pub mod waiter;
 
-pub use apply::{apply, AppliedRealTime, RealTimeError};
+pub use apply::{apply, disable_transparent_huge_pages, AppliedRealTime, RealTimeError};
 pub use clock::{DeadlineClock, Wake};
 pub use helper_thread::{become_idle_priority, leave_real_time};
 pub use options::RealTimeOptions;

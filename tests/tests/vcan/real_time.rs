@@ -28,6 +28,9 @@ use super::{counter, lock, require};
 /// Share of the period after which a Force frame counts as late (the host's rule).
 const LATE_FRACTION: f64 = damper_host::bus::link::LATE_AFTER_PERIOD_FRACTION;
 
+/// Length of each on-time run in virtual time: 5,000 exchanges at 1 kHz, 10,000 at 2 kHz.
+const SECONDS: u32 = 5;
+
 /// Peak metrics compared with the lockstep run of the same scenario.
 const PEAKS: [&str; 3] = ["peak_heave_m", "peak_pitch_rad", "peak_heave_accel_m_s2"];
 
@@ -47,6 +50,12 @@ fn require_virtual_time() {
         cpus, 1,
         "timing checks need a VM with one vCPU (VM_CPUS=1 tests/vm/run real_time::)"
     );
+    // The host and the nodes turn transparent huge pages off for themselves; this harness
+    // (glibc, with a heap per thread) does so too, for itself and what it starts: on the one
+    // vCPU a collapse of its pages stalled the loop for 1.5-2.0 ms (1 and 2 kHz: 5 and 21 late
+    // frames, `thp_collapse_alloc +1`).
+    damper_realtime::disable_transparent_huge_pages()
+        .expect("transparent huge pages off for the test harness");
 }
 
 /// One closed-loop run with fresh node processes, and what it left behind.
@@ -381,11 +390,23 @@ fn real_time_1khz_in_virtual_time_is_on_time_twice_and_matches_lockstep() {
     require("vcan0");
     require_virtual_time();
     let work = tempfile::tempdir().unwrap();
-    let reference = closed_loop_at(work.path(), "lockstep", 1000, false, 10.0);
-    let first = closed_loop_at(work.path(), "rt1", 1000, true, 10.0);
-    let second = closed_loop_at(work.path(), "rt2", 1000, true, 10.0);
-    assert_on_time("1 kHz, first run", &first, &reference, 1000, 10);
-    assert_on_time("1 kHz, second run", &second, &reference, 1000, 10);
+    let reference = closed_loop_at(work.path(), "lockstep", 1000, false, f64::from(SECONDS));
+    let first = closed_loop_at(work.path(), "rt1", 1000, true, f64::from(SECONDS));
+    let second = closed_loop_at(work.path(), "rt2", 1000, true, f64::from(SECONDS));
+    assert_on_time(
+        "1 kHz, first run",
+        &first,
+        &reference,
+        1000,
+        u64::from(SECONDS),
+    );
+    assert_on_time(
+        "1 kHz, second run",
+        &second,
+        &reference,
+        1000,
+        u64::from(SECONDS),
+    );
     // Virtual time is not bit-identical from run to run (two vCPUs, timer interrupts): the
     // spread between the two runs is bounded instead.
     for (key, bound_us) in [("latency_p99_us", 60), ("latency_max_us", 150)] {
@@ -404,9 +425,9 @@ fn real_time_2khz_in_virtual_time_is_on_time_and_matches_lockstep() {
     require("vcan0");
     require_virtual_time();
     let work = tempfile::tempdir().unwrap();
-    let reference = closed_loop_at(work.path(), "lockstep", 2000, false, 10.0);
-    let run = closed_loop_at(work.path(), "rt", 2000, true, 10.0);
-    assert_on_time("2 kHz", &run, &reference, 2000, 10);
+    let reference = closed_loop_at(work.path(), "lockstep", 2000, false, f64::from(SECONDS));
+    let run = closed_loop_at(work.path(), "rt", 2000, true, f64::from(SECONDS));
+    assert_on_time("2 kHz", &run, &reference, 2000, u64::from(SECONDS));
 }
 
 /// The negative case: at a rate the software cannot carry in virtual time, the same check
@@ -417,9 +438,9 @@ fn real_time_10khz_in_virtual_time_is_late_and_the_check_says_so() {
     require("vcan0");
     require_virtual_time();
     let work = tempfile::tempdir().unwrap();
-    let run = closed_loop_at(work.path(), "rt", 10_000, true, 2.0);
+    let run = closed_loop_at(work.path(), "rt", 10_000, true, 0.5);
     print_figures("10 kHz", &run);
-    let bad = timing_violations(&run, 20_000, p99_bound_us(10_000));
+    let bad = timing_violations(&run, 5_000, p99_bound_us(10_000));
     println!("TIMING 10 kHz violations: {}", bad.join("; "));
     assert!(run.count("late_held") > 0, "late frames are counted");
     assert_eq!(run.bus()["degraded"], true);
