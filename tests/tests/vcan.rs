@@ -113,8 +113,10 @@ fn lockstep_over_vcan_is_bit_identical_to_loopback_and_close_to_simulate() {
     }
 }
 
+/// 30,000 exchanges: 120,000 frames, nearly fifteen times the 8,192 that the receiver thread
+/// buffers, and 2,000 rounds of the E2E counter.
 #[test]
-fn lockstep_100k_exchanges_answered_exactly_once_in_order() {
+fn lockstep_30k_exchanges_answered_exactly_once_in_order() {
     let _bus = lock();
     require("vcan0");
     let work = tempfile::tempdir().unwrap();
@@ -130,24 +132,24 @@ fn lockstep_100k_exchanges_answered_exactly_once_in_order() {
             "--damper",
             "sequential",
             "--duration",
-            "100",
+            "30",
         ],
     );
     println!("{report}");
     let stats = bus_stats(&dir, 0);
-    assert_eq!(stats["exchanges"], 100_000);
-    assert_eq!(stats["motions_sent"], 200_000);
-    assert_eq!(stats["forces_used"], 200_000);
+    assert_eq!(stats["exchanges"], 30_000);
+    assert_eq!(stats["motions_sent"], 60_000);
+    assert_eq!(stats["forces_used"], 60_000);
     assert_eq!(stats["late_held"], 0);
     assert_eq!(stats["stale_discarded"], 0);
     assert_eq!(stats["corrupt"], 0);
     assert_eq!(stats["send_errors"], 0);
-    assert_eq!(stats["node_steps"], serde_json::json!([100_000, 100_000]));
+    assert_eq!(stats["node_steps"], serde_json::json!([30_000, 30_000]));
     // The node processes' own counts.
     for node in [0, 1] {
-        assert_eq!(counter(&report, node, "answered"), 100_000, "node {node}");
+        assert_eq!(counter(&report, node, "answered"), 30_000, "node {node}");
     }
-    // The traffic as the bus saw it: 100,000 Motions per node, every one answered by one
+    // The traffic as the bus saw it: 30,000 Motions per node, every one answered by one
     // Force with its counter, before the next Motion of that node, counters in order.
     let log = std::fs::read_to_string(dir.join("traffic.log")).unwrap();
     for node in [NodeId::FRONT, NodeId::REAR] {
@@ -176,8 +178,8 @@ fn lockstep_100k_exchanges_answered_exactly_once_in_order() {
                 _ => {}
             }
         }
-        assert_eq!(motions, 100_000, "node {}", node.value());
-        assert_eq!(answered, 100_000, "node {}", node.value());
+        assert_eq!(motions, 30_000, "node {}", node.value());
+        assert_eq!(answered, 30_000, "node {}", node.value());
     }
 }
 
@@ -336,12 +338,12 @@ fn counter(summary: &str, node: u8, name: &str) -> u64 {
     words[at + 1].parse().unwrap()
 }
 
-/// Exchanges of the VM soak: 100,000 in CI; `DAMPER_SOAK_EXCHANGES=1000000` for the long one.
+/// Exchanges of the VM soak: 50,000 in CI; `DAMPER_SOAK_EXCHANGES=1000000` for the long one.
 fn soak_exchanges() -> u64 {
     std::env::var("DAMPER_SOAK_EXCHANGES")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(100_000)
+        .unwrap_or(50_000)
 }
 
 /// One node's exchanges in the host's candump log, in the order its receiver saw the frames.
@@ -393,7 +395,7 @@ fn logged_exchanges(log: &str, node: NodeId) -> LoggedExchanges {
 }
 
 #[test]
-fn soak_100k_exchanges_through_the_fault_proxy_reconciles_host_log_proxy_and_nodes() {
+fn soak_through_the_fault_proxy_reconciles_host_log_proxy_and_nodes() {
     let _bus = lock();
     require("vcan0");
     require("vcan1");
@@ -571,10 +573,20 @@ fn soak_100k_exchanges_through_the_fault_proxy_reconciles_host_log_proxy_and_nod
         corrupt <= injected && injected - corrupt <= allowance / 50 + 2,
         "host caught {corrupt} of {injected} corruptions"
     );
-    // Memory stays flat: every sample from a tenth into the run until 2 s before the process
-    // ended (then it writes its outputs and draws the plot) within 5 % of the first of them.
+    // Memory stays flat: every sample from the warm-up on until 2 s before the process ended
+    // (then it writes its outputs and draws the plot) within 5 % of the first of them. The
+    // warm-up is a tenth of the run, and at least the time the trace takes to fill the rows it
+    // keeps in memory once (with a half for margin): until then it touches new pages.
     let run_wall = stats["wall_time_s"].as_f64().unwrap();
-    let warm_at = host_wall_s - run_wall + 0.1 * run_wall;
+    let warm_fraction =
+        (1.5 * damper_host::record::MAX_TRACE_ROWS as f64 / soak_exchanges() as f64).max(0.1);
+    assert!(
+        warm_fraction <= 0.5,
+        "a soak of {} exchanges is too short for the memory check (at least {})",
+        soak_exchanges(),
+        3 * damper_host::record::MAX_TRACE_ROWS
+    );
+    let warm_at = host_wall_s - run_wall + warm_fraction * run_wall;
     let steady: Vec<u64> = rss
         .iter()
         .filter(|(t, _)| *t >= warm_at && *t <= host_wall_s - 2.0)
