@@ -101,16 +101,7 @@ fn closed_loop_on(
 ) -> LoopRun {
     let period_us = 1_000_000 / rate_hz;
     let dir = work.join(name);
-    std::fs::create_dir_all(&dir).unwrap();
-    let config = dir.join("period.toml");
-    std::fs::write(
-        &config,
-        format!(
-            "[numerics]\nexchange_period_s = {}\n",
-            f64::from(period_us) * 1e-6
-        ),
-    )
-    .unwrap();
+    let config = period_config(&dir, period_us);
     let period_arg = period_us.to_string();
     let node_args = ["--period-us", period_arg.as_str()];
     let front = NodeProcess::start_with(0, buses.1, &node_args);
@@ -159,6 +150,54 @@ fn closed_loop_on(
         dir: out,
         run,
         nodes,
+        period_us,
+    }
+}
+
+/// A directory `dir` with a config file setting the exchange period, and that file's path.
+fn period_config(dir: &Path, period_us: u32) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let config = dir.join("period.toml");
+    let period_s = f64::from(period_us) * 1e-6;
+    std::fs::write(
+        &config,
+        format!("[numerics]\nexchange_period_s = {period_s}\n"),
+    )
+    .unwrap();
+    config
+}
+
+/// The lockstep reference of the runs at `rate_hz`: the same scenario in lockstep over the
+/// loopback test double, whose in-process nodes step at the run's period with the codec and
+/// the node runtime in the path (the suite's lockstep test holds it bit-identical to lockstep
+/// over vcan), without the VM time that two node processes and the kernel's CAN path take.
+fn lockstep_reference(work: &Path, rate_hz: u32, seconds: f64) -> LoopRun {
+    let period_us = 1_000_000 / rate_hz;
+    let dir = work.join("lockstep");
+    let config = period_config(&dir, period_us);
+    let out = dir.join("out");
+    let duration = seconds.to_string();
+    host(&[
+        "run",
+        "--bus",
+        "loopback",
+        "--lockstep",
+        "--config",
+        config.to_str().unwrap(),
+        "--scenario",
+        "half-round",
+        "--damper",
+        "sequential",
+        "--duration",
+        &duration,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let run = metrics(&out)["runs"][0].clone();
+    LoopRun {
+        dir: out,
+        run,
+        nodes: String::new(),
         period_us,
     }
 }
@@ -390,7 +429,7 @@ fn real_time_1khz_in_virtual_time_is_on_time_twice_and_matches_lockstep() {
     require("vcan0");
     require_virtual_time();
     let work = tempfile::tempdir().unwrap();
-    let reference = closed_loop_at(work.path(), "lockstep", 1000, false, f64::from(SECONDS));
+    let reference = lockstep_reference(work.path(), 1000, f64::from(SECONDS));
     let first = closed_loop_at(work.path(), "rt1", 1000, true, f64::from(SECONDS));
     let second = closed_loop_at(work.path(), "rt2", 1000, true, f64::from(SECONDS));
     assert_on_time(
@@ -425,7 +464,7 @@ fn real_time_2khz_in_virtual_time_is_on_time_and_matches_lockstep() {
     require("vcan0");
     require_virtual_time();
     let work = tempfile::tempdir().unwrap();
-    let reference = closed_loop_at(work.path(), "lockstep", 2000, false, f64::from(SECONDS));
+    let reference = lockstep_reference(work.path(), 2000, f64::from(SECONDS));
     let run = closed_loop_at(work.path(), "rt", 2000, true, f64::from(SECONDS));
     assert_on_time("2 kHz", &run, &reference, 2000, u64::from(SECONDS));
 }
