@@ -4,15 +4,9 @@ use core::fmt;
 
 use crate::geometry::DamperGeometry;
 
-/// Which force law the strut follows.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum DamperMode {
-    /// Constant-orifice quadratic damper: F_d = alpha P12, no relief valve.
-    ConstantOrifice,
-    /// Sequential damper: pressure-relief valves cap |P12| at the relief pressure.
-    #[default]
-    Sequential,
-}
+/// Which force law the strut follows: the protocol's type, whose code travels as the `Mode`
+/// parameter.
+pub use damper_protocol::frame::param::DamperMode;
 
 /// Finite-bandwidth relief valve: a first-order lag of the valve opening with cracking and
 /// reseat pressures (hysteresis). The ideal valve of the paper is the limit

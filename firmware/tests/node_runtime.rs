@@ -249,6 +249,60 @@ fn tuning_factor_changes_the_force_cap_from_the_next_step() {
 }
 
 #[test]
+fn the_exchange_period_reads_back_and_cannot_be_set() {
+    let mut config = NodeConfig::paper(NodeId::FRONT);
+    config.exchange_period_us = 2000;
+    let mut node = Node::new(
+        config,
+        MockBus::default(),
+        RecordingValve::default(),
+        RecordingPin::default(),
+    )
+    .unwrap();
+    assert_eq!(node.core().step_s(), 2.0e-3);
+    let get = request(
+        Command::Get,
+        ParamId::ExchangePeriodUs,
+        ParamValue::Count(0),
+        1,
+    );
+    node.handle_frame(&get).unwrap();
+    assert_eq!(last_ack(&mut node).value, ParamValue::Count(2000));
+    let set = request(
+        Command::Set,
+        ParamId::ExchangePeriodUs,
+        ParamValue::Count(1000),
+        2,
+    );
+    node.handle_frame(&set).unwrap();
+    let ack = last_ack(&mut node);
+    assert_eq!(ack.result, Err(RejectReason::ReadOnly));
+    assert_eq!(ack.value, ParamValue::Count(2000));
+}
+
+#[test]
+fn the_relief_pressure_reads_back_as_the_tuning_factor_set_it() {
+    let mut node = node();
+    let tf = request(
+        Command::Set,
+        ParamId::TuningFactor,
+        ParamValue::Float(2.0),
+        1,
+    );
+    node.handle_frame(&tf).unwrap();
+    let get = request(
+        Command::Get,
+        ParamId::ReliefPressurePa,
+        ParamValue::Count(0),
+        2,
+    );
+    node.handle_frame(&get).unwrap();
+    let expected = node.config().relief_pressure_pa(2.0);
+    assert_eq!(last_ack(&mut node).value, ParamValue::Float(expected));
+    assert_eq!(node.config().strut.relief_pressure_pa, expected);
+}
+
+#[test]
 fn bad_parameter_values_are_rejected_with_a_reason() {
     let mut node = node();
     let cases = [

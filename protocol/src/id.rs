@@ -1,5 +1,7 @@
 //! Frame identifiers: a base per frame kind plus the node id (0 = front, 1 = rear).
 
+use core::fmt;
+
 /// A damper node on the bus; one node per strut.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct NodeId(u8);
@@ -24,6 +26,25 @@ impl NodeId {
     /// The number.
     pub const fn value(self) -> u8 {
         self.0
+    }
+
+    /// The strut this node serves, if it is one of the half-car's two.
+    pub const fn strut(self) -> Option<&'static str> {
+        match self.0 {
+            0 => Some("front"),
+            1 => Some("rear"),
+            _ => None,
+        }
+    }
+}
+
+/// `node 0 (front)`, `node 1 (rear)`, `node 5`: how messages name a node.
+impl fmt::Display for NodeId {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.strut() {
+            Some(strut) => write!(f, "node {} ({strut})", self.0),
+            None => write!(f, "node {}", self.0),
+        }
     }
 }
 
@@ -106,6 +127,13 @@ mod tests {
         assert_eq!(FrameId::ParamRequest(NodeId::REAR).raw(), 0x601);
         assert_eq!(FrameId::ParamAck(NodeId::FRONT).raw(), 0x580);
         assert_eq!(FrameId::Heartbeat(NodeId::REAR).raw(), 0x701);
+    }
+
+    #[test]
+    fn nodes_are_named_by_number_and_strut() {
+        assert_eq!(NodeId::FRONT.to_string(), "node 0 (front)");
+        assert_eq!(NodeId::REAR.to_string(), "node 1 (rear)");
+        assert_eq!(NodeId::new(5).unwrap().to_string(), "node 5");
     }
 
     #[test]

@@ -16,7 +16,7 @@ use damper_protocol::frame::force::Force;
 use damper_protocol::frame::heartbeat::{FaultCounters, Heartbeat, NodeState};
 use damper_protocol::frame::motion::Motion;
 use damper_protocol::frame::param::{
-    Command, ParamAck, ParamId, ParamRequest, ParamValue, RejectReason,
+    Command, DamperMode, ParamAck, ParamId, ParamRequest, ParamValue, RejectReason,
 };
 use damper_protocol::{AliveCounter, FrameId, NodeId};
 use proptest::prelude::*;
@@ -122,6 +122,85 @@ fn dbc_lists_every_frame_of_both_nodes() {
     assert_eq!(dbc.messages().len(), 10);
 }
 
+/// The codes of a signal's value table, sorted.
+fn value_table(dbc: &DBC, id: FrameId, signal: &str) -> Vec<u8> {
+    let table = dbc
+        .value_descriptions_for_signal(MessageId::Standard(id.raw()), signal)
+        .unwrap_or_else(|| panic!("0x{:03X}: no value table for {signal}", id.raw()));
+    let mut codes: Vec<u8> = table.iter().map(|d| *d.a() as u8).collect();
+    codes.sort_unstable();
+    codes
+}
+
+fn parameter_frames() -> Vec<FrameId> {
+    [NodeId::FRONT, NodeId::REAR]
+        .into_iter()
+        .flat_map(|n| [FrameId::ParamRequest(n), FrameId::ParamAck(n)])
+        .collect()
+}
+
+#[test]
+fn dbc_parameter_table_lists_exactly_the_parameter_codes() {
+    let dbc = dbc();
+    let mut codes: Vec<u8> = ParamId::ALL.iter().map(|p| p.code()).collect();
+    codes.sort_unstable();
+    for id in parameter_frames() {
+        assert_eq!(
+            value_table(&dbc, id, "Parameter"),
+            codes,
+            "0x{:03X}",
+            id.raw()
+        );
+        for code in &codes {
+            assert!(ParamId::try_from(*code).is_ok());
+        }
+    }
+}
+
+#[test]
+fn dbc_has_one_value_signal_per_parameter_with_its_type() {
+    let dbc = dbc();
+    for id in parameter_frames() {
+        let message = dbc
+            .messages()
+            .iter()
+            .find(|m| *m.message_id() == MessageId::Standard(id.raw()))
+            .unwrap();
+        for param in ParamId::ALL {
+            let mux = u64::from(param.code());
+            let signal = message
+                .signals()
+                .iter()
+                .find(|s| *s.multiplexer_indicator() == MultiplexIndicator::MultiplexedSignal(mux))
+                .unwrap_or_else(|| panic!("0x{:03X}: no signal for {param:?} (m{mux})", id.raw()));
+            let is_float = matches!(
+                dbc.extended_value_type_for_signal(*message.message_id(), signal.name()),
+                Some(SignalExtendedValueType::IEEEfloat32Bit)
+            );
+            assert_eq!(
+                is_float,
+                !param.is_count(),
+                "0x{:03X} {}",
+                id.raw(),
+                signal.name()
+            );
+        }
+    }
+}
+
+#[test]
+fn dbc_mode_table_lists_exactly_the_mode_codes() {
+    let dbc = dbc();
+    let mut codes: Vec<u8> = DamperMode::ALL.iter().map(|m| m.code()).collect();
+    codes.sort_unstable();
+    for id in parameter_frames() {
+        assert_eq!(value_table(&dbc, id, "Mode"), codes, "0x{:03X}", id.raw());
+        for code in &codes {
+            assert!(DamperMode::try_from(*code).is_ok());
+        }
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(400))]
 
@@ -170,14 +249,14 @@ proptest! {
 
     #[test]
     fn parameter_signals_agree(
-        n in 0u8..2, counter in 0u8..15, param_index in 0usize..10, value in -1.0e6f32..1.0e6,
+        n in 0u8..2, counter in 0u8..15, param_index in 0usize..ParamId::ALL.len(), value in -1.0e6f32..1.0e6,
         count: u32, sequence: u8, set: bool, reject in 0u8..6,
     ) {
         let dbc = dbc();
         let param = ParamId::ALL[param_index];
         let value = if param.is_count() { ParamValue::Count(count) } else { ParamValue::Float(value) };
         let names = ["Mode", "ReliefPressure", "TuningFactor", "ValveTimeConstant", "ValveReseatRatio",
-            "SpringStiffness", "WatchdogPeriods", "ForceCap", "StepCount", "Resync"];
+            "SpringStiffness", "WatchdogPeriods", "ForceCap", "StepCount", "Resync", "ExchangePeriod"];
         let request = ParamRequest {
             counter: AliveCounter::new(counter).unwrap(),
             command: if set { Command::Set } else { Command::Get },

@@ -258,7 +258,7 @@ fn cansend_motion_gets_the_right_force_back_through_candump() {
     )
     .unwrap();
     let config = NodeConfig::paper(NodeId::FRONT);
-    let mut core = DamperCore::new(&config.strut, config.step_s).unwrap();
+    let mut core = DamperCore::new(&config.strut, config.step_s()).unwrap();
     let (output, _) = core.step(Some(MotionSample {
         relative_velocity_m_s: motion.relative_velocity_m_s,
         relative_displacement_m: Some(motion.relative_displacement_m),

@@ -34,7 +34,8 @@ struct Args {
     /// SocketCAN interface.
     #[arg(long, default_value = "vcan0")]
     bus: String,
-    /// Exchange period in microseconds (the tick of watchdog and heartbeat).
+    /// Exchange period in microseconds: the integrator's step and the tick of watchdog and
+    /// heartbeat. The host reads it and refuses to run at another period.
     #[arg(long, default_value_t = 1000, value_parser = clap::value_parser!(u32).range(100..=100_000))]
     period_us: u32,
     /// Start as a constant-orifice damper instead of sequential.
@@ -59,7 +60,7 @@ fn run(args: &Args) -> Result<(), String> {
     let node_id = NodeId::new(args.node).ok_or("node id out of range")?;
     let period = Duration::from_micros(u64::from(args.period_us));
     let mut config = NodeConfig::paper(node_id);
-    config.step_s = period.as_secs_f32();
+    config.exchange_period_us = args.period_us;
     if args.constant {
         config.strut.mode = DamperMode::ConstantOrifice;
     }

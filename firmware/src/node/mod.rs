@@ -43,8 +43,10 @@ pub const MAX_COUNTER_DELTA: u8 = 3;
 pub struct NodeConfig {
     /// Which strut this node is (0 = front, 1 = rear).
     pub node: NodeId,
-    /// Exchange period T [s]: the core's fixed step and the tick period.
-    pub step_s: f32,
+    /// Exchange period T [us]: the core's fixed step and the tick period, fixed when the node
+    /// starts. Readable as [`ParamId::ExchangePeriodUs`](damper_protocol::frame::param::ParamId),
+    /// so that the host can check that it exchanges at the same period.
+    pub exchange_period_us: u32,
     /// The strut's force law at power-up.
     pub strut: StrutConfig,
     /// Spring stiffness of this node's axle [N/m], for the tuning-factor parameter.
@@ -68,22 +70,36 @@ impl NodeConfig {
         } else {
             19960.0
         };
-        let tuning = ReliefTuning::PAPER;
-        let strut = StrutConfig::sequential(tuning.relief_pressure_pa(
-            1.0,
-            spring,
-            &crate::DamperGeometry::PAPER,
-        ));
-        Self {
+        let mut config = Self {
             node,
-            step_s: 1.0e-3,
-            strut,
+            exchange_period_us: 1000,
+            strut: StrutConfig::sequential(0.0),
             spring_stiffness_n_per_m: spring,
-            tuning,
+            tuning: ReliefTuning::PAPER,
             watchdog_periods: 10,
             recovery_frames: 3,
             heartbeat_period_ticks: 100,
-        }
+        };
+        config.strut.relief_pressure_pa = config.relief_pressure_pa(1.0);
+        config
+    }
+
+    /// The integrator's fixed step [s]: the exchange period.
+    pub fn step_s(&self) -> f32 {
+        // Both operands are exact in f32 (periods below 2^24 us): the quotient is the f32
+        // nearest the period, as `Duration::as_secs_f32` gives it.
+        self.exchange_period_us as f32 / 1.0e6
+    }
+
+    /// The relief pressure (P12)_0 [Pa] that tuning factor `tuning_factor` gives this node's
+    /// strut: from its spring, its geometry and its design point ([`ReliefTuning`]). The one
+    /// place a node turns tf into a pressure.
+    pub fn relief_pressure_pa(&self, tuning_factor: f32) -> f32 {
+        self.tuning.relief_pressure_pa(
+            tuning_factor,
+            self.spring_stiffness_n_per_m,
+            &self.strut.geometry,
+        )
     }
 }
 
@@ -168,7 +184,7 @@ where
         valve: P,
         status_pin: S,
     ) -> core::result::Result<Self, ConfigError> {
-        let core = DamperCore::new(&config.strut, config.step_s)?;
+        let core = DamperCore::new(&config.strut, config.step_s())?;
         Ok(Self {
             config,
             core,

@@ -76,23 +76,12 @@ where
     let mut strut: StrutConfig = node.config.strut;
     match param {
         ParamId::Mode => {
-            let code = finite(value)?;
-            strut.mode = if code == 0.0 {
-                DamperMode::ConstantOrifice
-            } else if code == 1.0 {
-                DamperMode::Sequential
-            } else {
-                return Err(RejectReason::OutOfRange);
-            };
+            finite(value)?;
+            strut.mode = DamperMode::from_value(value).ok_or(RejectReason::OutOfRange)?;
         }
         ParamId::ReliefPressurePa => strut.relief_pressure_pa = positive(value)?,
         ParamId::TuningFactor => {
-            let tf = positive(value)?;
-            strut.relief_pressure_pa = node.config.tuning.relief_pressure_pa(
-                tf,
-                node.config.spring_stiffness_n_per_m,
-                &strut.geometry,
-            );
+            strut.relief_pressure_pa = node.config.relief_pressure_pa(positive(value)?);
         }
         ParamId::ValveTimeConstantS => {
             let tau = finite(value)?;
@@ -126,7 +115,9 @@ where
             node.motion_check.reset();
             return Ok(());
         }
-        ParamId::ForceCapN | ParamId::StepCount => return Err(RejectReason::ReadOnly),
+        ParamId::ForceCapN | ParamId::StepCount | ParamId::ExchangePeriodUs => {
+            return Err(RejectReason::ReadOnly)
+        }
     }
     node.reconfigure(strut)
         .map_err(|_| RejectReason::OutOfRange)
@@ -141,18 +132,10 @@ where
     let config = &node.config;
     let strut = &config.strut;
     match param {
-        ParamId::Mode => ParamValue::Float(match strut.mode {
-            DamperMode::ConstantOrifice => 0.0,
-            DamperMode::Sequential => 1.0,
-        }),
+        ParamId::Mode => strut.mode.to_value(),
         ParamId::ReliefPressurePa => ParamValue::Float(strut.relief_pressure_pa),
         ParamId::TuningFactor => {
-            let unit = config.tuning.relief_pressure_pa(
-                1.0,
-                config.spring_stiffness_n_per_m,
-                &strut.geometry,
-            );
-            ParamValue::Float(strut.relief_pressure_pa / unit)
+            ParamValue::Float(strut.relief_pressure_pa / config.relief_pressure_pa(1.0))
         }
         ParamId::ValveTimeConstantS => ParamValue::Float(strut.valve.time_constant_s),
         ParamId::ValveReseatRatio => ParamValue::Float(strut.valve.reseat_ratio),
@@ -161,5 +144,6 @@ where
         ParamId::ForceCapN => ParamValue::Float(node.core.strut().force_cap_n()),
         ParamId::StepCount => ParamValue::Count(node.core.steps()),
         ParamId::Resync => ParamValue::Count(0),
+        ParamId::ExchangePeriodUs => ParamValue::Count(config.exchange_period_us),
     }
 }

@@ -16,16 +16,36 @@
 //! Acknowledge: the same layout, with bits 4-7 of byte 1 the result (0 = accepted, else a
 //! [`RejectReason`]) and bytes 3-6 the value in force after the request.
 
+use core::fmt;
+
 use super::{open, read_u32, seal, write_bytes, FrameError};
 use crate::e2e::AliveCounter;
 use crate::id::{FrameId, NodeId};
 
-/// A node parameter.
+/// A code on the wire that the protocol does not define.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct UndefinedCode {
+    /// What the code stands for ("parameter", "damper mode").
+    pub field: &'static str,
+    /// The code received.
+    pub code: u8,
+}
+
+impl fmt::Display for UndefinedCode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{} code {} is not defined", self.field, self.code)
+    }
+}
+
+impl core::error::Error for UndefinedCode {}
+
+/// A node parameter. The codes are the `Parameter` value table of `protocol/damper.dbc`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum ParamId {
-    /// Damper mode: 0 = constant orifice, 1 = sequential (f32).
+    /// Damper mode, a [`DamperMode`] code as an f32 (0.0 = constant orifice, 1.0 = sequential).
     Mode,
-    /// Relief (cracking) pressure (P12)_0 [Pa] (f32).
+    /// Relief (cracking) pressure (P12)_0 [Pa] (f32). Reading it back gives the pressure in
+    /// force, however it was set (directly or through the tuning factor).
     ReliefPressurePa,
     /// Tuning factor tf: sets the relief pressure from the node's spring stiffness (f32).
     TuningFactor,
@@ -44,11 +64,14 @@ pub enum ParamId {
     /// Write-only command (u32, value ignored): start a new Motion sequence, so that the next
     /// Motion frame is accepted whatever its counter. Sent by the host before each run.
     Resync,
+    /// The node's exchange period [us]: its integrator step and its tick (u32, read only; set
+    /// when the node starts). The host checks it against its own exchange period.
+    ExchangePeriodUs,
 }
 
 impl ParamId {
     /// Every parameter.
-    pub const ALL: [Self; 10] = [
+    pub const ALL: [Self; 11] = [
         Self::Mode,
         Self::ReliefPressurePa,
         Self::TuningFactor,
@@ -59,10 +82,11 @@ impl ParamId {
         Self::ForceCapN,
         Self::StepCount,
         Self::Resync,
+        Self::ExchangePeriodUs,
     ];
 
     /// The code on the wire.
-    pub fn code(self) -> u8 {
+    pub const fn code(self) -> u8 {
         match self {
             Self::Mode => 1,
             Self::ReliefPressurePa => 2,
@@ -74,6 +98,7 @@ impl ParamId {
             Self::ForceCapN => 8,
             Self::StepCount => 9,
             Self::Resync => 10,
+            Self::ExchangePeriodUs => 11,
         }
     }
 
@@ -84,12 +109,86 @@ impl ParamId {
 
     /// Whether the value is a u32 count rather than an f32.
     pub fn is_count(self) -> bool {
-        matches!(self, Self::WatchdogPeriods | Self::StepCount | Self::Resync)
+        matches!(
+            self,
+            Self::WatchdogPeriods | Self::StepCount | Self::Resync | Self::ExchangePeriodUs
+        )
     }
 
     /// Whether the node refuses to set it.
     pub fn is_read_only(self) -> bool {
-        matches!(self, Self::ForceCapN | Self::StepCount)
+        matches!(
+            self,
+            Self::ForceCapN | Self::StepCount | Self::ExchangePeriodUs
+        )
+    }
+}
+
+impl TryFrom<u8> for ParamId {
+    type Error = UndefinedCode;
+
+    fn try_from(code: u8) -> Result<Self, UndefinedCode> {
+        Self::from_code(code).ok_or(UndefinedCode {
+            field: "parameter",
+            code,
+        })
+    }
+}
+
+/// Which force law a strut follows: the value of [`ParamId::Mode`]. The codes are the `Mode`
+/// value table of `protocol/damper.dbc`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum DamperMode {
+    /// Constant-orifice quadratic damper: F_d = alpha P12, no relief valve (code 0).
+    ConstantOrifice,
+    /// Sequential damper: pressure-relief valves cap |P12| at the relief pressure (code 1).
+    #[default]
+    Sequential,
+}
+
+impl DamperMode {
+    /// Both modes.
+    pub const ALL: [Self; 2] = [Self::ConstantOrifice, Self::Sequential];
+
+    /// The code on the wire.
+    pub const fn code(self) -> u8 {
+        match self {
+            Self::ConstantOrifice => 0,
+            Self::Sequential => 1,
+        }
+    }
+
+    /// The mode of a code.
+    pub fn from_code(code: u8) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.code() == code)
+    }
+
+    /// The value of [`ParamId::Mode`] that selects this mode.
+    pub fn to_value(self) -> ParamValue {
+        ParamValue::Float(f32::from(self.code()))
+    }
+
+    /// The mode a [`ParamId::Mode`] value selects: exactly a defined code (as an f32, or as a
+    /// count), nothing else.
+    pub fn from_value(value: ParamValue) -> Option<Self> {
+        let code = match value {
+            // `as` saturates (NaN to 0): only a value that is exactly an integer survives the
+            // round trip.
+            ParamValue::Float(v) => Some(v as u8).filter(|c| f32::from(*c) == v)?,
+            ParamValue::Count(n) => u8::try_from(n).ok()?,
+        };
+        Self::from_code(code)
+    }
+}
+
+impl TryFrom<u8> for DamperMode {
+    type Error = UndefinedCode;
+
+    fn try_from(code: u8) -> Result<Self, UndefinedCode> {
+        Self::from_code(code).ok_or(UndefinedCode {
+            field: "damper mode",
+            code,
+        })
     }
 }
 
@@ -391,6 +490,37 @@ mod tests {
         let parsed = ParamAck::parse(NodeId::REAR, &ack.emit(NodeId::REAR)).unwrap();
         assert_eq!(parsed, ack);
         assert_eq!(parsed.param(), Some(ParamId::ValveReseatRatio));
+    }
+
+    #[test]
+    fn every_code_maps_back_to_its_parameter_and_no_other() {
+        for param in ParamId::ALL {
+            assert_eq!(ParamId::try_from(param.code()), Ok(param));
+        }
+        assert_eq!(
+            ParamId::try_from(0),
+            Err(UndefinedCode {
+                field: "parameter",
+                code: 0
+            })
+        );
+        assert!(ParamId::try_from(12).is_err());
+    }
+
+    #[test]
+    fn mode_values_are_exact_codes() {
+        for mode in DamperMode::ALL {
+            assert_eq!(DamperMode::try_from(mode.code()), Ok(mode));
+            assert_eq!(DamperMode::from_value(mode.to_value()), Some(mode));
+        }
+        assert_eq!(
+            DamperMode::from_value(ParamValue::Float(1.0)),
+            Some(DamperMode::Sequential)
+        );
+        assert_eq!(DamperMode::from_value(ParamValue::Float(0.5)), None);
+        assert_eq!(DamperMode::from_value(ParamValue::Float(f32::NAN)), None);
+        assert_eq!(DamperMode::from_value(ParamValue::Count(2)), None);
+        assert!(DamperMode::try_from(2).is_err());
     }
 
     #[test]

@@ -103,7 +103,7 @@ fn main() -> ! {
     let status_led = gpioc.pc1.into_push_pull_output();
 
     let mut node_config = NodeConfig::paper(config::NODE_ID);
-    node_config.step_s = config::PERIOD_US as f32 * 1e-6;
+    node_config.exchange_period_us = config::PERIOD_US;
     let Ok(mut node) = Node::new(node_config, can, valve, status_led) else {
         halt()
     };
