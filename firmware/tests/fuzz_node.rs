@@ -23,58 +23,21 @@ use damper_protocol::frame::force::Force;
 use damper_protocol::frame::heartbeat::NodeState;
 use damper_protocol::frame::motion::Motion;
 use damper_protocol::frame::param::{Command, ParamAck, ParamId, ParamRequest, ParsedRequest};
-use damper_protocol::NodeId;
-use embedded_can::{Frame, Id, StandardId};
+use damper_protocol::{CanFrame, NodeId};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
 
-#[derive(Debug, Clone)]
-struct F {
-    id: u16,
-    data: Vec<u8>,
-}
-
-impl Frame for F {
-    fn new(id: impl Into<Id>, data: &[u8]) -> Option<Self> {
-        match id.into() {
-            Id::Standard(s) if data.len() <= 8 => Some(Self {
-                id: s.as_raw(),
-                data: data.to_vec(),
-            }),
-            _ => None,
-        }
-    }
-    fn new_remote(_: impl Into<Id>, _: usize) -> Option<Self> {
-        None
-    }
-    fn is_extended(&self) -> bool {
-        false
-    }
-    fn is_remote_frame(&self) -> bool {
-        false
-    }
-    fn id(&self) -> Id {
-        Id::Standard(StandardId::new(self.id).unwrap())
-    }
-    fn dlc(&self) -> usize {
-        self.data.len()
-    }
-    fn data(&self) -> &[u8] {
-        &self.data
-    }
-}
-
 #[derive(Debug, Default)]
-struct Bus(Vec<F>);
+struct Bus(Vec<CanFrame>);
 
 impl embedded_can::nb::Can for Bus {
-    type Frame = F;
+    type Frame = CanFrame;
     type Error = embedded_can::ErrorKind;
-    fn transmit(&mut self, frame: &F) -> nb::Result<Option<F>, Self::Error> {
-        self.0.push(frame.clone());
+    fn transmit(&mut self, frame: &CanFrame) -> nb::Result<Option<CanFrame>, Self::Error> {
+        self.0.push(*frame);
         Ok(None)
     }
-    fn receive(&mut self) -> nb::Result<F, Self::Error> {
+    fn receive(&mut self) -> nb::Result<CanFrame, Self::Error> {
         Err(nb::Error::WouldBlock)
     }
 }
@@ -390,7 +353,9 @@ fn run_against_the_model(actions: &[Action]) -> Result<(), TestCaseError> {
         let config = *node.config();
         let expected = model.frame(id, &data, &config);
         let sent_before = node.bus().0.len();
-        let outcome = node.handle_frame(&F { id, data }).unwrap();
+        let outcome = node
+            .handle_frame(&CanFrame::new_standard(id, &data).unwrap())
+            .unwrap();
         let sent = &node.bus().0[sent_before..];
         match (expected, outcome) {
             (
@@ -408,14 +373,14 @@ fn run_against_the_model(actions: &[Action]) -> Result<(), TestCaseError> {
                     "a NaN Motion is answered with fault"
                 );
                 prop_assert_eq!(sent.len(), 1);
-                prop_assert_eq!(sent[0].id, 0x180);
-                let on_the_bus = Force::parse(NodeId::FRONT, &sent[0].data).unwrap();
+                prop_assert_eq!(sent[0].raw_id(), 0x180);
+                let on_the_bus = Force::parse(NodeId::FRONT, sent[0].bytes()).unwrap();
                 prop_assert_eq!(on_the_bus, force);
             }
             (Expected::Parameter { sequence }, FrameOutcome::Parameter) => {
                 prop_assert_eq!(sent.len(), 1);
-                prop_assert_eq!(sent[0].id, 0x580);
-                let ack = ParamAck::parse(NodeId::FRONT, &sent[0].data).unwrap();
+                prop_assert_eq!(sent[0].raw_id(), 0x580);
+                let ack = ParamAck::parse(NodeId::FRONT, sent[0].bytes()).unwrap();
                 prop_assert_eq!(ack.sequence, sequence);
                 if ack.result.is_err() {
                     model.counters.rejected_params += 1;
@@ -448,7 +413,7 @@ fn run_against_the_model(actions: &[Action]) -> Result<(), TestCaseError> {
     // What the node sent: one Force per answer, one acknowledge per request served, the
     // heartbeats, nothing else.
     let transmitted = node.bus().0.clone();
-    let count = |id: u16| transmitted.iter().filter(|f| f.id == id).count() as u32;
+    let count = |id: u16| transmitted.iter().filter(|f| f.raw_id() == id).count() as u32;
     prop_assert_eq!(count(0x180), model.counters.answered);
     prop_assert_eq!(count(0x580), model.params_served);
     prop_assert_eq!(count(0x700), model.heartbeats);
@@ -524,9 +489,9 @@ proptest! {
         data[3..7].copy_from_slice(&value.to_le_bytes());
         data[7] = sequence;
         protect(0x600, &mut data, AliveCounter::default(), command);
-        node.handle_frame(&F { id: 0x600, data: data.to_vec() }).unwrap();
-        let acks: Vec<ParamAck> = node.bus().0.iter().filter(|f| f.id == 0x580)
-            .map(|f| ParamAck::parse(NodeId::FRONT, &f.data).unwrap()).collect();
+        node.handle_frame(&CanFrame::new_standard(0x600, &data).unwrap()).unwrap();
+        let acks: Vec<ParamAck> = node.bus().0.iter().filter(|f| f.raw_id() == 0x580)
+            .map(|f| ParamAck::parse(NodeId::FRONT, f.bytes()).unwrap()).collect();
         prop_assert_eq!(acks.len(), 1);
         prop_assert_eq!(acks[0].sequence, sequence);
         if acks[0].result.is_err() {

@@ -9,17 +9,21 @@
 //! - [`id`]: which frame an identifier is, and for which node.
 //! - [`frame`]: one module per frame, each a typed message with `parse` (from bytes) and
 //!   `emit` (to bytes), in the style of smoltcp's `wire` module.
+//! - [`can`]: the CAN frame that carries a payload, as an `embedded_can::Frame`: the one
+//!   frame type of the host, the firmware's test buses and the fuzz tests.
 //!
 //! Every payload starts with the same two bytes: byte 0 is the CRC, byte 1 holds the alive
 //! counter in its low nibble and four frame-specific flags in its high nibble (covered by the
 //! CRC). Nothing here allocates or panics.
 #![cfg_attr(not(test), no_std)]
 
+pub mod can;
 pub mod e2e;
 pub mod frame;
 pub mod id;
 pub mod scaling;
 
+pub use crate::can::CanFrame;
 pub use crate::e2e::{AliveCounter, E2eCheck, E2eReceiver};
 pub use crate::frame::{FrameError, PAYLOAD_LEN};
 pub use crate::id::{FrameId, NodeId};
