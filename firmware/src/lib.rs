@@ -11,7 +11,7 @@
 //!   column, and the local slope dF/d(dZ) that keeps a sampled coupling stable.
 //! - [`valve`]: the relief-valve opening, ideal (instantaneous) or a first-order lag with
 //!   cracking/reseat hysteresis.
-//! - [`core`]: the fixed-step integrator that a node runs once per exchange period.
+//! - [`integrator`]: the fixed-step integrator that a node runs once per exchange period.
 //! - [`node`]: the node runtime: Motion frames in, Force frames out through `embedded_can`,
 //!   the valve actuator through `embedded_hal` PWM, watchdog, failsafe, parameters, heartbeat.
 //! - [`recording`]: a valve actuator and a status pin that only remember their state, for
@@ -22,19 +22,17 @@
 #![cfg_attr(not(test), no_std)]
 
 pub mod config;
-pub mod core;
 pub mod geometry;
+pub mod integrator;
 pub mod node;
 pub mod recording;
-#[cfg(feature = "selftest")]
-pub mod selftest;
 pub mod strut;
 pub mod tuning;
 pub mod valve;
 
 pub use crate::config::{ConfigError, DamperMode, StrutConfig, ValveDynamics};
-pub use crate::core::{DamperCore, MotionSample};
 pub use crate::geometry::DamperGeometry;
+pub use crate::integrator::{DamperCore, MotionSample};
 pub use crate::strut::{Strut, StrutOutput, StrutStatus};
 pub use crate::tuning::ReliefTuning;
 pub use crate::valve::ReliefValve;

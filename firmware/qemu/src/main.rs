@@ -1,4 +1,4 @@
-//! The firmware's behaviour checks (`damper_firmware::selftest`) and its cycle budget on an
+//! The firmware's behaviour checks (`damper_selftest`) and its cycle budget on an
 //! emulated Cortex-M4 with FPU (QEMU mps2-an386), reported over semihosting.
 //!
 //! Output: one `selftest <name> <digest> ok|FAILED` line per check (compared with the host's
@@ -21,10 +21,10 @@ use cortex_m::peripheral::SYST;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
 use damper_firmware::node::FrameOutcome;
-use damper_firmware::selftest::{motion_test_frame, test_node, CHECKS};
 use damper_firmware::{DamperCore, MotionSample, StrutConfig};
 use damper_protocol::frame::force::Force;
 use damper_protocol::{AliveCounter, FrameId, NodeId};
+use damper_selftest::{motion_test_frame, test_node, CHECKS};
 use embedded_can::{Frame, Id};
 
 #[panic_handler]

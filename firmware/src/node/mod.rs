@@ -29,7 +29,7 @@ use embedded_hal::pwm::SetDutyCycle;
 
 pub use self::counters::NodeCounters;
 use crate::config::{ConfigError, StrutConfig};
-use crate::core::{DamperCore, MotionSample, StepInput};
+use crate::integrator::{DamperCore, MotionSample, StepInput};
 use crate::tuning::ReliefTuning;
 
 /// Valve opening commanded in `Init` and `Failsafe` (1 = fully open).

@@ -2,22 +2,20 @@
 //! (`firmware/qemu`), so that the two can be compared bit for bit: each check returns
 //! whether it passed and a digest (FNV-1a) of every f32 and byte it computed.
 //!
-//! Built with the `selftest` feature; no allocation, no std.
+//! A crate of its own, so that the firmware library carries no test code; no allocation, no
+//! std. `firmware/qemu` runs the checks on the target, `tests/on_the_host.rs` on the host.
+#![cfg_attr(not(test), no_std)]
 
+use damper_firmware::integrator::{DamperCore, MotionSample};
+use damper_firmware::node::{Node, NodeConfig};
+use damper_firmware::recording::{RecordingPin, RecordingValve};
+use damper_firmware::{DamperGeometry, ReliefTuning, Strut, StrutConfig, ValveDynamics};
 use damper_protocol::frame::force::Force;
+use damper_protocol::frame::heartbeat::NodeState;
 use damper_protocol::frame::motion::Motion;
 use damper_protocol::frame::param::{Command, ParamId, ParamRequest, ParamValue};
-use damper_protocol::{AliveCounter, FrameId, NodeId};
-use embedded_can::{Frame, Id, StandardId};
-
-use crate::config::{StrutConfig, ValveDynamics};
-use crate::core::{DamperCore, MotionSample};
-use crate::geometry::DamperGeometry;
-use crate::node::{Node, NodeConfig};
-use crate::recording::{RecordingPin, RecordingValve};
-use crate::strut::Strut;
-use crate::tuning::ReliefTuning;
-use damper_protocol::frame::heartbeat::NodeState;
+use damper_protocol::{AliveCounter, CanFrame, FrameId, NodeId};
+use embedded_can::Frame;
 
 /// The outcome of one check.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -202,67 +200,24 @@ fn integrator_trapezoid() -> Outcome {
     d.outcome()
 }
 
-/// A CAN frame for the mock bus.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct TestFrame {
-    id: u16,
-    len: u8,
-    data: [u8; 8],
-}
-
-impl Frame for TestFrame {
-    fn new(id: impl Into<Id>, data: &[u8]) -> Option<Self> {
-        let Id::Standard(id) = id.into() else {
-            return None;
-        };
-        let mut bytes = [0u8; 8];
-        for (slot, byte) in bytes.iter_mut().zip(data) {
-            *slot = *byte;
-        }
-        (data.len() <= 8).then_some(Self {
-            id: id.as_raw(),
-            len: data.len() as u8,
-            data: bytes,
-        })
-    }
-    fn new_remote(_id: impl Into<Id>, _dlc: usize) -> Option<Self> {
-        None
-    }
-    fn is_extended(&self) -> bool {
-        false
-    }
-    fn is_remote_frame(&self) -> bool {
-        false
-    }
-    fn id(&self) -> Id {
-        Id::Standard(StandardId::new(self.id).unwrap_or(StandardId::ZERO))
-    }
-    fn dlc(&self) -> usize {
-        usize::from(self.len)
-    }
-    fn data(&self) -> &[u8] {
-        self.data.get(..usize::from(self.len)).unwrap_or(&[])
-    }
-}
-
 /// A mock CAN port: remembers the last frame transmitted and how many.
 #[derive(Debug, Default)]
 pub struct TestBus {
     /// The last frame transmitted.
-    pub last: Option<TestFrame>,
+    pub last: Option<CanFrame>,
     /// Frames transmitted.
     pub sent: u32,
 }
 
 impl embedded_can::nb::Can for TestBus {
-    type Frame = TestFrame;
+    type Frame = CanFrame;
     type Error = embedded_can::ErrorKind;
-    fn transmit(&mut self, frame: &TestFrame) -> nb::Result<Option<TestFrame>, Self::Error> {
+    fn transmit(&mut self, frame: &CanFrame) -> nb::Result<Option<CanFrame>, Self::Error> {
         self.last = Some(*frame);
         self.sent += 1;
         Ok(None)
     }
-    fn receive(&mut self) -> nb::Result<TestFrame, Self::Error> {
+    fn receive(&mut self) -> nb::Result<CanFrame, Self::Error> {
         Err(nb::Error::WouldBlock)
     }
 }
@@ -284,24 +239,16 @@ pub fn test_node() -> Option<TestNode> {
 }
 
 /// A Motion frame for the front node at `step` (for the cycle benchmark).
-pub fn motion_test_frame(step: u64, dz: f32, z: f32) -> TestFrame {
+pub fn motion_test_frame(step: u64, dz: f32, z: f32) -> CanFrame {
     let (bytes, _) = Motion::new(AliveCounter::for_step(step), dz, z).emit(NodeId::FRONT);
-    frame(FrameId::Motion(NodeId::FRONT), &bytes)
-}
-
-fn frame(id: FrameId, bytes: &[u8; 8]) -> TestFrame {
-    TestFrame {
-        id: id.raw(),
-        len: 8,
-        data: *bytes,
-    }
+    CanFrame::of(FrameId::Motion(NodeId::FRONT), &bytes)
 }
 
 /// Feeds one Motion frame to the node and returns the Force it answered, if any.
 pub fn exchange(node: &mut TestNode, step: u64, dz: f32, z: f32) -> Option<Force> {
     let (bytes, _) = Motion::new(AliveCounter::for_step(step), dz, z).emit(NodeId::FRONT);
     let before = node.bus().sent;
-    node.handle_frame(&frame(FrameId::Motion(NodeId::FRONT), &bytes))
+    node.handle_frame(&CanFrame::of(FrameId::Motion(NodeId::FRONT), &bytes))
         .ok()?;
     if node.bus().sent == before {
         return None;
@@ -355,7 +302,7 @@ fn corrupt_and_repeated_dropped() -> Outcome {
         *byte ^= 0x01;
     }
     d.check(
-        node.handle_frame(&frame(FrameId::Motion(NodeId::FRONT), &bytes))
+        node.handle_frame(&CanFrame::of(FrameId::Motion(NodeId::FRONT), &bytes))
             .is_ok(),
     );
     let c = *node.counters();
@@ -401,8 +348,11 @@ fn live_tuning() -> Outcome {
     }
     .emit(NodeId::FRONT);
     d.check(
-        node.handle_frame(&frame(FrameId::ParamRequest(NodeId::FRONT), &request))
-            .is_ok(),
+        node.handle_frame(&CanFrame::of(
+            FrameId::ParamRequest(NodeId::FRONT),
+            &request,
+        ))
+        .is_ok(),
     );
     let after = exchange(&mut node, 1, 2.0, 0.0);
     digest_force(&mut d, &before);

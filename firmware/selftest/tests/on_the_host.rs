@@ -1,10 +1,8 @@
-//! The shared behaviour checks of `damper_firmware::selftest` on the host. Prints one
+//! The shared behaviour checks of `damper_selftest` on the host. Prints one
 //! `selftest <name> <digest>` line per check, which `firmware/qemu/run` compares with the
 //! same checks on the emulated Cortex-M4.
 
-#![cfg(feature = "selftest")]
-
-use damper_firmware::selftest::CHECKS;
+use damper_selftest::CHECKS;
 
 #[test]
 fn every_check_passes_on_the_host() {

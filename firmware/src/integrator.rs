@@ -1,4 +1,4 @@
-//! The fixed-step integrator a node runs once per exchange period (DESIGN 4).
+//! The fixed-step integrator a node runs once per exchange period (docs/design.md §4).
 //!
 //! Each step takes the relative motion measured for that instant (or nothing, if the sample
 //! was lost), advances the relief-valve state over the step, and returns the strut force and
