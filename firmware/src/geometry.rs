@@ -1,5 +1,5 @@
 //! Hydraulic and gas-column parameters of one damper (paper Table 1) and the constants the
-//! force law is built from (DESIGN 3.1).
+//! force law is built from (docs/design.md §3.1).
 
 /// Physical parameters of one hydropneumatic damper. SI units throughout.
 #[derive(Debug, Clone, Copy, PartialEq)]

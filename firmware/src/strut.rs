@@ -1,4 +1,4 @@
-//! The force law of one strut at one instant (DESIGN 3.1): orifice pressure, relief limit,
+//! The force law of one strut at one instant (docs/design.md §3.1): orifice pressure, relief limit,
 //! gas column, and the local slope dF/d(dZ).
 
 use crate::config::{ConfigError, DamperMode, StrutConfig};

@@ -1,4 +1,4 @@
-//! The limiting pressure (P12)_0 from a tuning factor (paper eqs. 12-14, DESIGN 3.1).
+//! The limiting pressure (P12)_0 from a tuning factor (paper eqs. 12-14, docs/design.md §3.1).
 
 use crate::geometry::DamperGeometry;
 
