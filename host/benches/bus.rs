@@ -7,10 +7,10 @@ use std::time::Duration;
 
 use criterion::{criterion_main, Criterion};
 use damper_firmware::node::NodeConfig;
-use damper_host::bus::loopback::LoopbackBus;
-use damper_host::bus::{BusLink, Pacing};
-use damper_host::link::{DamperLink, StrutMotion};
-use damper_host::params::{Config, DamperKind};
+use damper_host::config::{Config, DamperKind};
+use damper_host::coupling::bus::loopback::LoopbackBus;
+use damper_host::coupling::bus::{BusLink, Pacing};
+use damper_host::coupling::{DamperLink, StrutMotion};
 use damper_protocol::NodeId;
 
 fn loopback_exchange(c: &mut Criterion) {

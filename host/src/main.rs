@@ -3,7 +3,7 @@
 //! Every command prints one clear line and exits non-zero on error; one stopped by SIGINT or
 //! SIGTERM exits with 130 or 143 (see `damper_host::cancel`).
 
-mod commands;
+mod cli;
 
 use std::process::ExitCode;
 
@@ -22,27 +22,27 @@ struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Run the half-car over one of the paper's road inputs, in-process, and compare dampers.
-    Simulate(commands::simulate::Args),
+    Simulate(cli::simulate::Args),
     /// Sweep the steady-state displacement transmissibility over frequency.
-    Transmissibility(commands::transmissibility::Args),
+    Transmissibility(cli::transmissibility::Args),
     /// Damper dynamometer: sinusoidal relative motion into one strut, force loops.
-    Dyno(commands::dyno::Args),
+    Dyno(cli::dyno::Args),
     /// Measure the host-side performance figures (see bench/run for the whole set).
-    Bench(commands::bench::Args),
+    Bench(cli::bench::Args),
     /// Forward frames between two CAN interfaces, injecting faults (reproducibly, by seed).
-    Faultproxy(commands::faultproxy::Args),
+    Faultproxy(cli::faultproxy::Args),
     /// Turn a run directory into one self-contained HTML page.
-    Report(commands::report::Args),
+    Report(cli::report::Args),
     /// Sweep the relief setting (tf or P12_0) over inputs and recommend one.
-    Tune(commands::tune::Args),
+    Tune(cli::tune::Args),
     /// Run the half-car closed loop against damper nodes on a CAN bus.
-    Run(commands::run::Args),
+    Run(cli::run::Args),
     /// Set, read or watch a running damper node (live tuning).
-    Node(commands::node::Args),
+    Node(cli::node::Args),
     /// Print the bus-time budget of the frame set and whether it fits.
-    Timing(commands::timing::Args),
+    Timing(cli::timing::Args),
     /// Print the parameters in effect (defaults: the paper's tables) as TOML, with derived constants.
-    Params(commands::params::Args),
+    Params(cli::params::Args),
 }
 
 fn main() -> ExitCode {
@@ -60,17 +60,17 @@ fn main() -> ExitCode {
         }
     };
     let result = match cli.command {
-        Command::Simulate(args) => commands::simulate::run(&args, &cancel),
-        Command::Transmissibility(args) => commands::transmissibility::run(&args, &cancel),
-        Command::Params(args) => commands::params::run(&args),
-        Command::Run(args) => commands::run::run(&args),
-        Command::Timing(args) => commands::timing::run(&args),
-        Command::Node(args) => commands::node::run(&args),
-        Command::Tune(args) => commands::tune::run(&args, &cancel),
-        Command::Dyno(args) => commands::dyno::run(&args, &cancel),
-        Command::Report(args) => commands::report::run(&args),
-        Command::Bench(args) => commands::bench::run(&args, &cancel),
-        Command::Faultproxy(args) => commands::faultproxy::run(&args),
+        Command::Simulate(args) => cli::simulate::run(&args, &cancel),
+        Command::Transmissibility(args) => cli::transmissibility::run(&args, &cancel),
+        Command::Params(args) => cli::params::run(&args),
+        Command::Run(args) => cli::run::run(&args),
+        Command::Timing(args) => cli::timing::run(&args),
+        Command::Node(args) => cli::node::run(&args),
+        Command::Tune(args) => cli::tune::run(&args, &cancel),
+        Command::Dyno(args) => cli::dyno::run(&args, &cancel),
+        Command::Report(args) => cli::report::run(&args),
+        Command::Bench(args) => cli::bench::run(&args, &cancel),
+        Command::Faultproxy(args) => cli::faultproxy::run(&args),
     };
     let status = match result {
         Ok(()) => ExitCode::SUCCESS,

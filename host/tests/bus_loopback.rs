@@ -4,13 +4,13 @@
 use std::time::Duration;
 
 use damper_firmware::node::NodeConfig;
-use damper_host::bus::loopback::LoopbackBus;
-use damper_host::bus::nodes::ParamClient;
-use damper_host::bus::{BusLink, Pacing};
-use damper_host::metrics::Metrics;
-use damper_host::params::{Config, DamperKind};
-use damper_host::road::Scenario;
-use damper_host::simulate::{run_half_car, simulate_half_car, HalfCarRun};
+use damper_host::config::{Config, DamperKind};
+use damper_host::coupling::bus::loopback::LoopbackBus;
+use damper_host::coupling::bus::param_client::ParamClient;
+use damper_host::coupling::bus::{BusLink, Pacing};
+use damper_host::model::road::Scenario;
+use damper_host::output::metrics::Metrics;
+use damper_host::studies::simulate::{run_half_car, simulate_half_car, HalfCarRun};
 use damper_protocol::frame::force::Force;
 use damper_protocol::frame::motion::Motion;
 use damper_protocol::{FrameId, NodeId};

@@ -1,9 +1,9 @@
 //! Random parameter files, valid and invalid, through validation and the first 0.2 s of a
 //! run: never a panic; either a clear error or a result whose every number is finite.
 
-use damper_host::params::{Config, DamperKind};
-use damper_host::road::Scenario;
-use damper_host::simulate::simulate_half_car;
+use damper_host::config::{Config, DamperKind};
+use damper_host::model::road::Scenario;
+use damper_host::studies::simulate::simulate_half_car;
 use proptest::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use toml::Value;

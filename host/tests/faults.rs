@@ -4,17 +4,17 @@
 use std::time::Duration;
 
 use damper_firmware::node::NodeConfig;
-use damper_host::bus::fault::{FaultInjector, FaultRates};
-use damper_host::bus::loopback::LoopbackBus;
-use damper_host::bus::nodes::ParamClient;
-use damper_host::bus::{BusFrame, BusLink, Pacing, Received, Transport};
-use damper_host::closed_loop::NODES;
-use damper_host::link::LinkError;
-use damper_host::metrics::PeakTracker;
-use damper_host::params::{Config, DamperKind};
-use damper_host::road::Scenario;
-use damper_host::sim::Simulator;
-use damper_host::simulate::half_car;
+use damper_host::config::{Config, DamperKind};
+use damper_host::coupling::bus::fault::{FaultInjector, FaultRates};
+use damper_host::coupling::bus::loopback::LoopbackBus;
+use damper_host::coupling::bus::param_client::ParamClient;
+use damper_host::coupling::bus::{BusFrame, BusLink, Pacing, Received, Transport};
+use damper_host::coupling::integrator::Simulator;
+use damper_host::coupling::LinkError;
+use damper_host::model::road::Scenario;
+use damper_host::output::metrics::PeakTracker;
+use damper_host::studies::closed_loop::NODES;
+use damper_host::studies::simulate::half_car;
 use damper_protocol::frame::force::Force;
 use damper_protocol::frame::heartbeat::Heartbeat;
 use damper_protocol::frame::motion::Motion;
@@ -259,8 +259,12 @@ fn a_silent_node_is_held_then_the_run_aborts_with_its_name() {
         max_held_steps: 5,
     };
     let link = BusLink::new(injector, NODES, struts, [19960.0, 17550.0], pacing).unwrap();
-    let partial =
-        damper_host::simulate::run_half_car_partial(&config, Scenario::HalfRound, link, 1.0);
+    let partial = damper_host::studies::simulate::run_half_car_partial(
+        &config,
+        Scenario::HalfRound,
+        link,
+        1.0,
+    );
     let error = partial.error.expect("the run aborts").to_string();
     assert!(
         error.contains("node 0") && error.contains("6 in a row"),
@@ -296,8 +300,12 @@ fn same_seed_same_faults() {
             pacing,
         )
         .unwrap();
-        let partial =
-            damper_host::simulate::run_half_car_partial(&config, Scenario::SineBump, link, 5.0);
+        let partial = damper_host::studies::simulate::run_half_car_partial(
+            &config,
+            Scenario::SineBump,
+            link,
+            5.0,
+        );
         (
             *partial.link.into_transport().injected(),
             partial.run.metrics.peak_heave_accel_m_s2,
@@ -312,7 +320,7 @@ fn same_seed_same_faults() {
 /// counts it late every time.
 #[test]
 fn a_delayed_frame_arrives_after_the_deadline_without_waiting_for_it() {
-    use damper_host::bus::{BusFrame, Transport};
+    use damper_host::coupling::bus::{BusFrame, Transport};
     use damper_protocol::frame::motion::Motion;
     use damper_protocol::{AliveCounter, FrameId};
     use std::time::Instant;

@@ -2,16 +2,16 @@
 //! the paper's claims (issue 2, item 5).
 
 use damper_firmware::DamperGeometry;
-use damper_host::link::{
+use damper_host::config::{Config, DamperKind};
+use damper_host::coupling::integrator::{NoObserver, Observer, Simulator, StepSizes};
+use damper_host::coupling::{
     DamperLink, DirectLink, LinearDamperLink, LinkError, StrutForce, StrutMotion,
 };
-use damper_host::metrics::Metrics;
-use damper_host::params::{Config, DamperKind};
-use damper_host::plant::{gas_column_energy_j, HalfCar, OneDof, OneDofParams, Plant};
-use damper_host::road::{Obstacle, RoadInput, Scenario};
-use damper_host::sim::{NoObserver, Observer, Simulator, StepSizes};
-use damper_host::simulate::{run_half_car, simulate_half_car};
-use damper_host::transmissibility::{
+use damper_host::model::road::{Obstacle, RoadInput, Scenario};
+use damper_host::model::{gas_column_energy_j, HalfCar, OneDof, OneDofParams, Plant};
+use damper_host::output::metrics::Metrics;
+use damper_host::studies::simulate::{run_half_car, simulate_half_car};
+use damper_host::studies::transmissibility::{
     linear_transmissibility, log_frequencies, one_dof_point, SteadyState, SweepDamper,
 };
 use nalgebra::SVector;
@@ -88,7 +88,7 @@ impl Observer<1> for EnergyMonitor {
     fn substep(
         &mut self,
         _t: f64,
-        body: &damper_host::plant::BodyMotion,
+        body: &damper_host::model::BodyMotion,
         motions: &[StrutMotion; 1],
         _f: &[f64; 1],
     ) {

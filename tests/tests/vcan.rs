@@ -9,10 +9,10 @@ use std::time::Duration;
 
 use damper_firmware::node::NodeConfig;
 use damper_firmware::{DamperCore, MotionSample};
-use damper_host::bus::candump;
-use damper_host::bus::nodes::ParamClient;
-use damper_host::bus::socket::SocketTransport;
-use damper_host::bus::{BusFrame, Transport};
+use damper_host::coupling::bus::candump;
+use damper_host::coupling::bus::param_client::ParamClient;
+use damper_host::coupling::bus::socket::SocketTransport;
+use damper_host::coupling::bus::{BusFrame, Transport};
 use damper_protocol::frame::force::Force;
 use damper_protocol::frame::motion::Motion;
 use damper_protocol::{AliveCounter, FrameId, NodeId};

@@ -14,8 +14,8 @@
 
 use std::path::{Path, PathBuf};
 
-use damper_host::bus::candump;
-use damper_host::bus::response_time::{ExchangeSpec, ExchangeVerdict};
+use damper_host::coupling::bus::candump;
+use damper_host::coupling::bus::response_time::{ExchangeSpec, ExchangeVerdict};
 use damper_protocol::frame::force::Force;
 use damper_protocol::frame::heartbeat::Heartbeat;
 use damper_protocol::frame::motion::Motion;
@@ -26,7 +26,7 @@ use system_tests::{host, metrics, NodeProcess};
 use super::{counter, lock, require};
 
 /// Share of the period after which a Force frame counts as late (the host's rule).
-const LATE_FRACTION: f64 = damper_host::bus::link::LATE_AFTER_PERIOD_FRACTION;
+const LATE_FRACTION: f64 = damper_host::coupling::bus::bus_link::LATE_AFTER_PERIOD_FRACTION;
 
 /// Peak metrics compared with the lockstep run of the same scenario.
 const PEAKS: [&str; 3] = ["peak_heave_m", "peak_pitch_rad", "peak_heave_accel_m_s2"];
@@ -192,14 +192,14 @@ struct NodeTraffic {
 
 fn traffic(dir: &Path, node: NodeId) -> NodeTraffic {
     let log = std::fs::read_to_string(dir.join("traffic.log")).unwrap();
-    let frames: Vec<(f64, damper_host::bus::BusFrame)> = log
+    let frames: Vec<(f64, damper_host::coupling::bus::BusFrame)> = log
         .lines()
         .map(|line| {
             let (t, _, frame) = candump::parse_line(line).expect("candump line");
             (t, frame)
         })
         .collect();
-    let is_motion = |f: &damper_host::bus::BusFrame| {
+    let is_motion = |f: &damper_host::coupling::bus::BusFrame| {
         FrameId::from_raw(f.raw_id()) == Some(FrameId::Motion(node))
     };
     let first_motion = frames.iter().position(|(_, f)| is_motion(f));

@@ -8,7 +8,7 @@ use std::collections::HashMap;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use damper_host::bus::candump;
+use damper_host::coupling::bus::candump;
 use system_tests::{bin, NodeProcess};
 
 use super::{lock, require};
@@ -269,10 +269,10 @@ fn host_real_time_loop_under_sched_fifo_pinned_and_locked_says_so() {
             .find(|t| t.name == name)
             .unwrap_or_else(|| panic!("no thread {name} in {threads:?}"))
     };
-    let receiver = thread(damper_host::bus::socket::RECEIVER_THREAD);
+    let receiver = thread(damper_host::coupling::bus::socket::RECEIVER_THREAD);
     assert_eq!((receiver.policy, receiver.priority), (SCHED_FIFO, 50));
     assert_eq!(receiver.cpus, "1");
-    let logger = thread(damper_host::bus::socket::LOGGER_THREAD);
+    let logger = thread(damper_host::coupling::bus::socket::LOGGER_THREAD);
     assert_eq!(
         (logger.policy, logger.priority),
         (0, 0),
@@ -280,7 +280,7 @@ fn host_real_time_loop_under_sched_fifo_pinned_and_locked_says_so() {
     );
     assert_eq!(logger.cpus, all_cpus, "logger: the process's CPUs");
     // The CSV writer of a real-time loop runs at idle priority (SCHED_IDLE = 5).
-    let writer = thread(damper_host::record::CSV_WRITER_THREAD);
+    let writer = thread(damper_host::output::trace::CSV_WRITER_THREAD);
     assert_eq!(
         (writer.policy, writer.priority),
         (5, 0),

@@ -1,0 +1,212 @@
+//! What `simulate` and `run` print and write for half-car runs: the metrics table, one CSV
+//! per damper, `metrics.json` and the PNG plot.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+
+use damper_host::config::{Config, DamperKind};
+use damper_host::model::road::Scenario;
+use damper_host::model::{HalfCar, Plant};
+use damper_host::output::metrics::Metrics;
+use damper_host::output::output_dir::{metrics_table, write_json, Column, OutputDir, WriteError};
+use damper_host::output::plot::{draw_panels, Panel, Series};
+use damper_host::output::trace::{Trace, TraceRow, WriterPriority};
+use damper_host::studies::simulate::HalfCarRun;
+use serde::Serialize;
+
+use super::CommandError;
+
+#[derive(Serialize)]
+struct MetricsFile<'a, E: Serialize> {
+    scenario: Scenario,
+    duration_s: f64,
+    tuning_factor: f64,
+    exchange_period_s: f64,
+    substeps_per_exchange: u32,
+    coupling: &'a str,
+    runs: Vec<RunMetrics<'a, E>>,
+}
+
+#[derive(Serialize)]
+struct RunMetrics<'a, E: Serialize> {
+    damper: DamperKind,
+    metrics: &'a Metrics,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    stopped_early: Option<&'a str>,
+    /// Why the run has no response to measure: it ended before the road input reached the
+    /// front wheel (its settling times are `null` for that reason).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    input_not_reached: Option<String>,
+    /// Metrics that came out NaN or infinite (written as `null`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    not_finite: Vec<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    bus: Option<&'a E>,
+}
+
+/// One half-car run of a damper kind, with optional bus statistics for metrics.json.
+#[derive(Debug)]
+pub struct LabelledRun<'a, E> {
+    /// Damper kind.
+    pub kind: DamperKind,
+    /// The run.
+    pub run: &'a HalfCarRun,
+    /// Bus statistics, for `run`.
+    pub bus: Option<&'a E>,
+    /// Why an in-process run stopped before its end (e.g. "interrupted by SIGTERM at t = 1.2
+    /// s"); `run` records it in its bus statistics instead.
+    pub stopped_early: Option<String>,
+    /// Where its time series was streamed.
+    pub csv: PathBuf,
+}
+
+/// A trace that streams the time series of `kind` on `scenario` into `output` as it runs, its
+/// writer thread at `priority` (idle for a loop paced in real time).
+pub fn streaming_trace(
+    output: &mut OutputDir,
+    scenario: Scenario,
+    kind: DamperKind,
+    priority: WriterPriority,
+) -> Result<(Trace<2>, PathBuf), CommandError> {
+    let path = output.file(&format!("{}-{}.csv", scenario.name(), kind.name()))?;
+    let file = File::create(&path).map_err(|e| WriteError::at(&path, e))?;
+    let trace = Trace::streaming(
+        HalfCar::STRUT_NAMES,
+        Box::new(BufWriter::new(file)),
+        priority,
+    )
+    .map_err(|e| WriteError::at(&path, e))?;
+    Ok((trace, path))
+}
+
+/// Why `run` has no response to measure, if it ended before the road input reached the front
+/// wheel (at l_i / V).
+fn input_not_reached(config: &Config, run: &HalfCarRun) -> Option<String> {
+    let reached_at_s = config.road.initial_distance_m / config.road.speed_m_s;
+    let ended_at_s = run.trace.rows().last().map_or(0.0, |r| r.time_s);
+    (ended_at_s <= reached_at_s).then(|| {
+        format!(
+            "the run ended at t = {ended_at_s:.4} s, before the road input reached the front \
+             wheel at t = {reached_at_s:.4} s (l_i / V): no response, no settling time"
+        )
+    })
+}
+
+/// Prints the table and writes metrics.json and the PNG into `output` (the CSVs were streamed
+/// there during the runs).
+pub fn report<E: Serialize>(
+    out: &mut impl Write,
+    output: &mut OutputDir,
+    config: &Config,
+    scenario: Scenario,
+    duration_s: f64,
+    coupling: &str,
+    runs: &[LabelledRun<'_, E>],
+) -> Result<(), CommandError> {
+    let labels: Vec<&str> = runs.iter().map(|r| r.kind.name()).collect();
+    let not_reached: Vec<Option<String>> = runs
+        .iter()
+        .map(|r| input_not_reached(config, r.run))
+        .collect();
+    let columns: Vec<Column<'_>> = runs
+        .iter()
+        .zip(&not_reached)
+        .map(|(r, not_reached)| Column {
+            label: r.kind.name(),
+            metrics: &r.run.metrics,
+            input_reached: not_reached.is_none(),
+        })
+        .collect();
+    writeln!(
+        out,
+        "half-car, {} input, {} s, tf = {}, exchange {} ms x {} RK4 sub-steps, {coupling}",
+        scenario.name(),
+        duration_s,
+        config.relief.tuning_factor,
+        config.numerics.exchange_period_s * 1e3,
+        config.numerics.substeps_per_exchange
+    )?;
+    write!(out, "{}", metrics_table(&columns))?;
+    for (run, not_reached) in runs.iter().zip(&not_reached) {
+        if let Some(reason) = not_reached {
+            writeln!(out, "warning: {} run: {reason}", run.kind.name())?;
+        }
+        let not_finite = run.run.metrics.non_finite_keys();
+        if !not_finite.is_empty() {
+            writeln!(
+                out,
+                "warning: {} run: not finite (null in metrics.json): {}",
+                run.kind.name(),
+                not_finite.join(", ")
+            )?;
+        }
+    }
+
+    for run in runs {
+        writeln!(out, "wrote {}", run.csv.display())?;
+    }
+    let json = output.file("metrics.json")?;
+    write_json(
+        &json,
+        &MetricsFile {
+            scenario,
+            duration_s,
+            tuning_factor: config.relief.tuning_factor,
+            exchange_period_s: config.numerics.exchange_period_s,
+            substeps_per_exchange: config.numerics.substeps_per_exchange,
+            coupling,
+            runs: runs
+                .iter()
+                .zip(not_reached)
+                .map(|(r, input_not_reached)| RunMetrics {
+                    damper: r.kind,
+                    metrics: &r.run.metrics,
+                    stopped_early: r.stopped_early.as_deref(),
+                    input_not_reached,
+                    not_finite: r.run.metrics.non_finite_keys(),
+                    bus: r.bus,
+                })
+                .collect(),
+        },
+    )?;
+    writeln!(out, "wrote {}", json.display())?;
+    let png = output.file(&format!("{}.png", scenario.name()))?;
+    let traces: Vec<&HalfCarRun> = runs.iter().map(|r| r.run).collect();
+    match draw_panels(&png, &panels(&labels, &traces), "time [s]", false) {
+        Ok(()) => writeln!(out, "wrote {}", png.display())?,
+        Err(err) => eprintln!("warning: no plot: {err}"),
+    }
+    Ok(())
+}
+
+type Pick = fn(&TraceRow<2>) -> f64;
+
+fn panels(labels: &[&str], runs: &[&HalfCarRun]) -> Vec<Panel> {
+    let panel = |title: &str, y_label: &str, pick: Pick| Panel {
+        title: title.to_string(),
+        y_label: y_label.to_string(),
+        series: labels
+            .iter()
+            .zip(runs)
+            .map(|(label, run)| Series {
+                label: label.to_string(),
+                points: run
+                    .trace
+                    .rows()
+                    .iter()
+                    .map(|r| (r.time_s, pick(r)))
+                    .collect(),
+            })
+            .collect(),
+    };
+    vec![
+        panel("C.G. heave", "x [m]", |r| r.body.heave_m),
+        panel("pitch", "theta [rad]", |r| r.body.pitch_rad),
+        panel("C.G. acceleration", "x'' [m/s^2]", |r| {
+            r.body.heave_accel_m_s2
+        }),
+        panel("front damper force", "F_D [N]", |r| r.damper_forces_n[0]),
+        panel("rear damper force", "F_D [N]", |r| r.damper_forces_n[1]),
+    ]
+}

@@ -1,0 +1,59 @@
+//! The latency histograms of a closed-loop run as a PNG beside its other outputs.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use damper_host::config::DamperKind;
+use damper_host::model::road::Scenario;
+use damper_host::output::plot::{draw_histograms, HistogramPanel};
+use damper_host::studies::closed_loop::BusReport;
+
+use super::CommandError;
+
+/// Draws `latency-<scenario>-<damper>.png` in `dir`: Motion-to-Force latency and, in real
+/// time, the host's wake-up lateness, both in 1 us bins on a log count axis. A missing font
+/// is reported as a warning, as for the other plots.
+pub fn write_latency_histograms(
+    out: &mut impl Write,
+    dir: &Path,
+    scenario: Scenario,
+    kind: DamperKind,
+    bus: &BusReport,
+) -> Result<(), CommandError> {
+    let late = bus
+        .late_threshold_us
+        .map(|us| (us, format!("late after {us} us (0.8 T)")));
+    let mut panels = vec![HistogramPanel {
+        title: format!(
+            "{} over {} ({}): Motion-to-Force latency, {} frames, {} over the {} us cap",
+            kind.name(),
+            bus.interface,
+            bus.mode,
+            bus.latency_histogram.count(),
+            bus.latency_histogram.overflow(),
+            damper_host::coupling::bus::latency::CAP_US
+        ),
+        x_label: "latency [us]".into(),
+        bins: bus.latency_histogram.nonempty_bins().collect(),
+        counted: "Force frames per 1 us bin".into(),
+        marker: late.clone(),
+    }];
+    if bus.wakeup_lateness_histogram.count() > 0 {
+        panels.push(HistogramPanel {
+            title: format!(
+                "host wake-up lateness against the absolute deadline, {} exchanges",
+                bus.wakeup_lateness_histogram.count()
+            ),
+            x_label: "lateness [us]".into(),
+            bins: bus.wakeup_lateness_histogram.nonempty_bins().collect(),
+            counted: "exchanges per 1 us bin".into(),
+            marker: None,
+        });
+    }
+    let png: PathBuf = dir.join(format!("latency-{}-{}.png", scenario.name(), kind.name()));
+    match draw_histograms(&png, &panels) {
+        Ok(()) => writeln!(out, "wrote {}", png.display())?,
+        Err(err) => eprintln!("warning: no latency plot: {err}"),
+    }
+    Ok(())
+}

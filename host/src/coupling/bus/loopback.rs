@@ -1,0 +1,122 @@
+//! **Test double**: an in-process bus with the damper nodes on it. Frames the host sends are
+//! handed to each node's runtime at once (through the node's `embedded_can` port, so the
+//! codec, E2E and the node state machine are all in the path); what the nodes transmit comes
+//! back to the host in order. Each delivered Motion frame also ticks its node once, standing
+//! in for the node's period timer. No real time passes: this is for fast, deterministic tests
+//! and is not SocketCAN.
+
+use std::collections::VecDeque;
+use std::time::Instant;
+
+use damper_firmware::node::{Node, NodeConfig};
+use damper_firmware::recording::{RecordingPin, RecordingValve};
+use damper_protocol::FrameId;
+
+use super::{BusFrame, Received, Transport};
+use crate::coupling::LinkError;
+
+/// One node's CAN port on the loopback bus.
+#[derive(Debug, Default)]
+pub struct LoopbackPort {
+    transmitted: Vec<BusFrame>,
+}
+
+impl embedded_can::nb::Can for LoopbackPort {
+    type Frame = BusFrame;
+    type Error = embedded_can::ErrorKind;
+
+    fn transmit(&mut self, frame: &BusFrame) -> nb::Result<Option<BusFrame>, Self::Error> {
+        self.transmitted.push(*frame);
+        Ok(None)
+    }
+
+    fn receive(&mut self) -> nb::Result<BusFrame, Self::Error> {
+        Err(nb::Error::WouldBlock)
+    }
+}
+
+/// A node on the loopback bus.
+pub type LoopbackNode = Node<LoopbackPort, RecordingValve, RecordingPin>;
+
+/// The in-process bus with its nodes (a test double, see the module docs).
+#[derive(Debug)]
+pub struct LoopbackBus {
+    nodes: Vec<LoopbackNode>,
+    /// Frames the nodes sent, with the time they arrived.
+    to_host: VecDeque<Received>,
+    log: Option<Vec<BusFrame>>,
+}
+
+impl LoopbackBus {
+    /// A bus with one node per configuration.
+    pub fn new(configs: &[NodeConfig]) -> Result<Self, damper_firmware::ConfigError> {
+        let mut nodes = Vec::with_capacity(configs.len());
+        for config in configs {
+            let mut node = Node::new(
+                *config,
+                LoopbackPort::default(),
+                RecordingValve::default(),
+                RecordingPin::default(),
+            )?;
+            node.start()
+                .map_err(|_| damper_firmware::ConfigError::StepNotPositive)?;
+            nodes.push(node);
+        }
+        Ok(Self {
+            nodes,
+            to_host: VecDeque::new(),
+            log: None,
+        })
+    }
+
+    /// Keeps every frame that crosses the bus, in order (see [`LoopbackBus::traffic`]).
+    pub fn record_traffic(&mut self) {
+        self.log = Some(Vec::new());
+    }
+
+    /// The frames that crossed the bus since [`LoopbackBus::record_traffic`].
+    pub fn traffic(&self) -> &[BusFrame] {
+        self.log.as_deref().unwrap_or(&[])
+    }
+
+    /// The nodes, e.g. to read their counters.
+    pub fn nodes(&self) -> &[LoopbackNode] {
+        &self.nodes
+    }
+
+    fn deliver(&mut self, frame: &BusFrame) {
+        let is_motion = matches!(FrameId::from_raw(frame.raw_id()), Some(FrameId::Motion(_)));
+        for node in &mut self.nodes {
+            // The loopback's ports never fail and the recording valve and pin are infallible.
+            let _ = node.handle_frame(frame);
+            if is_motion
+                && matches!(FrameId::from_raw(frame.raw_id()), Some(FrameId::Motion(n)) if n == node.config().node)
+            {
+                let _ = node.tick();
+            }
+            // Drained, not taken: the port keeps its buffer, so an exchange allocates nothing.
+            let sent = &mut node.bus().transmitted;
+            if let Some(log) = &mut self.log {
+                log.extend_from_slice(sent);
+            }
+            // A node answers the moment the Motion is sent: that is when its frames arrive.
+            let at = Instant::now();
+            self.to_host
+                .extend(sent.drain(..).map(|frame| Received { frame, at }));
+        }
+    }
+}
+
+impl Transport for LoopbackBus {
+    fn send(&mut self, frame: &BusFrame) -> Result<(), LinkError> {
+        if let Some(log) = &mut self.log {
+            log.push(*frame);
+        }
+        self.deliver(frame);
+        Ok(())
+    }
+
+    fn receive_until(&mut self, _deadline: Instant) -> Result<Option<Received>, LinkError> {
+        Ok(self.to_host.pop_front())
+    }
+}

@@ -1,0 +1,39 @@
+//! The plant's side of the bus: frames, transports (SocketCAN, and an in-process loopback test
+//! double), the damper link that exchanges Motion and Force frames through the codec, the
+//! candump log, and the bus-time budget.
+
+pub mod budget;
+pub mod bus_link;
+pub mod candump;
+pub mod fault;
+pub mod frame;
+pub mod latency;
+pub mod loopback;
+pub mod param_client;
+pub mod response_time;
+pub mod socket;
+
+pub use bus_link::{BusLink, ExchangeStats, Pacing};
+pub use frame::BusFrame;
+
+use std::time::Instant;
+
+use crate::coupling::LinkError;
+
+/// Something the host sends frames on and receives frames from.
+pub trait Transport {
+    /// Sends one frame.
+    fn send(&mut self, frame: &BusFrame) -> Result<(), LinkError>;
+
+    /// The next received frame, waiting no later than `deadline`; `None` if none came.
+    fn receive_until(&mut self, deadline: Instant) -> Result<Option<Received>, LinkError>;
+}
+
+/// A received frame and when it arrived.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Received {
+    /// The frame.
+    pub frame: BusFrame,
+    /// Arrival time (monotonic).
+    pub at: Instant,
+}

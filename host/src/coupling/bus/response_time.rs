@@ -1,0 +1,1293 @@
+//! Worst-case response times of the classic-CAN frame set, and the Motion-to-Force latency
+//! bound of one exchange.
+//!
+//! # Per-frame analysis (Davis, Burns, Bril and Lukkien 2007)
+//!
+//! [`analyse`] implements the revised analysis of R. I. Davis, A. Burns, R. J. Bril and
+//! J. J. Lukkien, "Controller Area Network (CAN) schedulability analysis: refuted, revisited
+//! and revised", Real-Time Systems 35 (2007) 239–272, for any message set (id = priority, lower
+//! wins arbitration). For message m with worst-case (bit-stuffed) transmission time `C_m`,
+//! period or minimum inter-arrival time `T_m` and queuing jitter `J_m`:
+//!
+//! - blocking `B_m` = the longest `C_k` of a lower-priority message (the bus is non-preemptive);
+//! - the priority level-m busy period `t_m = B_m + Σ_{k∈hep(m)} ⌈(t_m + J_k) / T_k⌉ C_k`;
+//! - `Q_m = ⌈(t_m + J_m) / T_m⌉` instances of m can be queued inside it; for each `q < Q_m`
+//!   the queuing delay `w_m(q) = B_m + q C_m + Σ_{k∈hp(m)} ⌈(w_m(q) + J_k + τ_bit) / T_k⌉ C_k`
+//!   and the response time `R_m(q) = J_m + w_m(q) − q T_m + C_m`;
+//! - `R_m = max_q R_m(q)`, measured from the initiating event (so it includes `J_m`).
+//!
+//! Every fixed point is iterated from below a bounded number of times and the busy period is
+//! capped ([`BUSY_PERIOD_LIMIT_NS`]); a set whose level-m utilisation is 1 or more, or whose
+//! iteration does not settle within the caps, is reported as [`Verdict::Unbounded`] instead of
+//! looping. Times are integer nanoseconds: transmission times and jitters are rounded up,
+//! periods down, so rounding never makes a bound optimistic.
+//!
+//! # The project's frame set
+//!
+//! [`ExchangeSpec::frame_set`] builds the damper bus for `N` nodes (ids from
+//! `damper_protocol::id`, all 8 data bytes, standard ids):
+//!
+//! | frame | id | period | jitter | deadline |
+//! | --- | --- | --- | --- | --- |
+//! | Motion n (host → node) | 0x100+n | T | 0 | 0.8 T |
+//! | Force n (node → host) | 0x180+n | T | R(Motion n) + node execution | 0.8 T |
+//! | ParamAck n | 0x580+n | [`PARAM_MIN_INTERARRIVAL_S`] | 0 | same |
+//! | ParamRequest n | 0x600+n | [`PARAM_MIN_INTERARRIVAL_S`] | 0 | same |
+//! | Heartbeat n | 0x700+n | 1 / `HEARTBEAT_RATE_HZ` | 0 | same |
+//!
+//! Jitters and deadlines of Motion and Force are relative to the exchange start (the instant
+//! the host queues the Motions), so R(Force n) is the per-frame (Davis) bound of node n's
+//! Motion-to-Force latency. The parameter frames are sporadic: the host sends one request per
+//! node and waits for its acknowledge, and does so while configuring, not while exchanging;
+//! modelling them as at most one of each per node every 10 ms is generous. Being lower priority
+//! than Motion and Force they only block those. The node execution time is
+//! [`NODE_INSTRUCTIONS_PER_EXCHANGE`] instructions at the node clock.
+//!
+//! # The exchange bound (precedence-aware)
+//!
+//! R(Force n) double-counts: its jitter already contains the Motions' interference, and Davis'
+//! analysis then charges the Forces' interference on top as if the Motions could come again.
+//! [`ExchangeSpec::exchange_bound`] uses the structure of one exchange instead. Assumptions:
+//!
+//! 1. At `t0` the host queues every node's Motion (its SocketCAN queue is FIFO, and it writes
+//!    them in node order, which is also id order; it queues no parameter request during a run).
+//!    Node n queues its Force `C_node` after Motion n has ended.
+//! 2. The bus is non-preemptive fixed priority. Motion ids (0x100..0x13F) are above every Force
+//!    id (0x180..), which are above every other frame (params and heartbeats, the "lower"
+//!    frames, longest `B`).
+//! 3. The previous exchange has ended before `t0` and the next one starts at `t0 + T`: checked,
+//!    the bound must stay below T (else [`ExchangeVerdict::Infeasible`]).
+//!
+//! Argument. By 3, between `t0` and the end of the last Force no frame of another exchange
+//! exists, so the bus carries only this exchange's 2N frames and lower frames. A lower frame can
+//! start only when the bus is free and no exchange frame is pending. The Motions are pending from
+//! `t0` until they are sent and outrank every Force, so the order is fixed: at most one lower
+//! frame (started just before `t0`, blocking `b0 ≤ B`), then Motion 0..N−1 back to back, then the
+//! Forces. Force n is released at `r_n = end(Motion n) + C_node`, in node order, and Force n
+//! outranks Force n+1, so the Forces go in node order too. Before Force n the bus is either
+//! still busy with an exchange frame (then Force n starts when it ends, no lower frame can get
+//! in) or has gone free with Force n not yet queued; then a lower frame may start at any
+//! instant up to `r_n`, and the worst is one starting just before `r_n`: Force n starts by
+//! `r_n + B`. Hence `start(F_n) ≤ max(end(F_{n−1}), r_n + B)` when the bus can be free at
+//! `r_n`, and `start(F_n) = end(F_{n−1})` when it cannot. Whether it can is decided on the
+//! schedule without any blocking after `t0` (blocking only delays later frames, and `b0` shifts
+//! every release and every end equally, so `end(F_{n−1}) − r_n` is smallest there). Every term
+//! grows with `b0`, so `b0 = B`. The bound of node n is the end of Force n; each term is reached
+//! by placing the lower frames just before `t0` and just before the `r_n` where the bus can be
+//! free (within one bit time: the lower frame must start before the release). With 2 nodes at
+//! 1 Mbit/s the bus never goes free before a Force is queued, so the bound is
+//! `B + 4 C = 5 × 135 µs = 675 µs`, against R(Force 1) ≈ 1085 µs.
+//!
+//! Lower frames are assumed available at every such instant (their rates are not used), which
+//! can only overestimate.
+
+use damper_protocol::{FrameId, NodeId, PAYLOAD_LEN};
+
+use super::budget::{frame_bits, HEARTBEAT_RATE_HZ};
+use super::bus_link::LATE_AFTER_PERIOD_FRACTION;
+
+/// Instructions one exchange takes on the node (decode Motion, E2E check, integrate, force and
+/// slope, encode Force): measured by `firmware/qemu/run` on a Cortex-M4 (README, "On-target
+/// checks").
+pub const NODE_INSTRUCTIONS_PER_EXCHANGE: u32 = 834;
+
+/// Default node clock [Hz]: the STM32F405's 168 MHz.
+pub const DEFAULT_NODE_CLOCK_HZ: f64 = 168e6;
+
+/// Modelled minimum inter-arrival time of a node's ParamRequest and of its ParamAck [s].
+pub const PARAM_MIN_INTERARRIVAL_S: f64 = 0.010;
+
+/// Longest busy period the analysis follows [ns] (60 s); longer counts as unbounded.
+pub const BUSY_PERIOD_LIMIT_NS: u64 = 60_000_000_000;
+
+/// Most iterations of one fixed point.
+pub const MAX_ITERATIONS: u32 = 100_000;
+
+/// Most instances of one message examined inside its busy period.
+pub const MAX_INSTANCES: u64 = 100_000;
+
+/// Highest exchange rate [`highest_safe_rate_hz`] searches [Hz].
+pub const MAX_SEARCHED_RATE_HZ: u32 = 1_000_000;
+
+/// One message stream of a CAN message set.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Message {
+    /// Name for reports.
+    pub name: String,
+    /// Identifier; also the priority (lower wins arbitration).
+    pub id: u16,
+    /// Worst-case transmission time, stuff bits included [ns].
+    pub transmission_ns: u64,
+    /// Period or minimum inter-arrival time [ns].
+    pub period_ns: u64,
+    /// Queuing jitter [ns].
+    pub jitter_ns: u64,
+    /// Deadline, from the initiating event [ns].
+    pub deadline_ns: u64,
+}
+
+impl Message {
+    /// A classic-CAN data frame with an 11-bit id and `data_bytes` bytes on a `bitrate` bus.
+    pub fn classic(
+        name: impl Into<String>,
+        id: u16,
+        data_bytes: u32,
+        bitrate: u32,
+        period_ns: u64,
+        jitter_ns: u64,
+        deadline_ns: u64,
+    ) -> Self {
+        Self {
+            name: name.into(),
+            id,
+            transmission_ns: transmission_time_ns(data_bytes, bitrate),
+            period_ns,
+            jitter_ns,
+            deadline_ns,
+        }
+    }
+}
+
+/// One bit time of a `bitrate` bus, rounded up [ns] (0 bit/s gives `u64::MAX`).
+pub fn bit_time_ns(bitrate: u32) -> u64 {
+    if bitrate == 0 {
+        return u64::MAX;
+    }
+    1_000_000_000u64.div_ceil(u64::from(bitrate))
+}
+
+/// Worst-case transmission time of a classic data frame with an 11-bit id ([`frame_bits`]),
+/// rounded up [ns].
+pub fn transmission_time_ns(data_bytes: u32, bitrate: u32) -> u64 {
+    if bitrate == 0 {
+        return u64::MAX;
+    }
+    (u64::from(frame_bits(data_bytes)) * 1_000_000_000).div_ceil(u64::from(bitrate))
+}
+
+/// Why a message set cannot be analysed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SetError {
+    /// Two messages share an identifier (a priority).
+    #[error("identifier 0x{0:03X} is used by two messages")]
+    DuplicateId(u16),
+    /// A message has a zero period or transmission time.
+    #[error("message {0}: period and transmission time must be > 0 ns")]
+    ZeroTime(String),
+    /// The exchange rate gives no usable period.
+    #[error("exchange rate {0} Hz gives no period of at least 1 ns")]
+    BadRate(f64),
+    /// The node clock is not a positive number.
+    #[error("node clock {0} Hz must be finite and > 0")]
+    BadNodeClock(f64),
+    /// The node count does not fit the id plan.
+    #[error("{0} nodes: the id plan has room for 1 to 64")]
+    BadNodeCount(u32),
+}
+
+/// Why a response time has no bound.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Unbounded {
+    /// The message and those above it need this share of the bus, 1 or more.
+    Overloaded {
+        /// Utilisation of the message and all higher-priority ones.
+        utilisation: f64,
+    },
+    /// A fixed point passed [`BUSY_PERIOD_LIMIT_NS`] or [`MAX_ITERATIONS`].
+    NoConvergence,
+    /// The busy period holds more than [`MAX_INSTANCES`] instances.
+    TooManyInstances,
+}
+
+/// Outcome for one message.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Verdict {
+    /// The response time is within the deadline.
+    Meets,
+    /// The response time is bounded but exceeds the deadline.
+    MissesDeadline,
+    /// No bound.
+    Unbounded(Unbounded),
+}
+
+/// The analysis of one message.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameResponse {
+    /// The message as analysed.
+    pub message: Message,
+    /// Blocking by a lower-priority frame [ns].
+    pub blocking_ns: u64,
+    /// Utilisation of the message and all higher-priority ones.
+    pub utilisation: f64,
+    /// Length of the level-m busy period [ns], if bounded.
+    pub busy_period_ns: Option<u64>,
+    /// Instances examined (Q_m), if bounded.
+    pub instances: Option<u64>,
+    /// Worst-case response time R_m [ns], if bounded.
+    pub response_ns: Option<u64>,
+    /// The instance q that gives R_m.
+    pub worst_instance: Option<u64>,
+    /// Response time of the first instance alone, R_m(0) [ns]: what the original 1994 analysis
+    /// reports (it can be optimistic, the point of Davis et al.).
+    pub first_instance_response_ns: Option<u64>,
+    /// Outcome.
+    pub verdict: Verdict,
+}
+
+/// The least fixed point of the monotone `f` from `start` (with `f(start) ≥ start`), or
+/// `None` past the limits.
+fn fixed_point(start: u128, f: impl Fn(u128) -> u128) -> Option<u128> {
+    let mut x = start;
+    for _ in 0..MAX_ITERATIONS {
+        let next = f(x);
+        if next == x {
+            return Some(x);
+        }
+        if next > u128::from(BUSY_PERIOD_LIMIT_NS) {
+            return None;
+        }
+        x = next;
+    }
+    None
+}
+
+/// Analyses a message set; the result is in priority order (highest first).
+pub fn analyse(messages: &[Message], bit_time_ns: u64) -> Result<Vec<FrameResponse>, SetError> {
+    let mut sorted: Vec<&Message> = messages.iter().collect();
+    sorted.sort_by_key(|m| m.id);
+    for pair in sorted.windows(2) {
+        if let [a, b] = pair {
+            if a.id == b.id {
+                return Err(SetError::DuplicateId(a.id));
+            }
+        }
+    }
+    if let Some(m) = sorted
+        .iter()
+        .find(|m| m.period_ns == 0 || m.transmission_ns == 0)
+    {
+        return Err(SetError::ZeroTime(m.name.clone()));
+    }
+    let tau = u128::from(bit_time_ns);
+    let mut out = Vec::with_capacity(sorted.len());
+    for (i, m) in sorted.iter().enumerate() {
+        let (hep, lower) = sorted.split_at(i + 1);
+        let hp = hep.split_last().map_or(&[][..], |(_, hp)| hp);
+        out.push(analyse_one(m, hp, hep, lower, tau));
+    }
+    Ok(out)
+}
+
+fn analyse_one(
+    m: &Message,
+    hp: &[&Message],
+    hep: &[&Message],
+    lower: &[&Message],
+    tau: u128,
+) -> FrameResponse {
+    let blocking_ns = lower.iter().map(|k| k.transmission_ns).max().unwrap_or(0);
+    let utilisation: f64 = hep
+        .iter()
+        .map(|k| k.transmission_ns as f64 / k.period_ns as f64)
+        .sum();
+    let mut result = FrameResponse {
+        message: m.clone(),
+        blocking_ns,
+        utilisation,
+        busy_period_ns: None,
+        instances: None,
+        response_ns: None,
+        worst_instance: None,
+        first_instance_response_ns: None,
+        verdict: Verdict::Unbounded(Unbounded::Overloaded { utilisation }),
+    };
+    if utilisation >= 1.0 {
+        return result;
+    }
+    let b = u128::from(blocking_ns);
+    let c = u128::from(m.transmission_ns);
+    let t_m = u128::from(m.period_ns);
+    let j_m = u128::from(m.jitter_ns);
+    let demand = |set: &[&Message], x: u128, extra: u128| -> u128 {
+        set.iter()
+            .map(|k| {
+                (x + u128::from(k.jitter_ns) + extra).div_ceil(u128::from(k.period_ns))
+                    * u128::from(k.transmission_ns)
+            })
+            .sum()
+    };
+    let Some(busy) = fixed_point(c, |t| b + demand(hep, t, 0)) else {
+        result.verdict = Verdict::Unbounded(Unbounded::NoConvergence);
+        return result;
+    };
+    let instances = (busy + j_m).div_ceil(t_m);
+    result.busy_period_ns = u64::try_from(busy).ok();
+    result.instances = u64::try_from(instances).ok();
+    if instances > u128::from(MAX_INSTANCES) {
+        result.verdict = Verdict::Unbounded(Unbounded::TooManyInstances);
+        return result;
+    }
+    let mut worst: Option<(u128, u128)> = None;
+    for q in 0..instances {
+        let own = b + q * c;
+        let Some(w) = fixed_point(own, |w| own + demand(hp, w, tau)) else {
+            result.verdict = Verdict::Unbounded(Unbounded::NoConvergence);
+            return result;
+        };
+        // R(q) = J + w − qT + C; w ≥ qC keeps it positive for q < Q in practice, and the
+        // saturation only guards the arithmetic.
+        let r = (j_m + w + c).saturating_sub(q * t_m).max(c);
+        if q == 0 {
+            result.first_instance_response_ns = u64::try_from(r).ok();
+        }
+        if worst.is_none_or(|(_, best)| r > best) {
+            worst = Some((q, r));
+        }
+    }
+    let Some((q, r)) = worst else {
+        result.verdict = Verdict::Unbounded(Unbounded::NoConvergence);
+        return result;
+    };
+    result.worst_instance = u64::try_from(q).ok();
+    result.response_ns = u64::try_from(r).ok();
+    result.verdict = match result.response_ns {
+        Some(r) if r <= m.deadline_ns => Verdict::Meets,
+        Some(_) => Verdict::MissesDeadline,
+        None => Verdict::Unbounded(Unbounded::NoConvergence),
+    };
+    result
+}
+
+/// The bus and node configuration of one exchange rate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExchangeSpec {
+    /// Bitrate [bit/s].
+    pub bitrate: u32,
+    /// Exchange rate [Hz].
+    pub rate_hz: f64,
+    /// Number of nodes (0..nodes).
+    pub nodes: u32,
+    /// Node core clock [Hz].
+    pub node_clock_hz: f64,
+    /// Node instructions per exchange.
+    pub node_instructions: u32,
+}
+
+/// Outcome of the exchange bound.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ExchangeVerdict {
+    /// Every Force ends within the late threshold (0.8 T).
+    OnTime,
+    /// Some Force may end after the late threshold, but within the period.
+    Late,
+    /// Some Force may end at or after the next exchange's start: the bound does not hold
+    /// (the next exchange's Motions would interfere) and the rate cannot be carried.
+    Infeasible,
+}
+
+/// The exchange bound of one node.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct NodeBound {
+    /// Node index.
+    pub node: u32,
+    /// Latest end of the node's Motion, from the exchange start [ns].
+    pub motion_end_ns: u64,
+    /// Latest instant the node queues its Force [ns].
+    pub force_queued_ns: u64,
+    /// Latest end of the node's Force: its Motion-to-Force latency bound [ns].
+    pub force_end_ns: u64,
+    /// Whether a lower frame can block the Force again (the bus can be free when it is queued).
+    pub blocked_again: bool,
+}
+
+/// The precedence-aware Motion-to-Force bound of one exchange.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExchangeBound {
+    /// Per node, in node order.
+    pub nodes: Vec<NodeBound>,
+    /// Worst node's bound [ns].
+    pub worst_ns: u64,
+    /// Exchange period T [ns].
+    pub period_ns: u64,
+    /// Late threshold 0.8 T [ns].
+    pub late_after_ns: u64,
+    /// Blocking by a lower frame [ns].
+    pub blocking_ns: u64,
+    /// Node execution time per exchange [ns].
+    pub node_execution_ns: u64,
+    /// Outcome.
+    pub verdict: ExchangeVerdict,
+}
+
+impl ExchangeBound {
+    /// One line: the bound per node against 0.8 T.
+    pub fn summary(&self) -> String {
+        let per_node: Vec<String> = self
+            .nodes
+            .iter()
+            .map(|n| format!("node {} {}", n.node, format_us(n.force_end_ns)))
+            .collect();
+        let verdict = match self.verdict {
+            ExchangeVerdict::OnTime => "on time".to_string(),
+            ExchangeVerdict::Late => "LATE".to_string(),
+            ExchangeVerdict::Infeasible => format!(
+                "INFEASIBLE (not below the {} period)",
+                format_us(self.period_ns)
+            ),
+        };
+        format!(
+            "exchange bound (Motion queued to Force received, precedence-aware): {}; \
+             late after {} (0.8 T): {verdict}",
+            per_node.join(", "),
+            format_us(self.late_after_ns),
+        )
+    }
+}
+
+/// `ns` as microseconds for reports ("675 us", "4.965 us").
+pub fn format_us(ns: u64) -> String {
+    if ns % 1000 == 0 {
+        format!("{} us", ns / 1000)
+    } else {
+        let text = format!("{:.3}", ns as f64 / 1000.0);
+        format!("{} us", text.trim_end_matches('0').trim_end_matches('.'))
+    }
+}
+
+/// The full analysis of one configuration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TimingAnalysis {
+    /// Per-frame Davis analysis, priority order.
+    pub frames: Vec<FrameResponse>,
+    /// The precedence-aware exchange bound (the one decisions use).
+    pub exchange: ExchangeBound,
+}
+
+impl TimingAnalysis {
+    /// The per-frame (Davis) Motion-to-Force bound of each node: R of its Force, whose jitter
+    /// holds R of its Motion and the node execution [ns]; `None` if unbounded.
+    pub fn per_frame_bounds_ns(&self) -> Vec<Option<u64>> {
+        (0..self.exchange.nodes.len())
+            .map(|n| {
+                let id = force_id(n as u32);
+                self.frames
+                    .iter()
+                    .find(|f| f.message.id == id)
+                    .and_then(|f| f.response_ns)
+            })
+            .collect()
+    }
+}
+
+fn node_id(n: u32) -> NodeId {
+    // The node count is checked against the id plan before this is called.
+    u8::try_from(n)
+        .ok()
+        .and_then(NodeId::new)
+        .unwrap_or(NodeId::FRONT)
+}
+
+fn motion_id(n: u32) -> u16 {
+    FrameId::Motion(node_id(n)).raw()
+}
+
+fn force_id(n: u32) -> u16 {
+    FrameId::Force(node_id(n)).raw()
+}
+
+fn period_of_rate_ns(rate_hz: f64) -> Option<u64> {
+    let period = (1e9 / rate_hz).floor();
+    (rate_hz.is_finite() && rate_hz > 0.0 && (1.0..1e18).contains(&period)).then_some(period as u64)
+}
+
+impl ExchangeSpec {
+    /// The project defaults at this bitrate, rate and node count.
+    pub fn new(bitrate: u32, rate_hz: f64, nodes: u32) -> Self {
+        Self {
+            bitrate,
+            rate_hz,
+            nodes,
+            node_clock_hz: DEFAULT_NODE_CLOCK_HZ,
+            node_instructions: NODE_INSTRUCTIONS_PER_EXCHANGE,
+        }
+    }
+
+    fn check(&self) -> Result<u64, SetError> {
+        if self.nodes == 0 || self.nodes > u32::from(NodeId::MAX) + 1 {
+            return Err(SetError::BadNodeCount(self.nodes));
+        }
+        if !(self.node_clock_hz.is_finite() && self.node_clock_hz > 0.0) {
+            return Err(SetError::BadNodeClock(self.node_clock_hz));
+        }
+        if self.bitrate == 0 {
+            return Err(SetError::ZeroTime("bus (bitrate 0)".into()));
+        }
+        period_of_rate_ns(self.rate_hz).ok_or(SetError::BadRate(self.rate_hz))
+    }
+
+    /// Exchange period T [ns], rounded down.
+    pub fn period_ns(&self) -> Result<u64, SetError> {
+        self.check()
+    }
+
+    /// Node execution time per exchange, rounded up [ns].
+    pub fn node_execution_ns(&self) -> u64 {
+        let ns = (f64::from(self.node_instructions) * 1e9 / self.node_clock_hz).ceil();
+        if (0.0..1e18).contains(&ns) {
+            ns as u64
+        } else {
+            u64::MAX / 4
+        }
+    }
+
+    /// Late threshold 0.8 T [ns], rounded down.
+    fn late_after_ns(period_ns: u64) -> u64 {
+        (period_ns as f64 * LATE_AFTER_PERIOD_FRACTION).floor() as u64
+    }
+
+    /// The frame set, with the Forces' jitter given per node.
+    fn frames_with_force_jitter(&self, period_ns: u64, force_jitter_ns: &[u64]) -> Vec<Message> {
+        let frame = |name: String, id: u16, period_ns: u64, jitter_ns: u64, deadline_ns: u64| {
+            Message::classic(
+                name,
+                id,
+                PAYLOAD_LEN as u32,
+                self.bitrate,
+                period_ns,
+                jitter_ns,
+                deadline_ns,
+            )
+        };
+        let late = Self::late_after_ns(period_ns);
+        let param_ns = (PARAM_MIN_INTERARRIVAL_S * 1e9) as u64;
+        let heartbeat_ns = (1e9 / HEARTBEAT_RATE_HZ) as u64;
+        let mut frames = Vec::new();
+        for n in 0..self.nodes {
+            let node = node_id(n);
+            let jitter = force_jitter_ns.get(n as usize).copied().unwrap_or(0);
+            frames.push(frame(
+                format!("Motion {n}"),
+                motion_id(n),
+                period_ns,
+                0,
+                late,
+            ));
+            frames.push(frame(
+                format!("Force {n}"),
+                force_id(n),
+                period_ns,
+                jitter,
+                late,
+            ));
+            frames.push(frame(
+                format!("ParamAck {n}"),
+                FrameId::ParamAck(node).raw(),
+                param_ns,
+                0,
+                param_ns,
+            ));
+            frames.push(frame(
+                format!("ParamRequest {n}"),
+                FrameId::ParamRequest(node).raw(),
+                param_ns,
+                0,
+                param_ns,
+            ));
+            frames.push(frame(
+                format!("Heartbeat {n}"),
+                FrameId::Heartbeat(node).raw(),
+                heartbeat_ns,
+                0,
+                heartbeat_ns,
+            ));
+        }
+        frames
+    }
+
+    /// The frame set with each Force's jitter = R(Motion n) + node execution.
+    pub fn frame_set(&self) -> Result<Vec<Message>, SetError> {
+        let period_ns = self.check()?;
+        let first = analyse(
+            &self.frames_with_force_jitter(period_ns, &[]),
+            self.bit_time(),
+        )?;
+        let jitters: Vec<u64> = (0..self.nodes)
+            .map(|n| {
+                let id = motion_id(n);
+                let motion = first
+                    .iter()
+                    .find(|f| f.message.id == id)
+                    .and_then(|f| f.response_ns);
+                // An unbounded Motion makes its Force unbounded: a jitter at the busy-period
+                // limit does that.
+                motion.map_or(BUSY_PERIOD_LIMIT_NS, |r| {
+                    r.saturating_add(self.node_execution_ns())
+                })
+            })
+            .collect();
+        Ok(self.frames_with_force_jitter(period_ns, &jitters))
+    }
+
+    fn bit_time(&self) -> u64 {
+        bit_time_ns(self.bitrate)
+    }
+
+    /// The precedence-aware exchange bound (see the module documentation).
+    pub fn exchange_bound(&self) -> Result<ExchangeBound, SetError> {
+        let period_ns = self.check()?;
+        let c_motion = transmission_time_ns(PAYLOAD_LEN as u32, self.bitrate);
+        let c_force = c_motion;
+        // Every lower frame (param, heartbeat) has 8 data bytes.
+        let blocking = transmission_time_ns(PAYLOAD_LEN as u32, self.bitrate);
+        let c_node = self.node_execution_ns();
+
+        // Motions back to back after the blocking at t0.
+        let mut free = blocking;
+        let mut motion_end = Vec::with_capacity(self.nodes as usize);
+        for _ in 0..self.nodes {
+            free = free.saturating_add(c_motion);
+            motion_end.push(free);
+        }
+        // `free_min`: the schedule with no blocking after t0; `upper`: the bound.
+        let mut free_min = free;
+        let mut upper = free;
+        let mut nodes = Vec::with_capacity(self.nodes as usize);
+        for (n, &end) in (0..self.nodes).zip(&motion_end) {
+            let queued = end.saturating_add(c_node);
+            let blocked_again = queued >= free_min;
+            free_min = free_min.max(queued).saturating_add(c_force);
+            let start = if blocked_again {
+                upper.max(queued.saturating_add(blocking))
+            } else {
+                upper
+            };
+            upper = start.saturating_add(c_force);
+            nodes.push(NodeBound {
+                node: n,
+                motion_end_ns: end,
+                force_queued_ns: queued,
+                force_end_ns: upper,
+                blocked_again,
+            });
+        }
+        let worst_ns = nodes.iter().map(|n| n.force_end_ns).max().unwrap_or(0);
+        let late_after_ns = Self::late_after_ns(period_ns);
+        let verdict = if worst_ns >= period_ns {
+            ExchangeVerdict::Infeasible
+        } else if worst_ns > late_after_ns {
+            ExchangeVerdict::Late
+        } else {
+            ExchangeVerdict::OnTime
+        };
+        Ok(ExchangeBound {
+            nodes,
+            worst_ns,
+            period_ns,
+            late_after_ns,
+            blocking_ns: blocking,
+            node_execution_ns: c_node,
+            verdict,
+        })
+    }
+
+    /// Both analyses.
+    pub fn analyse(&self) -> Result<TimingAnalysis, SetError> {
+        let frames = analyse(&self.frame_set()?, self.bit_time())?;
+        Ok(TimingAnalysis {
+            frames,
+            exchange: self.exchange_bound()?,
+        })
+    }
+}
+
+/// The highest whole exchange rate [Hz] up to [`MAX_SEARCHED_RATE_HZ`] whose exchange bound is
+/// on time (within 0.8 T), for `spec` with its rate replaced; `None` if not even 1 Hz is.
+/// Bisection over a predicate that is monotone in the rate (the bound does not grow with it
+/// while T shrinks), at most 21 steps.
+pub fn highest_safe_rate_hz(spec: &ExchangeSpec) -> Option<u32> {
+    let on_time = |rate: u32| {
+        ExchangeSpec {
+            rate_hz: f64::from(rate),
+            ..*spec
+        }
+        .exchange_bound()
+        .is_ok_and(|b| b.verdict == ExchangeVerdict::OnTime)
+    };
+    if !on_time(1) {
+        return None;
+    }
+    if on_time(MAX_SEARCHED_RATE_HZ) {
+        return Some(MAX_SEARCHED_RATE_HZ);
+    }
+    let (mut good, mut bad) = (1u32, MAX_SEARCHED_RATE_HZ);
+    while bad - good > 1 {
+        let mid = good + (bad - good) / 2;
+        if on_time(mid) {
+            good = mid;
+        } else {
+            bad = mid;
+        }
+    }
+    Some(good)
+}
+
+#[cfg(test)]
+mod tests {
+    use std::cmp::Reverse;
+    use std::collections::BinaryHeap;
+
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+    const US: u64 = 1_000;
+
+    /// A small xorshift generator: deterministic phasings without a dependency.
+    struct Rng(u64);
+
+    impl Rng {
+        fn next(&mut self) -> u64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            self.0
+        }
+
+        /// Uniform in `lo..=hi`.
+        fn range(&mut self, lo: u64, hi: u64) -> u64 {
+            lo + self.next() % (hi - lo + 1)
+        }
+    }
+
+    /// One frame instance in the simulation.
+    #[derive(Debug, Clone, Copy)]
+    struct Job {
+        /// Instant it is queued [ns].
+        release: u64,
+        id: u16,
+        transmission: u64,
+        /// Instant its response time is measured from [ns].
+        origin: u64,
+    }
+
+    /// A transmitted instance.
+    #[derive(Debug, Clone, Copy)]
+    struct Sent {
+        job: Job,
+        end: u64,
+    }
+
+    /// Non-preemptive fixed-priority CAN bus: whenever the bus is free, the lowest id among the
+    /// frames queued by then (inclusive) starts; an idle bus starts the next frame at its
+    /// release. `on_end` may queue new frames (a node answering a Motion).
+    fn simulate(initial: Vec<Job>, mut on_end: impl FnMut(&Sent) -> Vec<Job>) -> Vec<Sent> {
+        let mut jobs: Vec<Job> = Vec::new();
+        let mut future: BinaryHeap<Reverse<(u64, usize)>> = BinaryHeap::new();
+        let mut ready: BinaryHeap<Reverse<(u16, u64, usize)>> = BinaryHeap::new();
+        let add = |jobs: &mut Vec<Job>, future: &mut BinaryHeap<_>, job: Job| {
+            future.push(Reverse((job.release, jobs.len())));
+            jobs.push(job);
+        };
+        for job in initial {
+            add(&mut jobs, &mut future, job);
+        }
+        let mut free = 0u64;
+        let mut sent = Vec::new();
+        loop {
+            while let Some(&Reverse((release, index))) = future.peek() {
+                if release > free {
+                    break;
+                }
+                future.pop();
+                ready.push(Reverse((jobs[index].id, release, index)));
+            }
+            let Some(Reverse((_, _, index))) = ready.pop() else {
+                match future.peek() {
+                    Some(&Reverse((release, _))) => {
+                        free = release;
+                        continue;
+                    }
+                    None => break,
+                }
+            };
+            let job = jobs[index];
+            let end = free + job.transmission;
+            free = end;
+            let done = Sent { job, end };
+            for new in on_end(&done) {
+                add(&mut jobs, &mut future, new);
+            }
+            sent.push(done);
+        }
+        sent
+    }
+
+    /// Worst simulated response (end − origin) per id.
+    fn worst_by_id(sent: &[Sent]) -> std::collections::HashMap<u16, u64> {
+        let mut worst = std::collections::HashMap::new();
+        for s in sent {
+            let r = s.end - s.job.origin;
+            let entry = worst.entry(s.job.id).or_insert(0);
+            *entry = (*entry).max(r);
+        }
+        worst
+    }
+
+    /// Periodic releases of `messages` over `horizon` ns, each with an offset and a release
+    /// jitter drawn in `0..=J` (kept below T so a message's instances stay in order).
+    fn periodic_jobs(
+        messages: &[Message],
+        offsets: &[u64],
+        horizon: u64,
+        rng: &mut Rng,
+    ) -> Vec<Job> {
+        let mut jobs = Vec::new();
+        for (m, &offset) in messages.iter().zip(offsets) {
+            let mut origin = offset;
+            while origin < horizon {
+                let jitter = rng.range(0, m.jitter_ns.min(m.period_ns - 1));
+                jobs.push(Job {
+                    release: origin + jitter,
+                    id: m.id,
+                    transmission: m.transmission_ns,
+                    origin,
+                });
+                origin += m.period_ns;
+            }
+        }
+        jobs
+    }
+
+    /// The three-message example of Davis, Burns, Bril and Lukkien, "Controller Area Network
+    /// (CAN) schedulability analysis: refuted, revisited and revised", Real-Time Systems 35
+    /// (2007) 239–272, Section 3: messages A, B, C (A highest priority), each taking 1 ms
+    /// (125 kbit/s, so τ_bit = 8 µs), with periods 2.5, 3.5 and 3.5 ms. The original analysis
+    /// (first instance only) gives 3 ms for C; the second instance of C, queued at 3.5 ms, is
+    /// delayed by A's instances at 2.5 ms and 5 ms and by B's at 3.5 ms, and ends at 7 ms: a
+    /// response time of 3.5 ms, inside a busy period of 7 ms holding two instances of C.
+    #[test]
+    fn davis_example_second_instance_of_c_takes_3_5_ms() {
+        let message = |name: &str, id, period_ns| Message {
+            name: name.into(),
+            id,
+            transmission_ns: MS,
+            period_ns,
+            jitter_ns: 0,
+            deadline_ns: period_ns,
+        };
+        let set = [
+            message("C", 3, 3_500 * US),
+            message("A", 1, 2_500 * US),
+            message("B", 2, 3_500 * US),
+        ];
+        let result = analyse(&set, 8 * US).unwrap();
+        let names: Vec<&str> = result.iter().map(|r| r.message.name.as_str()).collect();
+        assert_eq!(names, ["A", "B", "C"]);
+        assert_eq!(result[0].response_ns, Some(2 * MS));
+        assert_eq!(result[1].response_ns, Some(3 * MS));
+        let c = &result[2];
+        assert_eq!(c.blocking_ns, 0);
+        assert_eq!(
+            c.first_instance_response_ns,
+            Some(3 * MS),
+            "the original analysis"
+        );
+        assert_eq!(c.busy_period_ns, Some(7 * MS));
+        assert_eq!(c.instances, Some(2));
+        assert_eq!(c.worst_instance, Some(1));
+        assert_eq!(c.response_ns, Some(3_500 * US));
+        assert_eq!(c.verdict, Verdict::Meets, "exactly at its 3.5 ms deadline");
+
+        // The simulation from the common release at 0 finds the same 3.5 ms.
+        let jobs = periodic_jobs(&set, &[0, 0, 0], 70 * MS, &mut Rng(1));
+        let worst = worst_by_id(&simulate(jobs, |_| Vec::new()));
+        assert_eq!(worst[&3], 3_500 * US);
+        // A is never blocked for a full frame here (C ends 0.5 ms after A's 2.5 ms release).
+        assert_eq!(worst[&1], 1_500 * US);
+    }
+
+    #[test]
+    fn simulated_responses_never_exceed_the_bound_over_random_sets_and_phasings() {
+        let mut rng = Rng(0x5eed_cafe_f00d_1234);
+        let mut checked = 0;
+        let mut tight = 0;
+        for _ in 0..300 {
+            let count = rng.range(2, 7) as usize;
+            let mut ids: Vec<u16> = Vec::new();
+            while ids.len() < count {
+                let id = rng.range(1, 0x7ff) as u16;
+                if !ids.contains(&id) {
+                    ids.push(id);
+                }
+            }
+            let set: Vec<Message> = ids
+                .iter()
+                .map(|&id| {
+                    let period_ns = rng.range(1, 20) * MS / 2;
+                    Message {
+                        name: format!("m{id:03x}"),
+                        id,
+                        transmission_ns: rng.range(47, 135) * 2 * US,
+                        period_ns,
+                        jitter_ns: rng.range(0, 1) * rng.range(0, period_ns / 2),
+                        deadline_ns: period_ns,
+                    }
+                })
+                .collect();
+            let result = analyse(&set, 2 * US).unwrap();
+            for phasing in 0..8 {
+                let offsets: Vec<u64> = set
+                    .iter()
+                    .map(|m| {
+                        if phasing == 0 {
+                            0
+                        } else {
+                            rng.range(0, m.period_ns)
+                        }
+                    })
+                    .collect();
+                let jobs = periodic_jobs(&set, &offsets, 100 * MS, &mut rng);
+                let worst = worst_by_id(&simulate(jobs, |_| Vec::new()));
+                for r in &result {
+                    let Some(bound) = r.response_ns else { continue };
+                    let simulated = worst[&r.message.id];
+                    assert!(
+                        simulated <= bound,
+                        "{:?}: simulated {simulated} ns > bound {bound} ns",
+                        r.message
+                    );
+                    checked += 1;
+                    if simulated == bound {
+                        tight += 1;
+                    }
+                }
+            }
+        }
+        assert!(checked > 1000, "{checked} comparisons");
+        assert!(tight > 0, "the bound is reached somewhere");
+    }
+
+    #[test]
+    fn an_overloaded_set_is_reported_as_unbounded_not_looped() {
+        let set = [
+            Message::classic("a", 1, 8, 1_000_000, 200 * US, 0, 300 * US),
+            Message::classic("b", 2, 8, 1_000_000, 200 * US, 0, 300 * US),
+        ];
+        let result = analyse(&set, 1_000).unwrap();
+        assert_eq!(result[0].verdict, Verdict::Meets);
+        assert!(matches!(
+            result[1].verdict,
+            Verdict::Unbounded(Unbounded::Overloaded { utilisation }) if utilisation >= 1.0
+        ));
+        assert_eq!(result[1].response_ns, None);
+    }
+
+    #[test]
+    fn a_huge_jitter_is_cut_at_the_busy_period_limit() {
+        let set = [
+            Message::classic("a", 1, 8, 1_000_000, MS, u64::MAX / 2, MS),
+            Message::classic("b", 2, 8, 1_000_000, MS, 0, MS),
+        ];
+        let result = analyse(&set, 1_000).unwrap();
+        assert_eq!(
+            result[0].verdict,
+            Verdict::Unbounded(Unbounded::NoConvergence)
+        );
+        assert_eq!(
+            result[1].verdict,
+            Verdict::Unbounded(Unbounded::NoConvergence)
+        );
+    }
+
+    #[test]
+    fn a_deadline_miss_is_a_value() {
+        let set = [
+            Message::classic("a", 1, 8, 1_000_000, MS, 0, MS),
+            Message::classic("b", 2, 8, 1_000_000, MS, 0, 200 * US),
+        ];
+        let result = analyse(&set, 1_000).unwrap();
+        assert_eq!(result[1].response_ns, Some(270 * US));
+        assert_eq!(result[1].verdict, Verdict::MissesDeadline);
+    }
+
+    #[test]
+    fn bad_sets_are_errors() {
+        let a = Message::classic("a", 1, 8, 1_000_000, MS, 0, MS);
+        assert_eq!(
+            analyse(&[a.clone(), a.clone()], 1_000),
+            Err(SetError::DuplicateId(1))
+        );
+        let zero = Message { period_ns: 0, ..a };
+        assert!(matches!(
+            analyse(&[zero], 1_000),
+            Err(SetError::ZeroTime(_))
+        ));
+        assert!(ExchangeSpec::new(1_000_000, 0.0, 2).analyse().is_err());
+        assert!(ExchangeSpec::new(1_000_000, 1e12, 2).analyse().is_err());
+        assert!(ExchangeSpec::new(1_000_000, 1000.0, 0).analyse().is_err());
+        assert!(ExchangeSpec::new(1_000_000, 1000.0, 65).analyse().is_err());
+        let bad_clock = ExchangeSpec {
+            node_clock_hz: f64::NAN,
+            ..ExchangeSpec::new(1_000_000, 1000.0, 2)
+        };
+        assert!(bad_clock.analyse().is_err());
+    }
+
+    fn response(analysis: &TimingAnalysis, id: u16) -> &FrameResponse {
+        analysis.frames.iter().find(|f| f.message.id == id).unwrap()
+    }
+
+    #[test]
+    fn node_execution_is_834_instructions_at_168_mhz() {
+        let spec = ExchangeSpec::new(1_000_000, 1000.0, 2);
+        assert_eq!(spec.node_execution_ns(), 4_965);
+    }
+
+    #[test]
+    fn two_nodes_at_1_khz_1_mbit_bound_675_us_on_time_while_per_frame_sums_exceed_0_8_t() {
+        let analysis = ExchangeSpec::new(1_000_000, 1000.0, 2).analyse().unwrap();
+        let ids: Vec<u16> = analysis.frames.iter().map(|f| f.message.id).collect();
+        assert_eq!(
+            ids,
+            [0x100, 0x101, 0x180, 0x181, 0x580, 0x581, 0x600, 0x601, 0x700, 0x701]
+        );
+        assert_eq!(response(&analysis, 0x100).response_ns, Some(270 * US));
+        assert_eq!(response(&analysis, 0x101).response_ns, Some(405 * US));
+        let force0 = response(&analysis, 0x180);
+        assert_eq!(force0.message.jitter_ns, 270 * US + 4_965);
+        assert_eq!(force0.response_ns, Some(814_965));
+        assert_eq!(force0.verdict, Verdict::MissesDeadline);
+        let force1 = response(&analysis, 0x181);
+        assert_eq!(force1.message.jitter_ns, 405 * US + 4_965);
+        assert_eq!(force1.response_ns, Some(1_084_965));
+        assert_eq!(
+            analysis.per_frame_bounds_ns(),
+            [Some(814_965), Some(1_084_965)]
+        );
+        // The heartbeats, lowest, wait for everything but are far inside 100 ms.
+        assert_eq!(response(&analysis, 0x701).verdict, Verdict::Meets);
+
+        let exchange = &analysis.exchange;
+        assert_eq!(exchange.blocking_ns, 135 * US);
+        assert_eq!(exchange.nodes[0].force_end_ns, 540 * US);
+        assert_eq!(exchange.nodes[1].force_end_ns, 675 * US);
+        assert!(exchange.nodes.iter().all(|n| !n.blocked_again));
+        assert_eq!(exchange.worst_ns, 675 * US);
+        assert_eq!(exchange.late_after_ns, 800 * US);
+        assert_eq!(exchange.verdict, ExchangeVerdict::OnTime);
+    }
+
+    #[test]
+    fn two_nodes_at_2_khz_1_mbit_are_infeasible() {
+        let analysis = ExchangeSpec::new(1_000_000, 2000.0, 2).analyse().unwrap();
+        assert_eq!(analysis.exchange.worst_ns, 675 * US);
+        assert_eq!(analysis.exchange.period_ns, 500 * US);
+        assert_eq!(analysis.exchange.verdict, ExchangeVerdict::Infeasible);
+        // Motions alone fit; with the Forces the level needs 108 % of the bus.
+        assert_eq!(response(&analysis, 0x101).response_ns, Some(405 * US));
+        assert!(matches!(
+            response(&analysis, 0x181).verdict,
+            Verdict::Unbounded(Unbounded::Overloaded { .. })
+        ));
+    }
+
+    #[test]
+    fn at_500_kbit_two_nodes_fit_neither_1_khz_nor_2_khz() {
+        for rate in [1000.0, 2000.0] {
+            let analysis = ExchangeSpec::new(500_000, rate, 2).analyse().unwrap();
+            assert_eq!(analysis.exchange.blocking_ns, 270 * US);
+            assert_eq!(analysis.exchange.worst_ns, 1_350 * US);
+            assert_eq!(analysis.exchange.verdict, ExchangeVerdict::Infeasible);
+        }
+        let analysis = ExchangeSpec::new(500_000, 1000.0, 2).analyse().unwrap();
+        assert_eq!(response(&analysis, 0x100).response_ns, Some(540 * US));
+        assert_eq!(response(&analysis, 0x101).response_ns, Some(810 * US));
+        assert!(matches!(
+            response(&analysis, 0x181).verdict,
+            Verdict::Unbounded(Unbounded::Overloaded { .. })
+        ));
+    }
+
+    #[test]
+    fn highest_safe_rates() {
+        let rate = |bitrate, nodes| highest_safe_rate_hz(&ExchangeSpec::new(bitrate, 1.0, nodes));
+        // 0.8 / 675 us, 0.8 / 1215 us, 0.8 / 1350 us.
+        assert_eq!(rate(1_000_000, 2), Some(1185));
+        assert_eq!(rate(1_000_000, 4), Some(658));
+        assert_eq!(rate(500_000, 2), Some(592));
+        let hopeless = ExchangeSpec {
+            node_clock_hz: 1e-3,
+            ..ExchangeSpec::new(1_000_000, 1.0, 2)
+        };
+        assert_eq!(highest_safe_rate_hz(&hopeless), None);
+    }
+
+    #[test]
+    fn a_single_node_can_be_blocked_again_while_it_computes() {
+        let exchange = ExchangeSpec::new(1_000_000, 1000.0, 1)
+            .exchange_bound()
+            .unwrap();
+        assert!(exchange.nodes[0].blocked_again);
+        assert_eq!(
+            exchange.worst_ns,
+            135 * US + 135 * US + 4_965 + 135 * US + 135 * US
+        );
+    }
+
+    /// Simulates `exchanges` exchanges of `spec`: Motions queued at each t0, each Force queued
+    /// `C_node` after its Motion ends, plus the lower frames `lower` (id, release). Returns
+    /// the worst Force end − t0 per node.
+    fn simulate_exchanges(spec: &ExchangeSpec, exchanges: u64, lower: Vec<(u16, u64)>) -> Vec<u64> {
+        let period = spec.period_ns().unwrap();
+        let c = transmission_time_ns(8, spec.bitrate);
+        let c_node = spec.node_execution_ns();
+        let mut jobs: Vec<Job> = lower
+            .into_iter()
+            .map(|(id, release)| Job {
+                release,
+                id,
+                transmission: c,
+                origin: release,
+            })
+            .collect();
+        for k in 0..exchanges {
+            let t0 = k * period + 10 * MS;
+            for n in 0..spec.nodes {
+                jobs.push(Job {
+                    release: t0,
+                    id: motion_id(n),
+                    transmission: c,
+                    origin: t0,
+                });
+            }
+        }
+        let sent = simulate(jobs, |done| {
+            let id = done.job.id;
+            if (0x100..0x140).contains(&id) {
+                vec![Job {
+                    release: done.end + c_node,
+                    id: id - 0x100 + 0x180,
+                    transmission: c,
+                    origin: done.job.origin,
+                }]
+            } else {
+                Vec::new()
+            }
+        });
+        let mut worst = vec![0; spec.nodes as usize];
+        for s in sent.iter().filter(|s| (0x180..0x1c0).contains(&s.job.id)) {
+            let n = usize::from(s.job.id - 0x180);
+            worst[n] = worst[n].max(s.end - s.job.origin);
+        }
+        worst
+    }
+
+    fn configurations() -> Vec<ExchangeSpec> {
+        let slow_node = ExchangeSpec {
+            node_clock_hz: 1e6,
+            ..ExchangeSpec::new(1_000_000, 500.0, 2)
+        };
+        let mid_node = ExchangeSpec {
+            node_clock_hz: 1.2e6,
+            ..ExchangeSpec::new(500_000, 300.0, 3)
+        };
+        vec![
+            ExchangeSpec::new(1_000_000, 1000.0, 2),
+            ExchangeSpec::new(1_000_000, 1000.0, 1),
+            ExchangeSpec::new(1_000_000, 600.0, 4),
+            ExchangeSpec::new(500_000, 500.0, 2),
+            slow_node,
+            mid_node,
+        ]
+    }
+
+    #[test]
+    fn simulated_exchanges_stay_within_both_bounds_over_random_phasings() {
+        let mut rng = Rng(0x0dd_ba11_2024);
+        for spec in configurations() {
+            let analysis = spec.analyse().unwrap();
+            assert_ne!(
+                analysis.exchange.verdict,
+                ExchangeVerdict::Infeasible,
+                "{spec:?}"
+            );
+            let davis = analysis.per_frame_bounds_ns();
+            let period = analysis.exchange.period_ns;
+            let exchanges = 400;
+            let horizon = exchanges * period + 20 * MS;
+            for _ in 0..20 {
+                let mut lower = Vec::new();
+                for n in 0..spec.nodes {
+                    let node = node_id(n);
+                    let heartbeat = FrameId::Heartbeat(node).raw();
+                    let mut at = rng.range(0, 100 * MS);
+                    while at < horizon {
+                        lower.push((heartbeat, at));
+                        at += 100 * MS;
+                    }
+                    for id in [
+                        FrameId::ParamAck(node).raw(),
+                        FrameId::ParamRequest(node).raw(),
+                    ] {
+                        let mut at = rng.range(0, 10 * MS);
+                        while at < horizon {
+                            lower.push((id, at));
+                            at += 10 * MS + rng.range(0, 2 * period);
+                        }
+                    }
+                }
+                let worst = simulate_exchanges(&spec, exchanges, lower);
+                for (n, &simulated) in worst.iter().enumerate() {
+                    let bound = analysis.exchange.nodes[n].force_end_ns;
+                    assert!(
+                        simulated <= bound,
+                        "{spec:?} node {n}: {simulated} > {bound}"
+                    );
+                    if let Some(per_frame) = davis[n] {
+                        assert!(
+                            simulated <= per_frame,
+                            "{spec:?} node {n}: {simulated} > Davis {per_frame}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_critical_instant_reaches_the_exchange_bound_within_one_bit() {
+        for spec in configurations() {
+            let exchange = spec.exchange_bound().unwrap();
+            let c = transmission_time_ns(8, spec.bitrate);
+            let c_node = spec.node_execution_ns();
+            let t0 = 10 * MS;
+            // A lower frame queued just before t0, and one just before each Force that can
+            // find the bus free. Their releases follow the simulated Motion ends, so the
+            // scenario is built by running the bus once with Forces only.
+            let motions_end: Vec<u64> = (0..u64::from(spec.nodes))
+                .map(|n| t0 - 1 + c * (n + 2))
+                .collect();
+            let mut lower = vec![(0x7ff, t0 - 1)];
+            for (n, node) in exchange.nodes.iter().enumerate() {
+                if node.blocked_again {
+                    lower.push((0x7fe - n as u16, motions_end[n] + c_node - 1));
+                }
+            }
+            let worst = simulate_exchanges(&spec, 1, lower);
+            let bit = bit_time_ns(spec.bitrate);
+            for (n, &simulated) in worst.iter().enumerate() {
+                let bound = exchange.nodes[n].force_end_ns;
+                assert!(
+                    simulated <= bound && bound - simulated <= bit,
+                    "{spec:?} node {n}: simulated {simulated}, bound {bound}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn microseconds_read_cleanly() {
+        assert_eq!(format_us(675_000), "675 us");
+        assert_eq!(format_us(4_965), "4.965 us");
+        assert_eq!(format_us(814_960), "814.96 us");
+    }
+}

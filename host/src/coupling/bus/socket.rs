@@ -1,0 +1,237 @@
+//! SocketCAN transport: a send socket for the plant loop, a receiver thread that hands
+//! every frame to the loop over a crossbeam channel, and a logger thread that writes all
+//! traffic (the host's own frames included, seen through the kernel's loopback) in candump
+//! log format, so that nothing on the loop blocks on I/O.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant, SystemTime};
+
+use crossbeam_channel::{Receiver, RecvTimeoutError, SendTimeoutError, Sender};
+use socketcan::{CanDataFrame, CanFrame, CanSocket, EmbeddedFrame, Socket};
+
+use super::{candump, BusFrame, Received, Transport};
+use crate::coupling::LinkError;
+
+/// errno of a send or receive on an interface that is down.
+const ENETDOWN: i32 = 100;
+
+/// Frames the receiver thread buffers for the loop (2 s of a 1 kHz exchange with two nodes).
+const RECEIVE_BUFFER_FRAMES: usize = 8192;
+
+/// How often the receiver thread looks at its stop flag.
+const RECEIVE_POLL: Duration = Duration::from_millis(50);
+
+/// Name of the thread that receives every frame and hands it to the loop (it keeps the loop's
+/// real-time settings).
+pub const RECEIVER_THREAD: &str = "can-receiver";
+
+/// Name of the thread that writes the candump log (it leaves the loop's real-time settings).
+pub const LOGGER_THREAD: &str = "candump-logger";
+
+fn spawned(thread: std::io::Result<JoinHandle<()>>) -> Result<JoinHandle<()>, LinkError> {
+    thread.map_err(|e| LinkError::Transport(format!("cannot start a thread: {e}")))
+}
+
+/// A SocketCAN interface with its receiver and logger threads.
+#[derive(Debug)]
+pub struct SocketTransport {
+    interface: String,
+    tx: CanSocket,
+    frames: Receiver<Received>,
+    stop: Arc<AtomicBool>,
+    threads: Vec<JoinHandle<()>>,
+    errors: Receiver<String>,
+}
+
+fn open(interface: &str) -> Result<CanSocket, LinkError> {
+    CanSocket::open(interface).map_err(|e| {
+        LinkError::Transport(format!(
+            "cannot open CAN interface {interface}: {e} (does it exist and is it up? \
+             e.g. ip link add dev vcan0 type vcan && ip link set up vcan0)"
+        ))
+    })
+}
+
+impl SocketTransport {
+    /// Opens `interface`; if `log` is given, writes all traffic there in candump format.
+    pub fn open(interface: &str, log: Option<&Path>) -> Result<Self, LinkError> {
+        let tx = open(interface)?;
+        let rx = open(interface)?;
+        rx.set_read_timeout(RECEIVE_POLL)
+            .map_err(|e| LinkError::Transport(format!("{interface}: {e}")))?;
+        // Bounded: an array channel, so that receiving in the exchange loop neither allocates
+        // nor frees. Full only if the loop stops reading for seconds; the receiver thread
+        // then waits and the kernel's socket buffer holds what comes next.
+        let (frame_tx, frames) = crossbeam_channel::bounded(RECEIVE_BUFFER_FRAMES);
+        let (error_tx, errors) = crossbeam_channel::unbounded();
+        let stop = Arc::new(AtomicBool::new(false));
+        let mut threads = Vec::new();
+        let log_tx = match log {
+            Some(path) => {
+                let file = File::create(path).map_err(|e| {
+                    LinkError::Transport(format!("cannot write {}: {e}", path.display()))
+                })?;
+                let (log_tx, log_rx) = crossbeam_channel::unbounded();
+                let name = interface.to_string();
+                let errors = error_tx.clone();
+                let logger = std::thread::Builder::new().name(LOGGER_THREAD.into());
+                threads.push(spawned(logger.spawn(move || {
+                    // Not at the loop's priority or on its CPU (the receiver thread stays
+                    // there: it hands the loop its Force frames).
+                    if let Err(e) = damper_realtime::leave_real_time() {
+                        let _ = errors.send(format!(
+                            "candump logger: cannot leave the loop's real-time policy: {e}"
+                        ));
+                    }
+                    write_log(&name, BufWriter::new(file), &log_rx, &errors);
+                }))?);
+                Some(log_tx)
+            }
+            None => None,
+        };
+        let stop_flag = Arc::clone(&stop);
+        let receiver = std::thread::Builder::new().name(RECEIVER_THREAD.into());
+        threads.push(spawned(receiver.spawn(move || {
+            receive_loop(&rx, &frame_tx, log_tx.as_ref(), &stop_flag, &error_tx)
+        }))?);
+        Ok(Self {
+            interface: interface.to_string(),
+            tx,
+            frames,
+            stop,
+            threads,
+            errors,
+        })
+    }
+
+    /// Stops the threads and flushes the log.
+    pub fn close(mut self) -> Result<(), LinkError> {
+        self.shutdown()
+    }
+
+    fn shutdown(&mut self) -> Result<(), LinkError> {
+        self.stop.store(true, Ordering::SeqCst);
+        for thread in self.threads.drain(..) {
+            let _ = thread.join();
+        }
+        match self.errors.try_recv() {
+            Ok(message) => Err(LinkError::Transport(message)),
+            Err(_) => Ok(()),
+        }
+    }
+}
+
+impl Drop for SocketTransport {
+    fn drop(&mut self) {
+        let _ = self.shutdown();
+    }
+}
+
+fn receive_loop(
+    rx: &CanSocket,
+    frames: &Sender<Received>,
+    log: Option<&Sender<(SystemTime, BusFrame)>>,
+    stop: &AtomicBool,
+    errors: &Sender<String>,
+) {
+    while !stop.load(Ordering::SeqCst) {
+        match rx.read_frame() {
+            Ok(CanFrame::Data(data)) => {
+                let at = Instant::now();
+                let Some(frame) = to_bus_frame(&data) else {
+                    continue;
+                };
+                if let Some(log) = log {
+                    let _ = log.send((SystemTime::now(), frame));
+                }
+                // Waits while the buffer is full, looking at the stop flag meanwhile.
+                let mut item = Received { frame, at };
+                loop {
+                    match frames.send_timeout(item, RECEIVE_POLL) {
+                        Ok(()) => break,
+                        Err(SendTimeoutError::Timeout(back)) if !stop.load(Ordering::SeqCst) => {
+                            item = back;
+                        }
+                        Err(_) => return,
+                    }
+                }
+            }
+            Ok(_) => {}
+            Err(e)
+                if e.kind() == std::io::ErrorKind::WouldBlock
+                    || e.kind() == std::io::ErrorKind::TimedOut => {}
+            // The interface went down (ENETDOWN): keep listening, it may come back up.
+            Err(e) if e.raw_os_error() == Some(ENETDOWN) => std::thread::sleep(RECEIVE_POLL / 10),
+            Err(e) => {
+                let _ = errors.send(format!("receive: {e}"));
+                return;
+            }
+        }
+    }
+}
+
+fn write_log(
+    interface: &str,
+    mut out: BufWriter<File>,
+    frames: &Receiver<(SystemTime, BusFrame)>,
+    errors: &Sender<String>,
+) {
+    let mut failed = false;
+    for (at, frame) in frames.iter() {
+        if !failed && writeln!(out, "{}", candump::log_line(at, interface, &frame)).is_err() {
+            failed = true;
+            let _ = errors.send("candump log: write failed".to_string());
+        }
+    }
+    if out.flush().is_err() && !failed {
+        let _ = errors.send("candump log: flush failed".to_string());
+    }
+}
+
+/// The host's view of a SocketCAN data frame (11-bit ids only).
+pub fn to_bus_frame(frame: &CanDataFrame) -> Option<BusFrame> {
+    match frame.id() {
+        embedded_can::Id::Standard(id) => BusFrame::new_standard(id.as_raw(), frame.data()),
+        embedded_can::Id::Extended(_) => None,
+    }
+}
+
+/// A SocketCAN data frame of the host's frame.
+pub fn to_can_frame(frame: &BusFrame) -> Result<CanDataFrame, LinkError> {
+    let id = embedded_can::StandardId::new(frame.raw_id())
+        .ok_or_else(|| LinkError::Transport("id out of range".into()))?;
+    CanDataFrame::new(id, frame.bytes())
+        .ok_or_else(|| LinkError::Transport("frame too long".into()))
+}
+
+/// Opens a SocketCAN interface with a clear error if it is missing.
+pub fn open_interface(interface: &str) -> Result<CanSocket, LinkError> {
+    open(interface)
+}
+
+impl Transport for SocketTransport {
+    fn send(&mut self, frame: &BusFrame) -> Result<(), LinkError> {
+        let data = to_can_frame(frame)?;
+        self.tx
+            .write_frame_insist(&data)
+            .map_err(|e| LinkError::Transport(format!("{}: send: {e}", self.interface)))
+    }
+
+    fn receive_until(&mut self, deadline: Instant) -> Result<Option<Received>, LinkError> {
+        let wait = deadline.saturating_duration_since(Instant::now());
+        match self.frames.recv_timeout(wait) {
+            Ok(received) => Ok(Some(received)),
+            Err(RecvTimeoutError::Timeout) => Ok(None),
+            Err(RecvTimeoutError::Disconnected) => Err(LinkError::Transport(format!(
+                "{}: receiver stopped: {}",
+                self.interface,
+                self.errors.try_recv().unwrap_or_default()
+            ))),
+        }
+    }
+}

@@ -1,0 +1,142 @@
+//! How the plant reaches its dampers: one exchange per period, whatever carries it.
+//!
+//! At exchange step k the plant sends each strut's relative motion (Z_k, dZ_k) and gets back
+//! the strut force F_k and its slope dF/d(dZ). Within the period the plant applies the
+//! linearised force `F_k + slope_k (dZ(t) - dZ_k)` ([`StrutForce::at`]): the quadratic
+//! orifice is stiff, and a force held constant over a 1 ms period goes unstable on a 36 kg
+//! wheel at a few m/s (DESIGN 4). The same plant code runs against the in-process cores
+//! ([`DirectLink`]) and, through the codec, against nodes on a bus.
+
+pub mod bus;
+pub mod integrator;
+
+use damper_firmware::{DamperCore, MotionSample, StrutConfig, StrutStatus};
+
+/// Relative motion of one strut, extension positive.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StrutMotion {
+    /// Relative displacement Z = x_s - x_u [m].
+    pub relative_displacement_m: f64,
+    /// Relative velocity dZ [m/s].
+    pub relative_velocity_m_s: f64,
+}
+
+/// A strut's answer to one exchange.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StrutForce {
+    /// Strut force F_D at the exchange instant [N] (the f32 value the node computed).
+    pub force_n: f64,
+    /// dF_D/d(dZ) at that point [N s/m].
+    pub slope_n_s_per_m: f64,
+    /// Gas-column part of `force_n` [N].
+    pub gas_force_n: f64,
+    /// Largest |orifice force| within the step [N] (`f64::INFINITY`: no cap).
+    pub orifice_force_limit_n: f64,
+    /// The relative velocity the node evaluated the force at [m/s] (after any quantisation on
+    /// the way), the point of the linearisation.
+    pub linearised_at_m_s: f64,
+    /// Valve and bottoming flags.
+    pub status: StrutStatus,
+}
+
+impl StrutForce {
+    /// The linearised strut force at relative velocity `relative_velocity_m_s` [N]:
+    /// `F_k + slope (dZ - dZ_k)`, with the orifice part clamped to the relief cap, so that
+    /// the sampled force never passes it (the gas part is held over the step).
+    pub fn at(&self, relative_velocity_m_s: f64) -> f64 {
+        let delta = self.slope_n_s_per_m * (relative_velocity_m_s - self.linearised_at_m_s);
+        let limit = self.orifice_force_limit_n;
+        let orifice = (self.force_n - self.gas_force_n + delta).clamp(-limit, limit);
+        self.gas_force_n + orifice
+    }
+}
+
+/// Why an exchange failed.
+#[derive(Debug, thiserror::Error)]
+pub enum LinkError {
+    /// The transport failed (bus error, node silent, bad frame) with a reason.
+    #[error("damper link: {0}")]
+    Transport(String),
+}
+
+/// Something that answers exchanges for `S` struts.
+pub trait DamperLink<const S: usize> {
+    /// Exchange step `step`: sends the struts' motions, returns their forces.
+    fn exchange(
+        &mut self,
+        step: u64,
+        motions: &[StrutMotion; S],
+    ) -> Result<[StrutForce; S], LinkError>;
+}
+
+/// The damper cores called in-process, without any codec: the fastest path, for `simulate`
+/// and sweeps. Bit-for-bit the f32 code a node runs.
+#[derive(Debug, Clone)]
+pub struct DirectLink<const S: usize> {
+    cores: [DamperCore; S],
+}
+
+impl<const S: usize> DirectLink<S> {
+    /// One core per strut, each stepping every `exchange_period_s`.
+    pub fn new(
+        configs: &[StrutConfig; S],
+        exchange_period_s: f64,
+    ) -> Result<Self, damper_firmware::ConfigError> {
+        let mut cores = [DamperCore::new(&StrutConfig::constant_orifice(), 1.0)?; S];
+        for (core, config) in cores.iter_mut().zip(configs) {
+            *core = DamperCore::new(config, exchange_period_s as f32)?;
+        }
+        Ok(Self { cores })
+    }
+}
+
+impl<const S: usize> DamperLink<S> for DirectLink<S> {
+    fn exchange(
+        &mut self,
+        _step: u64,
+        motions: &[StrutMotion; S],
+    ) -> Result<[StrutForce; S], LinkError> {
+        let mut forces = [StrutForce::default(); S];
+        for ((core, motion), force) in self.cores.iter_mut().zip(motions).zip(forces.iter_mut()) {
+            let velocity = motion.relative_velocity_m_s as f32;
+            let (output, _) = core.step(Some(MotionSample {
+                relative_velocity_m_s: velocity,
+                relative_displacement_m: Some(motion.relative_displacement_m as f32),
+            }));
+            *force = StrutForce {
+                force_n: f64::from(output.force_n),
+                slope_n_s_per_m: f64::from(output.slope_n_s_per_m),
+                gas_force_n: f64::from(output.gas_force_n),
+                orifice_force_limit_n: f64::from(output.orifice_force_limit_n),
+                linearised_at_m_s: f64::from(velocity),
+                status: output.status,
+            };
+        }
+        Ok(forces)
+    }
+}
+
+/// A linear viscous damper F = c dZ, with no gas column: a reference for validating the
+/// plants and the integrator against closed-form results.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinearDamperLink {
+    /// Damping coefficient c [N s/m].
+    pub damping_n_s_per_m: f64,
+}
+
+impl<const S: usize> DamperLink<S> for LinearDamperLink {
+    fn exchange(
+        &mut self,
+        _step: u64,
+        motions: &[StrutMotion; S],
+    ) -> Result<[StrutForce; S], LinkError> {
+        Ok(motions.map(|m| StrutForce {
+            force_n: self.damping_n_s_per_m * m.relative_velocity_m_s,
+            slope_n_s_per_m: self.damping_n_s_per_m,
+            gas_force_n: 0.0,
+            orifice_force_limit_n: f64::INFINITY,
+            linearised_at_m_s: m.relative_velocity_m_s,
+            status: StrutStatus::default(),
+        }))
+    }
+}

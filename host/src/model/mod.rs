@@ -1,0 +1,61 @@
+//! The vehicle models the dampers act in, as first-order systems x' = f(t, x, F_D).
+
+pub mod half_car;
+pub mod iso8608;
+pub mod one_dof;
+pub mod road;
+
+use nalgebra::SVector;
+
+use crate::coupling::StrutMotion;
+
+pub use half_car::{HalfCar, HalfCarParams};
+pub use one_dof::{OneDof, OneDofParams};
+
+/// What the metrics look at: the body's heave, pitch and heave acceleration.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BodyMotion {
+    /// Heave of the C.G. x [m], up positive.
+    pub heave_m: f64,
+    /// Pitch theta [rad], front up positive (0 for the 1-DOF model).
+    pub pitch_rad: f64,
+    /// Heave acceleration of the C.G. x'' [m/s^2].
+    pub heave_accel_m_s2: f64,
+}
+
+/// A plant with `D` states and `S` struts.
+pub trait Plant<const D: usize, const S: usize> {
+    /// Names of the struts, for messages and column headers (e.g. "front", "rear").
+    const STRUT_NAMES: [&'static str; S];
+
+    /// Relative motion of each strut at time `t_s` in state `state`.
+    fn strut_motions(&self, t_s: f64, state: &SVector<f64, D>) -> [StrutMotion; S];
+
+    /// State derivative with the given strut (damper) forces F_D [N].
+    fn derivative(
+        &self,
+        t_s: f64,
+        state: &SVector<f64, D>,
+        motions: &[StrutMotion; S],
+        damper_forces_n: &[f64; S],
+    ) -> SVector<f64, D>;
+
+    /// Body motion from a state and its derivative.
+    fn body_motion(&self, state: &SVector<f64, D>, derivative: &SVector<f64, D>) -> BodyMotion;
+
+    /// Mechanical energy of the plant's springs and masses relative to the road at `t_s`
+    /// (kinetic + suspension + tyre springs) [J]; the dampers' gas columns are not included.
+    fn mechanical_energy_j(&self, t_s: f64, state: &SVector<f64, D>) -> f64;
+}
+
+/// Energy stored in a strut's gas column at relative displacement `z_m` [J]: the work of
+/// F_a = P0 Ar [1 - (V0 / (V0 + Ar Z))^nu] from 0 to Z,
+/// `P0 [Ar Z - V0^nu ((V0 + Ar Z)^(1 - nu) - V0^(1 - nu)) / (1 - nu)]`, in f64.
+pub fn gas_column_energy_j(geometry: &damper_firmware::DamperGeometry, z_m: f64) -> f64 {
+    let p0 = f64::from(geometry.gas_pressure_pa);
+    let ar = f64::from(geometry.rod_area_m2);
+    let v0 = f64::from(geometry.gas_volume_m3);
+    let nu = f64::from(geometry.polytropic_index);
+    let v = v0 + ar * z_m;
+    p0 * (ar * z_m - v0.powf(nu) * (v.powf(1.0 - nu) - v0.powf(1.0 - nu)) / (1.0 - nu))
+}

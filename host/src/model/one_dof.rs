@@ -1,0 +1,95 @@
+//! The base-excited 1-DOF system of DESIGN 3.2 (paper Table 1).
+
+use nalgebra::SVector;
+use serde::{Deserialize, Serialize};
+
+use super::{BodyMotion, Plant};
+use crate::coupling::StrutMotion;
+
+/// 1-DOF parameters. SI units.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OneDofParams {
+    /// Mass m [kg].
+    pub mass_kg: f64,
+    /// Spring stiffness K_s [N/m].
+    pub spring_n_per_m: f64,
+}
+
+impl OneDofParams {
+    /// The paper's Table 1.
+    pub const PAPER: Self = Self {
+        mass_kg: 65.0,
+        spring_n_per_m: 4000.0,
+    };
+
+    /// Undamped natural frequency sqrt(K_s / m) [rad/s].
+    pub fn natural_frequency_rad_s(&self) -> f64 {
+        (self.spring_n_per_m / self.mass_kg).sqrt()
+    }
+}
+
+impl Default for OneDofParams {
+    fn default() -> Self {
+        Self::PAPER
+    }
+}
+
+/// A mass on a spring and a strut over a base moving as y(t) = X sin(w t):
+/// m x'' + K_s (x - y) + F_D(x - y, x' - y') = 0. State `[x, x']`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OneDof {
+    /// Mass and spring.
+    pub params: OneDofParams,
+    /// Base amplitude X [m] (0 for free motion).
+    pub base_amplitude_m: f64,
+    /// Base angular frequency w [rad/s].
+    pub base_angular_frequency_rad_s: f64,
+}
+
+impl OneDof {
+    fn base(&self, t_s: f64) -> (f64, f64) {
+        let w = self.base_angular_frequency_rad_s;
+        let (sin, cos) = (w * t_s).sin_cos();
+        (self.base_amplitude_m * sin, self.base_amplitude_m * w * cos)
+    }
+}
+
+impl Plant<2, 1> for OneDof {
+    const STRUT_NAMES: [&'static str; 1] = ["strut"];
+
+    fn strut_motions(&self, t_s: f64, x: &SVector<f64, 2>) -> [StrutMotion; 1] {
+        let (y, dy) = self.base(t_s);
+        [StrutMotion {
+            relative_displacement_m: x[0] - y,
+            relative_velocity_m_s: x[1] - dy,
+        }]
+    }
+
+    fn derivative(
+        &self,
+        _t_s: f64,
+        x: &SVector<f64, 2>,
+        motions: &[StrutMotion; 1],
+        damper_forces_n: &[f64; 1],
+    ) -> SVector<f64, 2> {
+        let [motion] = motions;
+        let [damper] = damper_forces_n;
+        let spring = self.params.spring_n_per_m * motion.relative_displacement_m;
+        SVector::<f64, 2>::new(x[1], -(spring + damper) / self.params.mass_kg)
+    }
+
+    fn body_motion(&self, x: &SVector<f64, 2>, dx: &SVector<f64, 2>) -> BodyMotion {
+        BodyMotion {
+            heave_m: x[0],
+            pitch_rad: 0.0,
+            heave_accel_m_s2: dx[1],
+        }
+    }
+
+    fn mechanical_energy_j(&self, t_s: f64, x: &SVector<f64, 2>) -> f64 {
+        let [motion] = self.strut_motions(t_s, x);
+        0.5 * self.params.mass_kg * x[1] * x[1]
+            + 0.5 * self.params.spring_n_per_m * motion.relative_displacement_m.powi(2)
+    }
+}

@@ -1,0 +1,242 @@
+//! Road inputs (DESIGN 3.4): the paper's three obstacles and harmonic excitation.
+
+use serde::{Deserialize, Serialize};
+
+use crate::model::iso8608::SharedRoad;
+
+/// Shape of a discrete obstacle as a function of the distance `s` a wheel has travelled past
+/// the obstacle's start.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Obstacle {
+    /// No obstacle: the road is flat at height 0.
+    Flat,
+    /// Half-round obstacle of radius R: y = sqrt(R^2 - (s - R)^2) for 0 <= s <= 2R.
+    HalfRound {
+        /// Radius R [m].
+        radius_m: f64,
+    },
+    /// Sinusoidal bump: y = A sin(pi s / L) for 0 <= s <= L.
+    SineBump {
+        /// Height A [m].
+        amplitude_m: f64,
+        /// Length L [m].
+        length_m: f64,
+    },
+    /// Steep ramp (step up): y = h min(1, s / L) for s >= 0; the road stays at h.
+    Ramp {
+        /// Height h [m].
+        height_m: f64,
+        /// Length of the rise L [m].
+        length_m: f64,
+    },
+}
+
+impl Obstacle {
+    /// Road height [m] at distance `s_m` past the obstacle's start.
+    pub fn height_m(&self, s_m: f64) -> f64 {
+        match *self {
+            Self::Flat => 0.0,
+            Self::HalfRound { radius_m } => {
+                if (0.0..=2.0 * radius_m).contains(&s_m) {
+                    let offset = s_m - radius_m;
+                    (radius_m * radius_m - offset * offset).max(0.0).sqrt()
+                } else {
+                    0.0
+                }
+            }
+            Self::SineBump {
+                amplitude_m,
+                length_m,
+            } => {
+                if (0.0..=length_m).contains(&s_m) {
+                    amplitude_m * (std::f64::consts::PI * s_m / length_m).sin()
+                } else {
+                    0.0
+                }
+            }
+            Self::Ramp { height_m, length_m } => {
+                if s_m < 0.0 {
+                    0.0
+                } else {
+                    height_m * (s_m / length_m).min(1.0)
+                }
+            }
+        }
+    }
+
+    /// Height of the road long after the obstacle [m] (h for the ramp, else 0).
+    pub fn final_height_m(&self) -> f64 {
+        match *self {
+            Self::Ramp { height_m, .. } => height_m,
+            _ => 0.0,
+        }
+    }
+}
+
+/// Vertical road input under the front and rear wheels as functions of time.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RoadInput {
+    /// A discrete obstacle driven over at constant speed.
+    Obstacle {
+        /// The obstacle.
+        obstacle: Obstacle,
+        /// Forward speed V [m/s].
+        speed_m_s: f64,
+        /// Distance of the front wheel before the obstacle at t = 0, l_i [m].
+        initial_distance_m: f64,
+        /// Distance between the axles, l_f + l_r [m]; the rear wheel follows this far behind.
+        wheelbase_m: f64,
+    },
+    /// An ISO 8608 random road driven over at constant speed.
+    Random {
+        /// The profile.
+        road: SharedRoad,
+        /// Forward speed V [m/s].
+        speed_m_s: f64,
+        /// Distance of the front wheel before the profile's start at t = 0 [m].
+        initial_distance_m: f64,
+        /// Distance between the axles [m].
+        wheelbase_m: f64,
+    },
+    /// Harmonic excitation y_f = X sin(w t); the rear wheel sees it `rear_delay_s` later.
+    Harmonic {
+        /// Amplitude X [m].
+        amplitude_m: f64,
+        /// Angular frequency w [rad/s].
+        angular_frequency_rad_s: f64,
+        /// Delay of the rear input, (l_f + l_r) / V [s].
+        rear_delay_s: f64,
+    },
+}
+
+impl RoadInput {
+    /// Road height under the front wheel [m] at time `t_s`.
+    pub fn front_m(&self, t_s: f64) -> f64 {
+        self.at_delay(t_s, 0.0)
+    }
+
+    /// Road height under the rear wheel [m] at time `t_s`.
+    pub fn rear_m(&self, t_s: f64) -> f64 {
+        match self {
+            Self::Obstacle {
+                speed_m_s,
+                wheelbase_m,
+                ..
+            }
+            | Self::Random {
+                speed_m_s,
+                wheelbase_m,
+                ..
+            } => self.at_delay(t_s, wheelbase_m / speed_m_s),
+            Self::Harmonic { rear_delay_s, .. } => self.at_delay(t_s, *rear_delay_s),
+        }
+    }
+
+    fn at_delay(&self, t_s: f64, delay_s: f64) -> f64 {
+        let t = t_s - delay_s;
+        match self {
+            Self::Obstacle {
+                obstacle,
+                speed_m_s,
+                initial_distance_m,
+                ..
+            } => obstacle.height_m(speed_m_s * t - initial_distance_m),
+            Self::Random {
+                road,
+                speed_m_s,
+                initial_distance_m,
+                ..
+            } => road.height_m(speed_m_s * t - initial_distance_m),
+            Self::Harmonic {
+                amplitude_m,
+                angular_frequency_rad_s,
+                ..
+            } => amplitude_m * (angular_frequency_rad_s * t).sin(),
+        }
+    }
+
+    /// Road height long after the input (for settling towards it) [m].
+    pub fn final_height_m(&self) -> f64 {
+        match self {
+            Self::Obstacle { obstacle, .. } => obstacle.final_height_m(),
+            Self::Random { .. } | Self::Harmonic { .. } => 0.0,
+        }
+    }
+}
+
+/// The paper's three discrete road inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Scenario {
+    /// Half-round obstacle, R = 0.1524 m by default.
+    HalfRound,
+    /// Sinusoidal bump, 0.1524 m high and 0.9144 m long by default.
+    SineBump,
+    /// Steep ramp (step up), 0.1524 m over 0.1524 m by default.
+    Ramp,
+    /// ISO 8608 random road (class, seed and length from the `[road]` parameters).
+    Random,
+}
+
+impl Scenario {
+    /// The paper's three discrete inputs, in its order.
+    pub const ALL: [Self; 3] = [Self::HalfRound, Self::SineBump, Self::Ramp];
+
+    /// The name used on the command line and in file names.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::HalfRound => "half-round",
+            Self::SineBump => "sine-bump",
+            Self::Ramp => "ramp",
+            Self::Random => "random",
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn half_round_peaks_at_its_radius() {
+        let road = Obstacle::HalfRound { radius_m: 0.1524 };
+        assert_eq!(road.height_m(0.1524), 0.1524);
+        assert_eq!(road.height_m(-0.01), 0.0);
+        assert_eq!(road.height_m(0.31), 0.0);
+    }
+
+    #[test]
+    fn sine_bump_is_zero_outside_its_length() {
+        let road = Obstacle::SineBump {
+            amplitude_m: 0.1524,
+            length_m: 0.9144,
+        };
+        assert!((road.height_m(0.4572) - 0.1524).abs() < 1e-12);
+        assert_eq!(road.height_m(1.0), 0.0);
+    }
+
+    #[test]
+    fn ramp_stays_at_its_height() {
+        let road = Obstacle::Ramp {
+            height_m: 0.1524,
+            length_m: 0.1524,
+        };
+        assert!((road.height_m(0.0762) - 0.0762).abs() < 1e-12);
+        assert_eq!(road.height_m(50.0), 0.1524);
+        assert_eq!(road.final_height_m(), 0.1524);
+    }
+
+    #[test]
+    fn rear_wheel_sees_the_obstacle_one_wheelbase_later() {
+        let input = RoadInput::Obstacle {
+            obstacle: Obstacle::HalfRound { radius_m: 0.1524 },
+            speed_m_s: 10.0,
+            initial_distance_m: 0.0,
+            wheelbase_m: 2.0,
+        };
+        let t_front = 0.1524 / 10.0;
+        assert!((input.front_m(t_front) - 0.1524).abs() < 1e-9);
+        assert!((input.rear_m(t_front + 0.2) - 0.1524).abs() < 1e-9);
+        assert_eq!(input.rear_m(t_front), 0.0);
+    }
+}

@@ -1,0 +1,481 @@
+//! Printed tables, the JSON / CSV files that runs leave behind, and the output directory that
+//! holds exactly one run, described by its manifest.
+
+use std::ffi::OsString;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::output::metrics::Metrics;
+
+/// An output file could not be written.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot write {path}: {message}")]
+pub struct WriteError {
+    /// File.
+    pub path: PathBuf,
+    /// Cause.
+    pub message: String,
+}
+
+impl WriteError {
+    /// Wraps any error with the path it concerns.
+    pub fn at(path: &Path, err: impl std::fmt::Display) -> Self {
+        Self {
+            path: path.to_path_buf(),
+            message: err.to_string(),
+        }
+    }
+}
+
+/// Writes a value as pretty JSON.
+pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), WriteError> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| WriteError::at(path, e))?;
+    std::fs::write(path, text + "\n").map_err(|e| WriteError::at(path, e))
+}
+
+/// The manifest every run writes into its output directory.
+pub const MANIFEST_FILE: &str = "manifest.json";
+
+/// The page `damper-host report DIR` writes into a run directory by default; replacing the run
+/// removes it with the run's files.
+pub const REPORT_FILE: &str = "report.html";
+
+/// One file of a run directory.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ManifestFile {
+    /// File name inside the directory.
+    pub name: String,
+    /// Size once the run ended [bytes]; `None` while the run is writing it.
+    pub bytes: Option<u64>,
+}
+
+/// What a run directory holds and how the run that wrote it ended. Written when the run starts
+/// (`complete: false`), rewritten before each file is created, and last of all when the run
+/// ends: `complete: true` is the completion marker.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// The command (`simulate`, `run`, ...).
+    pub command: String,
+    /// The command line after the program name.
+    pub arguments: Vec<String>,
+    /// Start of the run, seconds since the Unix epoch.
+    pub started_unix_s: u64,
+    /// True once every output is written and the run did what was asked.
+    pub complete: bool,
+    /// Why the run stopped before its end (a signal, a node that went silent): what it
+    /// finished is written and marked so.
+    pub stopped_early: Option<String>,
+    /// Why the run failed (bottoming out, a write error): its files are partial.
+    pub error: Option<String>,
+    /// While the run goes, the files it has begun to write; once it ends, every file in the
+    /// directory but the manifest, with its size.
+    pub files: Vec<ManifestFile>,
+}
+
+/// How a run ended, for its manifest.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RunEnd {
+    /// Everything asked for was done and written.
+    Complete,
+    /// Stopped before its end; what was finished is written (the reason).
+    StoppedEarly(String),
+    /// Failed; the files are partial (the error).
+    Failed(String),
+}
+
+/// An output directory that holds one run only: empty when the run starts (or emptied of the
+/// previous run its manifest describes), with a manifest that lists the files and says whether
+/// the run completed.
+#[derive(Debug)]
+pub struct OutputDir {
+    path: PathBuf,
+    manifest: Manifest,
+    created: bool,
+}
+
+impl OutputDir {
+    /// Prepares `path` for a run of `command` started with `arguments`. A missing directory is
+    /// created; an empty one is used; a non-empty one is refused unless `replace`, and then
+    /// only if its manifest lists every file in it (plus [`REPORT_FILE`]): those are removed.
+    /// Nothing is removed when the directory is refused.
+    pub fn prepare(
+        path: &Path,
+        command: &str,
+        arguments: Vec<String>,
+        replace: bool,
+    ) -> Result<Self, WriteError> {
+        let created = !path.exists();
+        std::fs::create_dir_all(path).map_err(|e| WriteError::at(path, e))?;
+        let entries = directory_entries(path)?;
+        if !entries.is_empty() {
+            if !replace {
+                return Err(WriteError::at(path, refusal(path, &entries)));
+            }
+            remove_previous_run(path, &entries)?;
+        }
+        let started_unix_s = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs());
+        let dir = Self {
+            path: path.to_path_buf(),
+            manifest: Manifest {
+                command: command.to_string(),
+                arguments,
+                started_unix_s,
+                complete: false,
+                stopped_early: None,
+                error: None,
+                files: Vec::new(),
+            },
+            created,
+        };
+        dir.write_manifest()?;
+        Ok(dir)
+    }
+
+    /// The directory.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The path of the output file `name`, listed in the manifest before it is created (so that
+    /// a run ended by SIGKILL or a crash still names what it wrote).
+    pub fn file(&mut self, name: &str) -> Result<PathBuf, WriteError> {
+        if !self.manifest.files.iter().any(|f| f.name == name) {
+            self.manifest.files.push(ManifestFile {
+                name: name.to_string(),
+                bytes: None,
+            });
+            self.write_manifest()?;
+        }
+        Ok(self.path.join(name))
+    }
+
+    /// Writes the final manifest: how the run ended and every file in the directory with its
+    /// size. A run that failed before it wrote any file leaves nothing behind (its manifest is
+    /// removed, and the directory if the run created it).
+    pub fn finish(mut self, end: RunEnd) -> Result<(), WriteError> {
+        let mut files = Vec::new();
+        for (name, is_file) in directory_entries(&self.path)? {
+            let name = name.to_string_lossy().into_owned();
+            if name == MANIFEST_FILE || !is_file {
+                continue;
+            }
+            let path = self.path.join(&name);
+            let bytes = std::fs::metadata(&path)
+                .map_err(|e| WriteError::at(&path, e))?
+                .len();
+            files.push(ManifestFile {
+                name,
+                bytes: Some(bytes),
+            });
+        }
+        files.sort_by(|a, b| a.name.cmp(&b.name));
+        if files.is_empty() && matches!(end, RunEnd::Failed(_)) {
+            let manifest = self.path.join(MANIFEST_FILE);
+            std::fs::remove_file(&manifest).map_err(|e| WriteError::at(&manifest, e))?;
+            if self.created {
+                // Only if empty: a file that appeared meanwhile is not ours to delete.
+                let _ = std::fs::remove_dir(&self.path);
+            }
+            return Ok(());
+        }
+        self.manifest.files = files;
+        self.manifest.complete = end == RunEnd::Complete;
+        match end {
+            RunEnd::Complete => {}
+            RunEnd::StoppedEarly(reason) => self.manifest.stopped_early = Some(reason),
+            RunEnd::Failed(error) => self.manifest.error = Some(error),
+        }
+        self.write_manifest()
+    }
+
+    fn write_manifest(&self) -> Result<(), WriteError> {
+        write_json(&self.path.join(MANIFEST_FILE), &self.manifest)
+    }
+}
+
+/// The entries of a directory: name and whether it is a regular file.
+fn directory_entries(dir: &Path) -> Result<Vec<(OsString, bool)>, WriteError> {
+    let mut entries = Vec::new();
+    for entry in std::fs::read_dir(dir).map_err(|e| WriteError::at(dir, e))? {
+        let entry = entry.map_err(|e| WriteError::at(dir, e))?;
+        let is_file = entry
+            .file_type()
+            .map_err(|e| WriteError::at(&entry.path(), e))?
+            .is_file();
+        entries.push((entry.file_name(), is_file));
+    }
+    entries.sort();
+    Ok(entries)
+}
+
+/// Why a non-empty directory is not written into without `--force`.
+fn refusal(dir: &Path, entries: &[(OsString, bool)]) -> String {
+    let previous = read_manifest(&dir.join(MANIFEST_FILE)).ok();
+    match previous {
+        Some(manifest) => format!(
+            "it holds a previous {} run ({} files): pass --force to replace it, or choose another \
+             --out",
+            manifest.command,
+            manifest.files.len()
+        ),
+        None => format!(
+            "not empty ({} entries, e.g. '{}') and not a run directory (no readable {MANIFEST_FILE}): \
+             choose an empty or new --out directory",
+            entries.len(),
+            entries
+                .first()
+                .map(|(name, _)| name.to_string_lossy())
+                .unwrap_or_default()
+        ),
+    }
+}
+
+/// Removes the previous run from `dir`: every entry must be a file its manifest lists, the
+/// manifest itself or [`REPORT_FILE`]; otherwise nothing is removed.
+fn remove_previous_run(dir: &Path, entries: &[(OsString, bool)]) -> Result<(), WriteError> {
+    let manifest_path = dir.join(MANIFEST_FILE);
+    let manifest = read_manifest(&manifest_path).map_err(|reason| {
+        WriteError::at(
+            dir,
+            format!(
+                "not replacing: it holds files but no readable {MANIFEST_FILE} ({reason}); \
+                 empty it yourself or choose another --out"
+            ),
+        )
+    })?;
+    for (name, is_file) in entries {
+        let text = name.to_string_lossy();
+        let listed = text == MANIFEST_FILE
+            || text == REPORT_FILE
+            || manifest.files.iter().any(|f| f.name == text);
+        if !listed || !is_file {
+            return Err(WriteError::at(
+                dir,
+                format!(
+                    "not replacing: '{text}' is not a file the previous run's {MANIFEST_FILE} \
+                     lists; remove it yourself or choose another --out"
+                ),
+            ));
+        }
+    }
+    for (name, _) in entries {
+        let path = dir.join(name);
+        std::fs::remove_file(&path).map_err(|e| WriteError::at(&path, e))?;
+    }
+    Ok(())
+}
+
+/// Reads a run's manifest; the reason, naming the file, if it cannot be read.
+pub fn read_manifest(path: &Path) -> Result<Manifest, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let text =
+        std::str::from_utf8(&bytes).map_err(|e| format!("{}: not UTF-8 ({e})", path.display()))?;
+    serde_json::from_str(text).map_err(|e| format!("{}: not a manifest: {e}", path.display()))
+}
+
+/// One column of [`metrics_table`]: a run's label and metrics.
+#[derive(Debug, Clone, Copy)]
+pub struct Column<'a> {
+    /// Header of the column (e.g. the damper kind).
+    pub label: &'a str,
+    /// The run's metrics.
+    pub metrics: &'a Metrics,
+    /// Whether the run reached the road input; one that did not has no settling time to
+    /// report ("not reached" instead of "not settled").
+    pub input_reached: bool,
+}
+
+/// What a metric cell holds.
+#[derive(Debug, Clone, Copy)]
+enum Value {
+    Number(f64),
+    Unsettled,
+}
+
+struct Row {
+    name: String,
+    unit: &'static str,
+    values: Vec<Option<Value>>,
+}
+
+fn rows(columns: &[Column<'_>]) -> Vec<Row> {
+    let scalar = |name: &str, unit, get: &dyn Fn(&Metrics) -> f64| Row {
+        name: name.to_string(),
+        unit,
+        values: columns
+            .iter()
+            .map(|c| Some(Value::Number(get(c.metrics))))
+            .collect(),
+    };
+    let settling = |name: &str, get: &dyn Fn(&Metrics) -> Option<f64>| Row {
+        name: name.to_string(),
+        unit: "s",
+        values: columns
+            .iter()
+            .map(|c| match (c.input_reached, get(c.metrics)) {
+                (false, _) => None,
+                (true, Some(t)) => Some(Value::Number(t)),
+                (true, None) => Some(Value::Unsettled),
+            })
+            .collect(),
+    };
+    let mut rows = vec![
+        scalar("peak heave |x|", "m", &|m| m.peak_heave_m),
+        scalar("peak pitch |theta|", "rad", &|m| m.peak_pitch_rad),
+        scalar("peak C.G. accel |x''|", "m/s^2", &|m| {
+            m.peak_heave_accel_m_s2
+        }),
+        scalar("RMS C.G. accel", "m/s^2", &|m| m.rms_heave_accel_m_s2),
+        scalar("W_k RMS C.G. accel", "m/s^2", &|m| {
+            m.wk_rms_heave_accel_m_s2
+        }),
+        settling("heave settling (2 %)", &|m| m.heave_settling_time_s),
+        settling("pitch settling (2 %)", &|m| m.pitch_settling_time_s),
+    ];
+    let strut_count = columns.first().map_or(0, |c| c.metrics.struts.len());
+    for i in 0..strut_count {
+        let name = columns
+            .first()
+            .and_then(|c| c.metrics.struts.get(i))
+            .map_or("?", |s| s.name);
+        let strut = |get: fn(&crate::output::metrics::StrutMetrics) -> f64| -> Vec<Option<Value>> {
+            columns
+                .iter()
+                .map(|c| c.metrics.struts.get(i).map(|s| Value::Number(get(s))))
+                .collect()
+        };
+        rows.push(Row {
+            name: format!("peak {name} damper force"),
+            unit: "N",
+            values: strut(|s| s.peak_damper_force_n),
+        });
+        rows.push(Row {
+            name: format!("peak {name} |dZ|"),
+            unit: "m/s",
+            values: strut(|s| s.peak_relative_velocity_m_s),
+        });
+    }
+    rows
+}
+
+/// The text of a table cell: a value, or what stands in for one (never NaN or inf).
+fn cell(value: Option<Value>) -> String {
+    match value {
+        Some(Value::Number(v)) => number_cell(v),
+        Some(Value::Unsettled) => "not settled".to_string(),
+        None => "not reached".to_string(),
+    }
+}
+
+/// A number for a table: 4 decimals, or "not finite" for NaN and infinities.
+pub fn number_cell(value: f64) -> String {
+    if value.is_finite() {
+        format!("{value:.4}")
+    } else {
+        "not finite".to_string()
+    }
+}
+
+/// A table of metrics, one column per run; with exactly two runs (constant, sequential) a
+/// last column gives the change of the second against the first in % (negative = lower).
+pub fn metrics_table(columns: &[Column<'_>]) -> String {
+    let compare = columns.len() == 2;
+    let mut out = String::new();
+    let _ = write!(out, "{:<28} {:<6}", "metric", "unit");
+    for column in columns {
+        let _ = write!(out, " {:>13}", column.label);
+    }
+    if compare {
+        let _ = write!(out, " {:>10}", "change %");
+    }
+    out.push('\n');
+    for row in rows(columns) {
+        let _ = write!(out, "{:<28} {:<6}", row.name, row.unit);
+        for value in &row.values {
+            let _ = write!(out, " {:>13}", cell(*value));
+        }
+        if compare {
+            let change = match (row.values.first(), row.values.get(1)) {
+                (Some(Some(Value::Number(a))), Some(Some(Value::Number(b)))) if *a != 0.0 => {
+                    let change = (b - a) / a * 100.0;
+                    if change.is_finite() {
+                        format!("{change:+.1}")
+                    } else {
+                        "-".to_string()
+                    }
+                }
+                _ => "-".to_string(),
+            };
+            let _ = write!(out, " {change:>10}");
+        }
+        out.push('\n');
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::output::metrics::StrutMetrics;
+
+    fn metrics(peak_accel: f64, settling: Option<f64>) -> Metrics {
+        Metrics {
+            peak_heave_m: 0.05,
+            peak_pitch_rad: 0.02,
+            peak_heave_accel_m_s2: peak_accel,
+            rms_heave_accel_m_s2: f64::NAN,
+            wk_rms_heave_accel_m_s2: 1.0,
+            heave_settling_time_s: settling,
+            pitch_settling_time_s: None,
+            struts: vec![StrutMetrics {
+                name: "front",
+                peak_damper_force_n: f64::NEG_INFINITY,
+                peak_relative_velocity_m_s: 1.0,
+            }],
+        }
+    }
+
+    #[test]
+    fn the_table_never_prints_nan_or_inf() {
+        let (a, b) = (metrics(f64::INFINITY, Some(1.5)), metrics(80.0, None));
+        let table = metrics_table(&[
+            Column {
+                label: "constant",
+                metrics: &a,
+                input_reached: true,
+            },
+            Column {
+                label: "sequential",
+                metrics: &b,
+                input_reached: true,
+            },
+        ]);
+        let lower = table.to_lowercase();
+        assert!(!lower.contains("nan") && !lower.contains("inf"), "{table}");
+        let row = |name: &str| table.lines().find(|l| l.starts_with(name)).unwrap();
+        assert!(row("peak C.G. accel").contains("not finite"), "{table}");
+        assert!(row("RMS C.G. accel").contains("not finite"), "{table}");
+        assert!(row("peak front damper force").contains("not finite"));
+        assert!(row("heave settling").contains("1.5000"));
+        assert!(row("heave settling").contains("not settled"));
+    }
+
+    #[test]
+    fn a_run_that_did_not_reach_the_input_has_no_settling_cell() {
+        let m = metrics(1.0, None);
+        let table = metrics_table(&[Column {
+            label: "constant",
+            metrics: &m,
+            input_reached: false,
+        }]);
+        let row = table
+            .lines()
+            .find(|l| l.starts_with("pitch settling"))
+            .unwrap();
+        assert!(row.contains("not reached"), "{table}");
+    }
+}

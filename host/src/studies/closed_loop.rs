@@ -1,0 +1,221 @@
+//! One closed-loop run against damper nodes on a bus: configure the nodes for a damper kind,
+//! resync their Motion sequence, run the half-car through the [`BusLink`], read back the
+//! nodes' step counts. Shared by `run` and `tune --bus`.
+
+use std::time::{Duration, Instant};
+
+use damper_firmware::StrutConfig;
+use damper_protocol::frame::param::{ParamId, ParamValue};
+use damper_protocol::NodeId;
+use serde::Serialize;
+
+use crate::cancel::CancelToken;
+use crate::config::{Config, DamperKind};
+use crate::coupling::bus::bus_link::LATE_AFTER_PERIOD_FRACTION;
+use crate::coupling::bus::latency::LatencyHistogram;
+use crate::coupling::bus::param_client::{ParamClient, ParamError};
+use crate::coupling::bus::{BusLink, Pacing, Transport};
+use crate::model::road::Scenario;
+use crate::output::trace::Trace;
+use crate::studies::simulate::{run_half_car_traced, HalfCarRun};
+
+/// The two nodes of the half-car: front strut 0, rear strut 1.
+pub const NODES: [NodeId; 2] = [NodeId::FRONT, NodeId::REAR];
+
+/// Why a closed-loop run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ClosedLoopError {
+    /// Setting up a node failed.
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    /// The strut configuration is invalid.
+    #[error("damper configuration rejected: {0}")]
+    Damper(#[from] damper_firmware::ConfigError),
+}
+
+/// Bus statistics of one run.
+#[derive(Debug, Clone, Serialize)]
+pub struct BusReport {
+    /// Interface name (or "loopback").
+    pub interface: String,
+    /// "lockstep" or "real-time".
+    pub mode: &'static str,
+    /// Exchanges made.
+    pub exchanges: u64,
+    /// Motion frames sent.
+    pub motions_sent: u64,
+    /// Force frames used.
+    pub forces_used: u64,
+    /// Steps whose Force was late (previous force held).
+    pub late_held: u64,
+    /// Force frames discarded as stale.
+    pub stale_discarded: u64,
+    /// Frames that failed to parse.
+    pub corrupt: u64,
+    /// Real-time exchanges started after their deadline.
+    pub deadline_misses: u64,
+    /// Parameter acknowledges from other clients seen during the run.
+    pub live_parameter_acks: u64,
+    /// Valid heartbeats received during the run.
+    pub heartbeats: u64,
+    /// Motion frames the interface refused (e.g. while it was down).
+    pub send_errors: u64,
+    /// Latency p50 [us].
+    pub latency_p50_us: Option<u32>,
+    /// Latency p99 [us].
+    pub latency_p99_us: Option<u32>,
+    /// Latency max [us].
+    pub latency_max_us: Option<u32>,
+    /// Latency p99.9 [us].
+    pub latency_p99_9_us: Option<u32>,
+    /// Motion-to-Force latency of every used Force frame: 1 us bins, overflow counted.
+    pub latency_histogram: LatencyHistogram,
+    /// Real time: how late the host woke for each exchange against its absolute deadline
+    /// (empty in lockstep): 1 us bins, overflow counted.
+    pub wakeup_lateness_histogram: LatencyHistogram,
+    /// Late threshold of a Force frame after the exchange's start [us] (real time only).
+    pub late_threshold_us: Option<u32>,
+    /// Wall time of the run [s].
+    pub wall_time_s: f64,
+    /// Exchanges per second of wall time.
+    pub exchanges_per_s: f64,
+    /// Steps each node took during the run (read back over the bus).
+    pub node_steps: Vec<u32>,
+    /// Why the run stopped before its end (`null` if it ran to the end). Such a run is
+    /// *degraded* or aborted; its outputs hold what it recorded up to then.
+    pub stopped_early: Option<String>,
+    /// Whether any strut's previous force had to be held for a step.
+    pub degraded: bool,
+    /// The real-time settings in force for the exchange loop (`null` where the caller
+    /// applied none, e.g. `tune --bus`).
+    pub realtime: Option<damper_realtime::AppliedRealTime>,
+}
+
+/// What one closed-loop run drives: the road input, the damper kind and the duration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Experiment {
+    /// Road input.
+    pub scenario: Scenario,
+    /// Damper on both struts.
+    pub kind: DamperKind,
+    /// Simulated duration [s].
+    pub duration_s: f64,
+}
+
+/// A closed-loop run: what it recorded, its bus figures, the transport handed back, and why it
+/// stopped early if it did (its outputs are still worth writing).
+#[derive(Debug)]
+pub struct ClosedLoopRun<T> {
+    /// Trace and metrics.
+    pub run: HalfCarRun,
+    /// Bus figures.
+    pub report: BusReport,
+    /// The transport, for the next run.
+    pub transport: T,
+    /// Why the run stopped before its end.
+    pub error: Option<crate::coupling::integrator::SimError>,
+}
+
+/// Configures the nodes for `kind`, runs the closed loop, reads back the nodes' step counts.
+/// Fails only if the nodes cannot be set up; a run that stops early is returned with its error.
+pub fn run_on_bus<T: Transport>(
+    config: &Config,
+    experiment: Experiment,
+    pacing: Pacing,
+    mut transport: T,
+    interface: &str,
+    trace: Trace<2>,
+) -> Result<ClosedLoopRun<T>, ClosedLoopError> {
+    let Experiment {
+        scenario,
+        kind,
+        duration_s,
+    } = experiment;
+    let struts: [StrutConfig; 2] = config.half_car_struts(kind);
+    let springs = [
+        config.half_car.front_spring_n_per_m as f32,
+        config.half_car.rear_spring_n_per_m as f32,
+    ];
+    let (watchdog, mode, ack_timeout) = match pacing {
+        // In lockstep the host may pause (e.g. a slow VM); the watchdog covers the timeout.
+        Pacing::Lockstep { timeout, .. } => (
+            (timeout.as_secs_f64() / config.numerics.exchange_period_s)
+                .ceil()
+                .clamp(10.0, 60_000.0) as u32,
+            "lockstep",
+            timeout.max(Duration::from_millis(200)),
+        ),
+        Pacing::RealTime { .. } => (10, "real-time", Duration::from_secs(1)),
+    };
+    let mut client = ParamClient::new(ack_timeout);
+    let mut steps_before = [0u32; 2];
+    for (i, node) in NODES.iter().enumerate() {
+        client.configure_strut(&mut transport, *node, &struts[i])?;
+        let spring = ParamValue::Float(springs[i]);
+        client.set(&mut transport, *node, ParamId::SpringStiffnessNPerM, spring)?;
+        client.set(
+            &mut transport,
+            *node,
+            ParamId::WatchdogPeriods,
+            ParamValue::Count(watchdog),
+        )?;
+        if let ParamValue::Count(n) = client.get(&mut transport, *node, ParamId::StepCount)? {
+            steps_before[i] = n;
+        }
+        client.resync(&mut transport, *node)?;
+    }
+    let link = BusLink::new(transport, NODES, struts, springs, pacing)?;
+    let started = Instant::now();
+    let cancel = CancelToken::process();
+    let partial = run_half_car_traced(config, scenario, link, duration_s, trace, &cancel);
+    let (run, link, error) = (partial.run, partial.link, partial.error);
+    let trace_error = partial.trace_error.map(|e| format!("time series CSV: {e}"));
+    let wall_time_s = started.elapsed().as_secs_f64();
+    let stats = link.stats().clone();
+    let mut transport = link.into_transport();
+    let mut node_steps = Vec::new();
+    for (i, node) in NODES.iter().enumerate() {
+        // After a failed run a node may be gone: its step count is then left out.
+        if let Ok(ParamValue::Count(n)) = client.get(&mut transport, *node, ParamId::StepCount) {
+            node_steps.push(n.wrapping_sub(steps_before[i]));
+        }
+    }
+    let report = BusReport {
+        interface: interface.to_string(),
+        mode,
+        exchanges: stats.exchanges,
+        motions_sent: stats.motions_sent,
+        forces_used: stats.forces_used,
+        late_held: stats.late,
+        stale_discarded: stats.stale_discarded,
+        corrupt: stats.corrupt,
+        deadline_misses: stats.deadline_misses,
+        live_parameter_acks: stats.live_acks,
+        heartbeats: stats.heartbeats,
+        send_errors: stats.send_errors,
+        latency_p50_us: stats.latency_percentile_us(50.0),
+        latency_p99_us: stats.latency_percentile_us(99.0),
+        latency_max_us: stats.latency_percentile_us(100.0),
+        latency_p99_9_us: stats.latency_percentile_us(99.9),
+        latency_histogram: stats.latency.clone(),
+        wakeup_lateness_histogram: stats.wakeup_lateness.clone(),
+        late_threshold_us: match pacing {
+            Pacing::RealTime { period, .. } => {
+                Some(period.mul_f64(LATE_AFTER_PERIOD_FRACTION).as_micros() as u32)
+            }
+            Pacing::Lockstep { .. } => None,
+        },
+        wall_time_s,
+        exchanges_per_s: stats.exchanges as f64 / wall_time_s.max(1e-9),
+        node_steps,
+        stopped_early: error.as_ref().map(ToString::to_string).or(trace_error),
+        degraded: stats.late > 0,
+        realtime: None,
+    };
+    Ok(ClosedLoopRun {
+        run,
+        report,
+        transport,
+        error,
+    })
+}
