@@ -54,9 +54,65 @@ impl StrutForce {
 /// Why an exchange failed.
 #[derive(Debug, thiserror::Error)]
 pub enum LinkError {
-    /// The transport failed (bus error, node silent, bad frame) with a reason.
+    /// The transport failed (bus error, bad frame) with a reason.
     #[error("damper link: {0}")]
     Transport(String),
+    /// The real-time deadline clock refused a call.
+    #[error("damper link: {call}: {source}")]
+    Clock {
+        /// What was called (`CLOCK_MONOTONIC`, `clock_nanosleep`).
+        call: &'static str,
+        /// The system's answer.
+        source: std::io::Error,
+    },
+    /// A node's Force frames stopped coming: more steps in a row than may be held.
+    #[error(
+        "damper link: node {node}: {missing} ({in_a_row} in a row; {used} Force frames used so far, \
+         {stale} stale, {corrupt} corrupt)"
+    )]
+    ForceMissing {
+        /// Node id.
+        node: u8,
+        /// How the last one failed to come.
+        missing: MissingForce,
+        /// Steps in a row without it.
+        in_a_row: u32,
+        /// Force frames used in the run so far.
+        used: u64,
+        /// Force frames discarded as stale so far.
+        stale: u64,
+        /// Corrupt frames so far.
+        corrupt: u64,
+    },
+}
+
+/// How a node's Force frame for an exchange failed to come.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MissingForce {
+    /// Lockstep: none arrived within the timeout.
+    NotWithin {
+        /// Exchange step.
+        step: u64,
+        /// The timeout [ms].
+        timeout_ms: u128,
+    },
+    /// Real time: it was not in by the late threshold.
+    Late {
+        /// Exchange step.
+        step: u64,
+    },
+}
+
+impl std::fmt::Display for MissingForce {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NotWithin { step, timeout_ms } => write!(
+                f,
+                "no Force frame for exchange {step} within {timeout_ms} ms"
+            ),
+            Self::Late { step } => write!(f, "Force frame for exchange {step} late"),
+        }
+    }
 }
 
 /// Something that answers exchanges for `S` struts.
