@@ -18,6 +18,8 @@ use damper_protocol::frame::motion::Motion;
 use damper_protocol::{AliveCounter, FrameId, NodeId};
 use system_tests::{host, interface_exists, metrics, NodeProcess};
 
+#[path = "vcan/exchange_period.rs"]
+mod exchange_period;
 #[path = "vcan/real_time.rs"]
 mod real_time;
 #[path = "vcan/realtime_options.rs"]

@@ -4,7 +4,6 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::time::Duration;
 
-use damper_firmware::node::NodeConfig;
 use damper_firmware::StrutConfig;
 use damper_host::cancel::CancelToken;
 use damper_host::config::{Config, DamperKind};
@@ -148,7 +147,7 @@ fn drive_into(
         let samples = match args.bus.as_str() {
             "in-process" => drive.sweep(&mut DirectLink::new(&[strut], period)?)?,
             "loopback" => {
-                let bus = LoopbackBus::new(&[NodeConfig::paper(node)])?;
+                let bus = LoopbackBus::paper_nodes(&[node], Duration::from_secs_f64(period))?;
                 drive.on_bus(bus, node, strut, spring)?
             }
             interface => {
@@ -261,6 +260,7 @@ impl Drive<'_> {
         spring: f64,
     ) -> Result<Vec<DynoSample>, CommandError> {
         let mut client = ParamClient::new(Duration::from_secs(1));
+        client.check_exchange_period(&mut transport, node, Duration::from_secs_f64(self.period))?;
         client.configure_strut(&mut transport, node, &strut)?;
         client.resync(&mut transport, node)?;
         let pacing = Pacing::Lockstep {

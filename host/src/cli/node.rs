@@ -7,7 +7,7 @@ use damper_host::coupling::bus::param_client::ParamClient;
 use damper_host::coupling::bus::socket::SocketTransport;
 use damper_host::coupling::bus::Transport;
 use damper_protocol::frame::heartbeat::Heartbeat;
-use damper_protocol::frame::param::{ParamId, ParamValue};
+use damper_protocol::frame::param::{DamperMode, ParamId, ParamValue};
 use damper_protocol::{FrameId, NodeId};
 
 use super::{parse_fraction, parse_positive_f32, parse_time_constant, CommandError};
@@ -88,11 +88,11 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
             // Every value is checked (by the argument parsers) before the bus is opened.
             let mut changes: Vec<(ParamId, ParamValue)> = Vec::new();
             if let Some(mode) = mode {
-                let code = match mode {
-                    ModeArg::Constant => 0.0,
-                    ModeArg::Sequential => 1.0,
+                let mode = match mode {
+                    ModeArg::Constant => DamperMode::ConstantOrifice,
+                    ModeArg::Sequential => DamperMode::Sequential,
                 };
-                changes.push((ParamId::Mode, ParamValue::Float(code)));
+                changes.push((ParamId::Mode, mode.to_value()));
             }
             if let Some(tf) = tf {
                 changes.push((ParamId::TuningFactor, ParamValue::Float(*tf as f32)));

@@ -5,7 +5,6 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::time::Duration;
 
-use damper_firmware::node::NodeConfig;
 use damper_firmware::DamperGeometry;
 use damper_host::config::{Config, DamperKind};
 use damper_host::coupling::bus::budget::Budget;
@@ -186,7 +185,8 @@ fn run_and_write(
     let mut runs: Vec<(DamperKind, HalfCarRun, BusReport, PathBuf)> = Vec::new();
     let mut stopped: Option<String> = None;
     if args.bus == LOOPBACK {
-        let mut bus = LoopbackBus::new(&NODES.map(NodeConfig::paper))?;
+        let period = Duration::from_secs_f64(config.numerics.exchange_period_s);
+        let mut bus = LoopbackBus::paper_nodes(&NODES, period)?;
         bus.record_traffic();
         let bus = run_kinds(
             config,

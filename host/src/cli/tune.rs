@@ -4,7 +4,6 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::time::Duration;
 
-use damper_firmware::node::NodeConfig;
 use damper_host::cancel::{CancelToken, Interruption};
 use damper_host::config::{Config, DamperKind};
 use damper_host::coupling::bus::loopback::LoopbackBus;
@@ -176,7 +175,8 @@ fn tune_into(
             })
             .collect(),
         Some(bus) if bus == super::run::LOOPBACK => {
-            let mut transport = LoopbackBus::new(&NODES.map(NodeConfig::paper))?;
+            let period = Duration::from_secs_f64(config.numerics.exchange_period_s);
+            let mut transport = LoopbackBus::paper_nodes(&NODES, period)?;
             let mut on_bus =
                 |s| evaluate_on_bus(&config, s, args, &frequencies, &mut transport, bus, cancel);
             evaluate_in_turn(&settings, &progress, &mut on_bus)

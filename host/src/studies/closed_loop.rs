@@ -149,7 +149,9 @@ pub fn run_on_bus<T: Transport>(
     };
     let mut client = ParamClient::new(ack_timeout);
     let mut steps_before = [0u32; 2];
+    let exchange_period = Duration::from_secs_f64(config.numerics.exchange_period_s);
     for (i, node) in NODES.iter().enumerate() {
+        client.check_exchange_period(&mut transport, *node, exchange_period)?;
         client.configure_strut(&mut transport, *node, &struts[i])?;
         let spring = ParamValue::Float(springs[i]);
         client.set(&mut transport, *node, ParamId::SpringStiffnessNPerM, spring)?;

@@ -4,14 +4,18 @@
 //! back to the host in order. Each delivered Motion frame also ticks its node once, standing
 //! in for the node's period timer. No real time passes: this is for fast, deterministic tests
 //! and is not SocketCAN.
+//!
+//! [`LoopbackBus::paper_nodes`] puts on it the nodes `damper-node --node N --period-us P`
+//! would run: the host then configures them over the bus exactly as it does on SocketCAN.
 
 use std::collections::VecDeque;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use damper_firmware::node::{Node, NodeConfig};
 use damper_firmware::recording::{RecordingPin, RecordingValve};
-use damper_protocol::FrameId;
+use damper_protocol::{FrameId, NodeId};
 
+use super::param_client::whole_microseconds;
 use super::{BusFrame, Received, Transport};
 use crate::coupling::LinkError;
 
@@ -48,6 +52,23 @@ pub struct LoopbackBus {
 }
 
 impl LoopbackBus {
+    /// A bus with the nodes `damper-node` starts as (the paper's strut) for `nodes`, each
+    /// stepping at `exchange_period` as `--period-us` sets it: the host's exchange period,
+    /// so that the nodes agree with the host as nodes started for it on SocketCAN do.
+    pub fn paper_nodes(
+        nodes: &[NodeId],
+        exchange_period: Duration,
+    ) -> Result<Self, damper_firmware::ConfigError> {
+        let configs: Vec<NodeConfig> = nodes
+            .iter()
+            .map(|node| NodeConfig {
+                exchange_period_us: whole_microseconds(exchange_period),
+                ..NodeConfig::paper(*node)
+            })
+            .collect();
+        Self::new(&configs)
+    }
+
     /// A bus with one node per configuration.
     pub fn new(configs: &[NodeConfig]) -> Result<Self, damper_firmware::ConfigError> {
         let mut nodes = Vec::with_capacity(configs.len());

@@ -1,5 +1,6 @@
-//! Talking to nodes outside the exchange: parameter set/get with acknowledge, and the
-//! configuration a closed-loop run puts on each node before it starts.
+//! Talking to nodes outside the exchange: parameter set/get with acknowledge, the check at
+//! connect that a node steps at the host's exchange period, and the configuration a
+//! closed-loop run puts on each node before it starts.
 
 use std::time::{Duration, Instant};
 
@@ -34,6 +35,19 @@ pub enum ParamError {
         param: ParamId,
         /// How long we waited.
         timeout_ms: u128,
+    },
+    /// The node integrates with another step than the host's exchange period.
+    #[error(
+        "{node} integrates with a {node_period_us} us step; the host exchanges every \
+         {host_period_us} us: restart the node with --period-us {host_period_us}"
+    )]
+    PeriodMismatch {
+        /// The node.
+        node: NodeId,
+        /// The node's exchange period [us].
+        node_period_us: u32,
+        /// The host's exchange period [us], rounded to the microsecond.
+        host_period_us: u32,
     },
     /// The bus failed.
     #[error(transparent)]
@@ -78,15 +92,15 @@ impl ParamClient {
             sequence: self.sequence,
         };
         self.counter = self.counter.next();
-        let frame = BusFrame::new_standard(FrameId::ParamRequest(node).raw(), &request.emit(node))
-            .ok_or_else(|| LinkError::Transport("parameter frame does not fit".into()))?;
+        let frame = BusFrame::of(FrameId::ParamRequest(node), &request.emit(node));
         transport.send(&frame)?;
         let deadline = Instant::now() + self.timeout;
         let ack_id = FrameId::ParamAck(node).raw();
         while let Some(received) = transport.receive_until(deadline)? {
             if received.frame.raw_id() == ack_id {
                 if let Ok(ack) = ParamAck::parse(node, received.frame.bytes()) {
-                    if ack.sequence == self.sequence {
+                    // Another client's acknowledge may carry the same sequence number.
+                    if ack.sequence == self.sequence && ack.param_code == param.code() {
                         return Ok(ack);
                     }
                 }
@@ -126,15 +140,59 @@ impl ParamClient {
         node: NodeId,
         param: ParamId,
     ) -> Result<ParamValue, ParamError> {
+        self.get_passing_others(transport, node, param, &mut |_| {})
+    }
+
+    /// Reads a parameter; an error if the node refuses (e.g. does not know it). Frames other
+    /// than the awaited acknowledge are passed to `other`.
+    pub fn get_passing_others(
+        &mut self,
+        transport: &mut impl Transport,
+        node: NodeId,
+        param: ParamId,
+        other: &mut dyn FnMut(&BusFrame),
+    ) -> Result<ParamValue, ParamError> {
         let ack = self.request(
             transport,
             node,
             Command::Get,
             param,
             ParamValue::Count(0),
-            &mut |_| {},
+            other,
         )?;
-        Ok(ack.value)
+        match ack.result {
+            Ok(()) => Ok(ack.value),
+            Err(reason) => Err(ParamError::Rejected {
+                node: node.value(),
+                param,
+                reason,
+            }),
+        }
+    }
+
+    /// Checks at connect that `node` steps at the host's `exchange_period`: its integrator
+    /// step is its own (set when it starts, `damper-node --period-us`), and a node that
+    /// integrates over another step than the host exchanges at computes wrong forces.
+    pub fn check_exchange_period(
+        &mut self,
+        transport: &mut impl Transport,
+        node: NodeId,
+        exchange_period: Duration,
+    ) -> Result<(), ParamError> {
+        let host_period_us = whole_microseconds(exchange_period);
+        let node_period_us = match self.get(transport, node, ParamId::ExchangePeriodUs)? {
+            ParamValue::Count(us) => us,
+            ParamValue::Float(us) => us as u32,
+        };
+        if node_period_us == host_period_us {
+            Ok(())
+        } else {
+            Err(ParamError::PeriodMismatch {
+                node,
+                node_period_us,
+                host_period_us,
+            })
+        }
     }
 
     /// Tells a node that a new Motion sequence starts (before each run).
@@ -154,11 +212,7 @@ impl ParamClient {
         node: NodeId,
         strut: &StrutConfig,
     ) -> Result<(), ParamError> {
-        let mode = match strut.mode {
-            DamperMode::ConstantOrifice => 0.0,
-            DamperMode::Sequential => 1.0,
-        };
-        self.set(transport, node, ParamId::Mode, ParamValue::Float(mode))?;
+        self.set(transport, node, ParamId::Mode, strut.mode.to_value())?;
         if strut.mode == DamperMode::Sequential {
             let relief = ParamValue::Float(strut.relief_pressure_pa);
             self.set(transport, node, ParamId::ReliefPressurePa, relief)?;
@@ -168,5 +222,87 @@ impl ParamClient {
         let reseat = ParamValue::Float(strut.valve.reseat_ratio);
         self.set(transport, node, ParamId::ValveReseatRatio, reseat)?;
         Ok(())
+    }
+}
+
+/// A period in whole microseconds, rounded to the nearest, as a node's
+/// [`ParamId::ExchangePeriodUs`] carries it (`u32::MAX` if longer).
+pub fn whole_microseconds(period: Duration) -> u32 {
+    u32::try_from(period.as_nanos().saturating_add(500) / 1000).unwrap_or(u32::MAX)
+}
+
+#[cfg(test)]
+mod tests {
+    use damper_firmware::node::NodeConfig;
+
+    use super::*;
+    use crate::coupling::bus::loopback::LoopbackBus;
+
+    fn client() -> ParamClient {
+        ParamClient::new(Duration::from_millis(100))
+    }
+
+    #[test]
+    fn a_node_at_the_hosts_period_passes_the_check() {
+        let mut bus = LoopbackBus::paper_nodes(&[NodeId::FRONT], Duration::from_micros(500))
+            .expect("paper node");
+        let period = Duration::from_micros(500);
+        assert!(client()
+            .check_exchange_period(&mut bus, NodeId::FRONT, period)
+            .is_ok());
+    }
+
+    #[test]
+    fn a_node_at_another_period_is_named_with_the_fix() {
+        let rear = NodeConfig {
+            exchange_period_us: 2000,
+            ..NodeConfig::paper(NodeId::REAR)
+        };
+        let mut bus = LoopbackBus::new(&[NodeConfig::paper(NodeId::FRONT), rear]).expect("nodes");
+        let period = Duration::from_millis(1);
+        let mut client = client();
+        assert!(client
+            .check_exchange_period(&mut bus, NodeId::FRONT, period)
+            .is_ok());
+        let error = client
+            .check_exchange_period(&mut bus, NodeId::REAR, period)
+            .expect_err("2 ms node, 1 ms host");
+        assert_eq!(
+            error.to_string(),
+            "node 1 (rear) integrates with a 2000 us step; the host exchanges every 1000 us: \
+             restart the node with --period-us 1000"
+        );
+    }
+
+    #[test]
+    fn periods_round_to_the_nearest_microsecond() {
+        assert_eq!(
+            whole_microseconds(Duration::from_secs_f64(1.0 / 3000.0)),
+            333
+        );
+        assert_eq!(whole_microseconds(Duration::from_nanos(999_500)), 1000);
+        assert_eq!(whole_microseconds(Duration::from_secs(1 << 33)), u32::MAX);
+    }
+
+    #[test]
+    fn configure_strut_sends_the_mode_the_node_then_runs() {
+        let mut bus = LoopbackBus::paper_nodes(&[NodeId::FRONT], Duration::from_millis(1))
+            .expect("paper node");
+        let mut client = client();
+        let strut = StrutConfig::constant_orifice();
+        client
+            .configure_strut(&mut bus, NodeId::FRONT, &strut)
+            .expect("accepted");
+        assert_eq!(
+            bus.nodes()[0].config().strut.mode,
+            DamperMode::ConstantOrifice
+        );
+        let mode = client
+            .get(&mut bus, NodeId::FRONT, ParamId::Mode)
+            .expect("read back");
+        assert_eq!(
+            DamperMode::from_value(mode),
+            Some(DamperMode::ConstantOrifice)
+        );
     }
 }
