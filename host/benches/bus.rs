@@ -21,7 +21,7 @@ fn loopback_exchange(c: &mut Criterion) {
         timeout: Duration::from_millis(100),
         max_held_steps: 0,
     };
-    let mut link = BusLink::new(bus, nodes, struts, [19960.0, 17550.0], pacing).expect("link");
+    let mut link = BusLink::new(bus, nodes, struts, pacing).expect("link");
     let mut step = 0u64;
     c.bench_function("loopback exchange, 2 nodes", |b| {
         b.iter(|| {

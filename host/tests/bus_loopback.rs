@@ -31,12 +31,11 @@ fn loopback_run(
         client.resync(&mut bus, *node).unwrap();
     }
     bus.record_traffic();
-    let springs = [19960.0, 17550.0];
     let pacing = Pacing::Lockstep {
         timeout: Duration::from_millis(100),
         max_held_steps: 0,
     };
-    let link = BusLink::new(bus, NODES, struts, springs, pacing).unwrap();
+    let link = BusLink::new(bus, NODES, struts, pacing).unwrap();
     let (run, link) = run_half_car(config, scenario, link, duration_s).unwrap();
     let exchanges = link.stats().exchanges;
     (run, link.into_transport(), exchanges)

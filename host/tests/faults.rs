@@ -148,7 +148,7 @@ fn soak_with_faults_reconciles_the_hosts_counts_with_the_bus_the_injector_and_th
         max_held_steps: 20,
     };
     let tap = HostSideTap::new(injector);
-    let link = BusLink::new(tap, NODES, struts, [19960.0, 17550.0], pacing).unwrap();
+    let link = BusLink::new(tap, NODES, struts, pacing).unwrap();
     let plant = half_car(&config, Scenario::Random);
     let mut sim = Simulator::new(&plant, link, SVector::zeros(), config.steps());
     let mut peaks = PeakTracker::<2>::default();
@@ -258,7 +258,7 @@ fn a_silent_node_is_held_then_the_run_aborts_with_its_name() {
         timeout: ANSWER_TIMEOUT,
         max_held_steps: 5,
     };
-    let link = BusLink::new(injector, NODES, struts, [19960.0, 17550.0], pacing).unwrap();
+    let link = BusLink::new(injector, NODES, struts, pacing).unwrap();
     let partial = damper_host::studies::simulate::run_half_car_partial(
         &config,
         Scenario::HalfRound,
@@ -296,7 +296,6 @@ fn same_seed_same_faults() {
             injector,
             NODES,
             config.half_car_struts(DamperKind::Sequential),
-            [19960.0, 17550.0],
             pacing,
         )
         .unwrap();

@@ -200,7 +200,6 @@ pub fn run(args: &Args, cancel: &CancelToken) -> Result<(), CommandError> {
         bus,
         NODES,
         config.half_car_struts(DamperKind::Sequential),
-        [19960.0, 17550.0],
         pacing,
     )?;
     let exchanges = 200_000u64;

@@ -148,11 +148,9 @@ fn drive_into(
             "in-process" => drive.sweep(&mut DirectLink::new(&[strut], period)?)?,
             "loopback" => {
                 let bus = LoopbackBus::paper_nodes(&[node], Duration::from_secs_f64(period))?;
-                drive.on_bus(bus, node, strut, spring)?
+                drive.on_bus(bus, node, strut)?
             }
-            interface => {
-                drive.on_bus(SocketTransport::open(interface, None)?, node, strut, spring)?
-            }
+            interface => drive.on_bus(SocketTransport::open(interface, None)?, node, strut)?,
         };
         let peaks = args
             .freq
@@ -257,7 +255,6 @@ impl Drive<'_> {
         mut transport: T,
         node: NodeId,
         strut: StrutConfig,
-        spring: f64,
     ) -> Result<Vec<DynoSample>, CommandError> {
         let mut client = ParamClient::new(Duration::from_secs(1));
         client.check_exchange_period(&mut transport, node, Duration::from_secs_f64(self.period))?;
@@ -267,7 +264,7 @@ impl Drive<'_> {
             timeout: Duration::from_secs(1),
             max_held_steps: 0,
         };
-        let mut link = BusLink::new(transport, [node], [strut], [spring as f32], pacing)?;
+        let mut link = BusLink::new(transport, [node], [strut], pacing)?;
         self.sweep(&mut link)
     }
 }

@@ -166,7 +166,7 @@ pub fn run_on_bus<T: Transport>(
         }
         client.resync(&mut transport, *node)?;
     }
-    let link = BusLink::new(transport, NODES, struts, springs, pacing)?;
+    let link = BusLink::new(transport, NODES, struts, pacing)?;
     let started = Instant::now();
     let cancel = CancelToken::process();
     let partial = run_half_car_traced(config, scenario, link, duration_s, trace, &cancel);

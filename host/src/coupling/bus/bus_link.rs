@@ -14,18 +14,18 @@
 
 use std::time::{Duration, Instant};
 
-use damper_firmware::DamperMode;
-use damper_firmware::{DamperGeometry, ReliefTuning, Strut, StrutConfig, StrutStatus};
+use damper_firmware::{DamperMode, Strut, StrutConfig, StrutStatus};
 use damper_protocol::frame::force::Force;
 use damper_protocol::frame::heartbeat::Heartbeat;
 use damper_protocol::frame::motion::Motion;
-use damper_protocol::frame::param::{ParamAck, ParamId};
+use damper_protocol::frame::param::{ParamAck, ParamId, ParamValue};
 use damper_protocol::{AliveCounter, FrameId, NodeId};
 use damper_realtime::DeadlineClock;
 
 use super::latency::LatencyHistogram;
+use super::param_client::ParamClient;
 use super::{BusFrame, Transport};
-use crate::coupling::{DamperLink, LinkError, StrutForce, StrutMotion};
+use crate::coupling::{DamperLink, LinkError, MissingForce, StrutForce, StrutMotion};
 
 /// How exchanges are paced.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -95,38 +95,46 @@ pub struct BusLink<T, const S: usize> {
     transport: T,
     nodes: [NodeId; S],
     struts: [Strut; S],
-    springs_n_per_m: [f32; S],
     pacing: Pacing,
     clock: Option<DeadlineClock>,
     last: [Option<StrutForce>; S],
     held_in_a_row: [u32; S],
+    /// Struts whose relief pressure another client changed (through the tuning factor): read
+    /// back from the node after the exchange.
+    relief_changed: [bool; S],
+    params: ParamClient,
     stats: ExchangeStats,
 }
 
 impl<T: Transport, const S: usize> BusLink<T, S> {
     /// A link to `nodes`, which run `struts` (as configured beforehand, see
-    /// [`super::nodes::ParamClient::configure_strut`]); `springs_n_per_m` lets it follow
-    /// tuning-factor changes made by other clients.
+    /// [`ParamClient::configure_strut`]). It follows parameter changes other clients make
+    /// during the run; a new tuning factor it does not turn into a pressure itself: it reads
+    /// the relief pressure the node derived.
     pub fn new(
         transport: T,
         nodes: [NodeId; S],
         struts: [StrutConfig; S],
-        springs_n_per_m: [f32; S],
         pacing: Pacing,
     ) -> Result<Self, damper_firmware::ConfigError> {
         let mut built = [Strut::new(&StrutConfig::constant_orifice())?; S];
         for (slot, config) in built.iter_mut().zip(&struts) {
             *slot = Strut::new(config)?;
         }
+        let ack_timeout = match pacing {
+            Pacing::Lockstep { timeout, .. } => timeout,
+            Pacing::RealTime { period, .. } => period,
+        };
         Ok(Self {
             transport,
             nodes,
             struts: built,
-            springs_n_per_m,
             pacing,
             clock: None,
             last: [None; S],
             held_in_a_row: [0; S],
+            relief_changed: [false; S],
+            params: ParamClient::new(ack_timeout),
             stats: ExchangeStats::default(),
         })
     }
@@ -145,6 +153,14 @@ impl<T: Transport, const S: usize> BusLink<T, S> {
         self.nodes.iter().position(|n| *n == node)
     }
 
+    fn max_held_steps(&self) -> u32 {
+        match self.pacing {
+            Pacing::Lockstep { max_held_steps, .. } | Pacing::RealTime { max_held_steps, .. } => {
+                max_held_steps
+            }
+        }
+    }
+
     /// Follows an accepted parameter change seen on the bus.
     fn follow_ack(&mut self, index: usize, ack: &ParamAck) {
         if ack.result.is_err() {
@@ -154,20 +170,14 @@ impl<T: Transport, const S: usize> BusLink<T, S> {
         let mut config = *self.struts[index].config();
         let value = ack.value.as_f32();
         match ack.param() {
-            Some(ParamId::Mode) => {
-                config.mode = if value == 0.0 {
-                    DamperMode::ConstantOrifice
-                } else {
-                    DamperMode::Sequential
-                }
-            }
+            Some(ParamId::Mode) => match DamperMode::from_value(ack.value) {
+                Some(mode) => config.mode = mode,
+                None => return,
+            },
             Some(ParamId::ReliefPressurePa) => config.relief_pressure_pa = value,
-            Some(ParamId::TuningFactor) => {
-                config.relief_pressure_pa = ReliefTuning::PAPER.relief_pressure_pa(
-                    value,
-                    self.springs_n_per_m[index],
-                    &DamperGeometry::PAPER,
-                )
+            Some(ParamId::TuningFactor | ParamId::SpringStiffnessNPerM) => {
+                self.relief_changed[index] = true;
+                return;
             }
             Some(ParamId::ValveTimeConstantS) => config.valve.time_constant_s = value,
             Some(ParamId::ValveReseatRatio) => config.valve.reseat_ratio = value,
@@ -175,6 +185,39 @@ impl<T: Transport, const S: usize> BusLink<T, S> {
         }
         if let Ok(strut) = Strut::new(&config) {
             self.struts[index] = strut;
+        }
+    }
+
+    /// Reads back the relief pressure of every strut whose tuning changed. A node that does
+    /// not answer in time is asked again after the next exchange.
+    fn read_back_relief_pressures(&mut self) {
+        let mut others: Vec<BusFrame> = Vec::new();
+        for index in 0..S {
+            if !self.relief_changed[index] {
+                continue;
+            }
+            let read = self.params.get_passing_others(
+                &mut self.transport,
+                self.nodes[index],
+                ParamId::ReliefPressurePa,
+                &mut |frame| others.push(*frame),
+            );
+            if let Ok(ParamValue::Float(relief_pressure_pa)) = read {
+                self.relief_changed[index] = false;
+                let config = StrutConfig {
+                    relief_pressure_pa,
+                    ..*self.struts[index].config()
+                };
+                if let Ok(strut) = Strut::new(&config) {
+                    self.struts[index] = strut;
+                }
+            }
+        }
+        for frame in &others {
+            // Between two exchanges a Force can only be a late one.
+            if self.dispatch(frame).is_some() {
+                self.stats.stale_discarded += 1;
+            }
         }
     }
 
@@ -229,40 +272,46 @@ impl<T: Transport, const S: usize> BusLink<T, S> {
             },
         }
     }
-}
 
-impl<T: Transport, const S: usize> DamperLink<S> for BusLink<T, S> {
-    fn exchange(
-        &mut self,
-        step: u64,
-        motions: &[StrutMotion; S],
-    ) -> Result<[StrutForce; S], LinkError> {
-        let counter = AliveCounter::for_step(step);
-        let answer_deadline = match self.pacing {
-            Pacing::Lockstep { timeout, .. } => Instant::now() + timeout,
-            Pacing::RealTime { period, .. } => {
-                let clock = match self.clock {
-                    Some(clock) => clock,
-                    None => {
-                        let clock = DeadlineClock::start(period)
-                            .map_err(|e| LinkError::Transport(format!("CLOCK_MONOTONIC: {e}")))?;
-                        *self.clock.insert(clock)
-                    }
-                };
-                // Step k starts at its absolute deadline t0 + k T (no drift from late wake-ups).
-                let wake = clock
-                    .wait_for(step)
-                    .map_err(|e| LinkError::Transport(format!("clock_nanosleep: {e}")))?;
-                if wake.lateness > period {
-                    self.stats.deadline_misses += 1;
-                }
-                self.stats.wakeup_lateness.record(wake.lateness);
-                clock.deadline(step) + period.mul_f64(LATE_AFTER_PERIOD_FRACTION)
+    /// When the answers to exchange `step` must be in: after the lockstep timeout, or (real
+    /// time) 0.8 T after the step's absolute deadline, which it first sleeps until.
+    fn answer_deadline(&mut self, step: u64) -> Result<Instant, LinkError> {
+        let period = match self.pacing {
+            Pacing::Lockstep { timeout, .. } => return Ok(Instant::now() + timeout),
+            Pacing::RealTime { period, .. } => period,
+        };
+        let clock = match self.clock {
+            Some(clock) => clock,
+            None => {
+                let clock = DeadlineClock::start(period).map_err(|e| LinkError::Clock {
+                    call: "CLOCK_MONOTONIC",
+                    source: e.into(),
+                })?;
+                *self.clock.insert(clock)
             }
         };
+        // Step k starts at its absolute deadline t0 + k T (no drift from late wake-ups).
+        let wake = clock.wait_for(step).map_err(|e| LinkError::Clock {
+            call: "clock_nanosleep",
+            source: e.into(),
+        })?;
+        if wake.lateness > period {
+            self.stats.deadline_misses += 1;
+        }
+        self.stats.wakeup_lateness.record(wake.lateness);
+        Ok(clock.deadline(step) + period.mul_f64(LATE_AFTER_PERIOD_FRACTION))
+    }
 
+    /// Sends each strut's Motion frame; returns the velocity each node will see (after the
+    /// codec's quantisation) and when each frame went out.
+    fn send_motions(
+        &mut self,
+        counter: AliveCounter,
+        motions: &[StrutMotion; S],
+    ) -> Result<([f32; S], [Instant; S]), LinkError> {
         let mut sent_velocity = [0.0f32; S];
         let mut sent_at = [Instant::now(); S];
+        let max_held = self.max_held_steps();
         for i in 0..S {
             let motion = Motion::new(
                 counter,
@@ -271,23 +320,28 @@ impl<T: Transport, const S: usize> DamperLink<S> for BusLink<T, S> {
             );
             let (bytes, as_received) = motion.emit(self.nodes[i]);
             sent_velocity[i] = as_received.relative_velocity_m_s;
-            let frame = BusFrame::new_standard(FrameId::Motion(self.nodes[i]).raw(), &bytes)
-                .ok_or_else(|| LinkError::Transport("Motion frame does not fit".into()))?;
+            let frame = BusFrame::of(FrameId::Motion(self.nodes[i]), &bytes);
             sent_at[i] = Instant::now();
-            let max_held = match self.pacing {
-                Pacing::Lockstep { max_held_steps, .. }
-                | Pacing::RealTime { max_held_steps, .. } => max_held_steps,
-            };
             match self.transport.send(&frame) {
                 Ok(()) => self.stats.motions_sent += 1,
                 Err(_) if max_held > 0 => self.stats.send_errors += 1,
                 Err(e) => return Err(e),
             }
         }
+        Ok((sent_velocity, sent_at))
+    }
 
+    /// Receives until every strut's Force echoing `counter` is in or `deadline` passed.
+    fn collect_answers(
+        &mut self,
+        counter: AliveCounter,
+        deadline: Instant,
+        sent_velocity: &[f32; S],
+        sent_at: &[Instant; S],
+    ) -> Result<[Option<StrutForce>; S], LinkError> {
         let mut answers: [Option<StrutForce>; S] = [None; S];
         while answers.iter().any(Option::is_none) {
-            let Some(received) = self.transport.receive_until(answer_deadline)? else {
+            let Some(received) = self.transport.receive_until(deadline)? else {
                 break;
             };
             let Some((i, force)) = self.dispatch(&received.frame) else {
@@ -295,7 +349,7 @@ impl<T: Transport, const S: usize> DamperLink<S> for BusLink<T, S> {
             };
             // A Force that arrived after the answer deadline is late even when the loop,
             // itself behind schedule, only picks it up now.
-            if force.counter != counter || answers[i].is_some() || received.at > answer_deadline {
+            if force.counter != counter || answers[i].is_some() || received.at > deadline {
                 self.stats.stale_discarded += 1;
                 continue;
             }
@@ -305,54 +359,82 @@ impl<T: Transport, const S: usize> DamperLink<S> for BusLink<T, S> {
                 .record(received.at.saturating_duration_since(sent_at[i]));
             self.stats.forces_used += 1;
         }
+        Ok(answers)
+    }
 
+    /// Each strut's force for exchange `step`: its answer, or its previous force held while
+    /// the steps in a row without one stay within `max_held_steps`.
+    fn settle(
+        &mut self,
+        step: u64,
+        answers: [Option<StrutForce>; S],
+    ) -> Result<[StrutForce; S], LinkError> {
+        let max_held = self.max_held_steps();
         let mut forces = [StrutForce::default(); S];
         for i in 0..S {
-            forces[i] = match (answers[i], self.pacing) {
-                (Some(force), _) => {
+            forces[i] = match answers[i] {
+                Some(force) => {
                     self.held_in_a_row[i] = 0;
                     force
                 }
-                (None, pacing) => {
-                    let max_held = match pacing {
-                        Pacing::Lockstep { max_held_steps, .. }
-                        | Pacing::RealTime { max_held_steps, .. } => max_held_steps,
-                    };
+                None => {
                     self.stats.late += 1;
                     self.held_in_a_row[i] += 1;
                     if self.held_in_a_row[i] > max_held {
-                        // Formatted only here: holding a force allocates nothing.
-                        let what = match pacing {
-                            Pacing::Lockstep { timeout, .. } => format!(
-                                "no Force frame for exchange {step} within {} ms",
-                                timeout.as_millis()
-                            ),
-                            Pacing::RealTime { .. } => {
-                                format!("Force frame for exchange {step} late")
-                            }
-                        };
-                        return Err(LinkError::Transport(format!(
-                            "node {}: {what} ({} in a row; {} Force frames used so far, {} stale, {} corrupt)",
-                            self.nodes[i].value(),
-                            self.held_in_a_row[i],
-                            self.stats.forces_used,
-                            self.stats.stale_discarded,
-                            self.stats.corrupt
-                        )));
+                        return Err(self.force_missing(i, step));
                     }
                     self.last[i].unwrap_or_default()
                 }
             };
             self.last[i] = Some(forces[i]);
         }
+        Ok(forces)
+    }
+
+    fn force_missing(&self, index: usize, step: u64) -> LinkError {
+        let missing = match self.pacing {
+            Pacing::Lockstep { timeout, .. } => MissingForce::NotWithin {
+                step,
+                timeout_ms: timeout.as_millis(),
+            },
+            Pacing::RealTime { .. } => MissingForce::Late { step },
+        };
+        LinkError::ForceMissing {
+            node: self.nodes[index].value(),
+            missing,
+            in_a_row: self.held_in_a_row[index],
+            used: self.stats.forces_used,
+            stale: self.stats.stale_discarded,
+            corrupt: self.stats.corrupt,
+        }
+    }
+}
+
+impl<T: Transport, const S: usize> DamperLink<S> for BusLink<T, S> {
+    fn exchange(
+        &mut self,
+        step: u64,
+        motions: &[StrutMotion; S],
+    ) -> Result<[StrutForce; S], LinkError> {
+        let counter = AliveCounter::for_step(step);
+        let deadline = self.answer_deadline(step)?;
+        let (sent_velocity, sent_at) = self.send_motions(counter, motions)?;
+        let answers = self.collect_answers(counter, deadline, &sent_velocity, &sent_at)?;
+        let forces = self.settle(step, answers)?;
         self.stats.exchanges += 1;
+        if self.relief_changed.contains(&true) {
+            self.read_back_relief_pressures();
+        }
         Ok(forces)
     }
 }
 
 #[cfg(test)]
 mod tests {
+    use damper_protocol::frame::param::{Command, ParamRequest};
+
     use super::*;
+    use crate::coupling::bus::loopback::LoopbackBus;
     use crate::coupling::bus::Received;
 
     /// Answers every Motion at once with the right Force, stamped as arriving `delay` after
@@ -377,8 +459,7 @@ mod tests {
                     saturated: false,
                 };
                 let bytes = force.emit(node).0;
-                let frame = BusFrame::new_standard(FrameId::Force(node).raw(), &bytes)
-                    .expect("8 bytes fit");
+                let frame = BusFrame::of(FrameId::Force(node), &bytes);
                 self.queue.push(Received {
                     frame,
                     at: Instant::now() + self.delay,
@@ -403,7 +484,7 @@ mod tests {
             max_held_steps: 100,
         };
         let strut = StrutConfig::constant_orifice();
-        BusLink::new(transport, [NodeId::FRONT], [strut], [1.0e5], pacing).expect("valid strut")
+        BusLink::new(transport, [NodeId::FRONT], [strut], pacing).expect("valid strut")
     }
 
     #[test]
@@ -418,5 +499,83 @@ mod tests {
         assert_eq!((late.stats().late, late.stats().forces_used), (3, 0));
         assert_eq!(late.stats().stale_discarded, 3);
         assert_eq!((on_time.stats().late, on_time.stats().forces_used), (0, 3));
+    }
+
+    /// The loopback bus with another client on it: just before the front node's Motion frame
+    /// of exchange `at`, it sets the node's tuning factor to `tf`; the acknowledge reaches
+    /// the link, as it would on a shared bus.
+    struct TunedByAnotherClient {
+        bus: LoopbackBus,
+        at: u64,
+        motions: u64,
+        tf: f32,
+    }
+
+    impl Transport for TunedByAnotherClient {
+        fn send(&mut self, frame: &BusFrame) -> Result<(), LinkError> {
+            if FrameId::from_raw(frame.raw_id()) == Some(FrameId::Motion(NodeId::FRONT)) {
+                if self.motions == self.at {
+                    let request = ParamRequest {
+                        counter: AliveCounter::default(),
+                        command: Command::Set,
+                        param: ParamId::TuningFactor,
+                        value: ParamValue::Float(self.tf),
+                        sequence: 200,
+                    };
+                    let id = FrameId::ParamRequest(NodeId::FRONT);
+                    self.bus
+                        .send(&BusFrame::of(id, &request.emit(NodeId::FRONT)))?;
+                }
+                self.motions += 1;
+            }
+            self.bus.send(frame)
+        }
+
+        fn receive_until(&mut self, deadline: Instant) -> Result<Option<Received>, LinkError> {
+            self.bus.receive_until(deadline)
+        }
+    }
+
+    #[test]
+    fn a_tuning_factor_set_by_another_client_caps_the_force_as_the_node_derived_it() {
+        let bus = LoopbackBus::paper_nodes(&[NodeId::FRONT], Duration::from_millis(1))
+            .expect("paper node");
+        let strut = bus.nodes()[0].config().strut;
+        let transport = TunedByAnotherClient {
+            bus,
+            at: 2,
+            motions: 0,
+            tf: 1.5,
+        };
+        let pacing = Pacing::Lockstep {
+            timeout: Duration::from_millis(100),
+            max_held_steps: 0,
+        };
+        let mut link =
+            BusLink::new(transport, [NodeId::FRONT], [strut], pacing).expect("valid strut");
+        // Fast enough that the relief valve is open at every step.
+        let motion = [StrutMotion {
+            relative_displacement_m: 0.0,
+            relative_velocity_m_s: 2.0,
+        }];
+        let limits: Vec<f64> = (0..5)
+            .map(|step| link.exchange(step, &motion).expect("answered")[0])
+            .map(|force| force.orifice_force_limit_n)
+            .collect();
+        assert_eq!(link.stats().live_acks, 1);
+        let transport = link.into_transport();
+        let node = &transport.bus.nodes()[0];
+        let node_limit = Strut::new(&node.config().strut)
+            .expect("node's strut")
+            .orifice_force_limit_n(true);
+        let before = f64::from(
+            Strut::new(&strut)
+                .expect("strut")
+                .orifice_force_limit_n(true),
+        );
+        // The exchange that carried the change still used the old cap; the next ones the node's.
+        assert_eq!(limits[..3], [before; 3]);
+        assert_eq!(limits[3..], [f64::from(node_limit); 2]);
+        assert!((limits[3] / before - 1.5).abs() < 1e-5, "{limits:?}");
     }
 }
