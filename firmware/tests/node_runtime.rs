@@ -75,8 +75,12 @@ impl embedded_can::nb::Can for MockBus {
 type TestNode = Node<MockBus, RecordingValve, RecordingPin>;
 
 fn node() -> TestNode {
+    node_with(NodeConfig::paper(NodeId::FRONT))
+}
+
+fn node_with(config: NodeConfig) -> TestNode {
     let mut node = Node::new(
-        NodeConfig::paper(NodeId::FRONT),
+        config,
         MockBus::default(),
         RecordingValve::default(),
         RecordingPin::default(),
@@ -252,13 +256,7 @@ fn tuning_factor_changes_the_force_cap_from_the_next_step() {
 fn the_exchange_period_reads_back_and_cannot_be_set() {
     let mut config = NodeConfig::paper(NodeId::FRONT);
     config.exchange_period_us = 2000;
-    let mut node = Node::new(
-        config,
-        MockBus::default(),
-        RecordingValve::default(),
-        RecordingPin::default(),
-    )
-    .unwrap();
+    let mut node = node_with(config);
     assert_eq!(node.core().step_s(), 2.0e-3);
     let get = request(
         Command::Get,
@@ -452,14 +450,7 @@ fn a_motion_beyond_the_fields_range_is_stepped_at_the_fields_limit() {
     // is the strut's force at the limit.
     let mut config = NodeConfig::paper(NodeId::FRONT);
     config.strut = StrutConfig::constant_orifice();
-    let mut node = Node::new(
-        config,
-        MockBus::default(),
-        RecordingValve::default(),
-        RecordingPin::default(),
-    )
-    .unwrap();
-    node.start().unwrap();
+    let mut node = node_with(config);
     let sent = motion(0, 500.0, 0.0);
     let received = Motion::parse(NodeId::FRONT, &sent.data).unwrap();
     let limit = RELATIVE_VELOCITY.decode(RELATIVE_VELOCITY.max_raw());
