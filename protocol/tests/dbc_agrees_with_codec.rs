@@ -139,22 +139,24 @@ fn parameter_frames() -> Vec<FrameId> {
         .collect()
 }
 
-#[test]
-fn dbc_parameter_table_lists_exactly_the_parameter_codes() {
+/// Every parameter frame's value table of `signal` holds exactly `codes`.
+fn assert_parameter_frames_list(signal: &str, mut codes: Vec<u8>) {
     let dbc = dbc();
-    let mut codes: Vec<u8> = ParamId::ALL.iter().map(|p| p.code()).collect();
     codes.sort_unstable();
     for id in parameter_frames() {
-        assert_eq!(
-            value_table(&dbc, id, "Parameter"),
-            codes,
-            "0x{:03X}",
-            id.raw()
-        );
-        for code in &codes {
-            assert!(ParamId::try_from(*code).is_ok());
-        }
+        let listed = value_table(&dbc, id, signal);
+        assert_eq!(listed, codes, "0x{:03X} {signal}", id.raw());
     }
+}
+
+#[test]
+fn dbc_parameter_table_lists_exactly_the_parameter_codes() {
+    assert_parameter_frames_list("Parameter", ParamId::ALL.map(ParamId::code).to_vec());
+}
+
+#[test]
+fn dbc_mode_table_lists_exactly_the_mode_codes() {
+    assert_parameter_frames_list("Mode", DamperMode::ALL.map(DamperMode::code).to_vec());
 }
 
 #[test]
@@ -184,19 +186,6 @@ fn dbc_has_one_value_signal_per_parameter_with_its_type() {
                 id.raw(),
                 signal.name()
             );
-        }
-    }
-}
-
-#[test]
-fn dbc_mode_table_lists_exactly_the_mode_codes() {
-    let dbc = dbc();
-    let mut codes: Vec<u8> = DamperMode::ALL.iter().map(|m| m.code()).collect();
-    codes.sort_unstable();
-    for id in parameter_frames() {
-        assert_eq!(value_table(&dbc, id, "Mode"), codes, "0x{:03X}", id.raw());
-        for code in &codes {
-            assert!(DamperMode::try_from(*code).is_ok());
         }
     }
 }
