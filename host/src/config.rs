@@ -199,6 +199,25 @@ fn shortened(text: String) -> String {
 /// Sample spacing of generated random roads [m].
 pub const RANDOM_ROAD_STEP_M: f64 = 0.02;
 
+/// A relief setting laid over a configuration (see [`Config::with_relief`] for the rule).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReliefSetting {
+    /// Tuning factor tf [-] (per-axle (P12)_0 from each axle's spring).
+    TuningFactor(f64),
+    /// (P12)_0 [Pa] on every strut.
+    ReliefPressure(f64),
+}
+
+impl ReliefSetting {
+    /// The set value (tf, or (P12)_0 in Pa), for plots.
+    pub fn value(&self) -> f64 {
+        match *self {
+            Self::TuningFactor(v) | Self::ReliefPressure(v) => v,
+        }
+    }
+}
+
 /// Which damper a strut carries.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -210,6 +229,14 @@ pub enum DamperKind {
 }
 
 impl DamperKind {
+    /// The firmware's mode for this damper.
+    pub fn mode(self) -> DamperMode {
+        match self {
+            Self::Constant => DamperMode::ConstantOrifice,
+            Self::Sequential => DamperMode::Sequential,
+        }
+    }
+
     /// Name on the command line and in file names.
     pub fn name(self) -> &'static str {
         match self {
@@ -468,13 +495,27 @@ impl Config {
         }
     }
 
-    /// This configuration with the tuning factor `tf` deciding the relief pressure: a fixed
-    /// `relief.relief_pressure_pa` gives way to it (a `--tf` on the command line or a tuning
-    /// factor under study would otherwise be ignored, silently, whenever the file sets one).
-    pub fn with_tuning_factor(&self, tf: f64) -> Self {
+    /// This configuration with `setting` deciding the relief pressure (P12)_0 of every strut.
+    ///
+    /// The one rule for tf and (P12)_0, wherever they come from: **a command-line flag beats
+    /// the file, and setting one clears the other.** The file (or the defaults) may set
+    /// `relief.tuning_factor` and `relief.relief_pressure_pa`; the pressure, if set, decides.
+    /// A [`ReliefSetting`] laid over it (a `--tf` or `--p12-0` flag, or a setting under study)
+    /// then decides instead:
+    ///
+    /// - [`ReliefSetting::TuningFactor`]: (P12)_0 = tf K_s X_s / alpha per axle, and a fixed
+    ///   `relief_pressure_pa` from the file is cleared (otherwise it would silently win);
+    /// - [`ReliefSetting::ReliefPressure`]: this pressure on every strut; the file's tf no
+    ///   longer decides anything (it is kept, and reported, as the file's value).
+    pub fn with_relief(&self, setting: ReliefSetting) -> Self {
         let mut config = *self;
-        config.relief.tuning_factor = tf;
-        config.relief.relief_pressure_pa = None;
+        match setting {
+            ReliefSetting::TuningFactor(tf) => {
+                config.relief.tuning_factor = tf;
+                config.relief.relief_pressure_pa = None;
+            }
+            ReliefSetting::ReliefPressure(pa) => config.relief.relief_pressure_pa = Some(pa),
+        }
         config
     }
 
@@ -497,10 +538,7 @@ impl Config {
     pub fn strut_config(&self, kind: DamperKind, spring_n_per_m: f64) -> StrutConfig {
         StrutConfig {
             geometry: self.damper,
-            mode: match kind {
-                DamperKind::Constant => DamperMode::ConstantOrifice,
-                DamperKind::Sequential => DamperMode::Sequential,
-            },
+            mode: kind.mode(),
             relief_pressure_pa: self.relief_pressure_pa(spring_n_per_m) as f32,
             valve: ValveDynamics {
                 time_constant_s: self.relief.valve_time_constant_s as f32,
@@ -686,9 +724,11 @@ mod tests {
         let mut fixed = Config::default();
         fixed.relief.relief_pressure_pa = Some(4.0e5);
         let spring = fixed.half_car.front_spring_n_per_m;
-        let doubled = fixed.with_tuning_factor(2.0).relief_pressure_pa(spring);
+        let doubled = fixed
+            .with_relief(ReliefSetting::TuningFactor(2.0))
+            .relief_pressure_pa(spring);
         let from_tf = Config::default()
-            .with_tuning_factor(2.0)
+            .with_relief(ReliefSetting::TuningFactor(2.0))
             .relief_pressure_pa(spring);
         assert_eq!(doubled, from_tf);
         assert!((doubled / Config::default().relief_pressure_pa(spring) - 2.0).abs() < 1e-6);
@@ -700,5 +740,63 @@ mod tests {
         let [front, rear] = config.half_car_struts(DamperKind::Sequential);
         assert!((front.relief_pressure_pa / 6.04524e5 - 1.0).abs() < 5e-5);
         assert!((rear.relief_pressure_pa / 5.31533e5 - 1.0).abs() < 5e-5);
+    }
+
+    /// A configuration read from a file holding `toml`.
+    fn from_file(toml: &str) -> Config {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("car.toml");
+        std::fs::write(&path, toml).unwrap();
+        Config::load(&path).unwrap()
+    }
+
+    #[test]
+    fn file_pressure_then_tf_flag_the_flag_decides_and_clears_the_pressure() {
+        let config = from_file("[relief]\nrelief_pressure_pa = 4.0e5\n")
+            .with_relief(ReliefSetting::TuningFactor(2.0));
+        let spring = config.half_car.front_spring_n_per_m;
+        assert_eq!(config.relief.relief_pressure_pa, None);
+        assert_eq!(config.relief.tuning_factor, 2.0);
+        let flag_only = Config::default().with_relief(ReliefSetting::TuningFactor(2.0));
+        assert_eq!(
+            config.relief_pressure_pa(spring),
+            flag_only.relief_pressure_pa(spring)
+        );
+    }
+
+    #[test]
+    fn file_tf_then_pressure_flag_the_pressure_decides_on_every_strut() {
+        let config = from_file("[relief]\ntuning_factor = 1.5\n")
+            .with_relief(ReliefSetting::ReliefPressure(5.0e5));
+        for spring in [
+            config.half_car.front_spring_n_per_m,
+            config.half_car.rear_spring_n_per_m,
+        ] {
+            assert_eq!(config.relief_pressure_pa(spring), 5.0e5);
+        }
+        assert_eq!(config.relief.tuning_factor, 1.5, "kept as the file's value");
+    }
+
+    #[test]
+    fn file_only_its_pressure_beats_its_tf() {
+        let config = from_file("[relief]\ntuning_factor = 1.5\nrelief_pressure_pa = 4.0e5\n");
+        assert_eq!(
+            config.relief_pressure_pa(config.half_car.front_spring_n_per_m),
+            4.0e5
+        );
+        let tf_only = from_file("[relief]\ntuning_factor = 1.5\n");
+        let spring = tf_only.half_car.front_spring_n_per_m;
+        let default = Config::default().relief_pressure_pa(spring);
+        assert!((tf_only.relief_pressure_pa(spring) / default - 1.5).abs() < 1e-6);
+    }
+
+    #[test]
+    fn flag_only_the_tf_flag_scales_the_default_pressure() {
+        let config = Config::default().with_relief(ReliefSetting::TuningFactor(0.5));
+        let spring = config.half_car.rear_spring_n_per_m;
+        let default = Config::default().relief_pressure_pa(spring);
+        assert!((config.relief_pressure_pa(spring) / default - 0.5).abs() < 1e-6);
+        let pressure = Config::default().with_relief(ReliefSetting::ReliefPressure(3.0e5));
+        assert_eq!(pressure.relief_pressure_pa(spring), 3.0e5);
     }
 }

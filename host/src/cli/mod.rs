@@ -3,8 +3,6 @@
 pub mod bench;
 pub mod dyno;
 pub mod faultproxy;
-pub mod half_car_output;
-pub mod latency_plot;
 pub mod node;
 pub mod params;
 pub mod report;
@@ -16,8 +14,9 @@ pub mod tune;
 
 use std::path::{Path, PathBuf};
 
-use damper_host::config::{Config, DamperKind};
+use damper_host::config::{Config, DamperKind, ReliefSetting};
 use damper_host::output::output_dir::{OutputDir, RunEnd};
+pub use damper_host::output::tables::shortened_number;
 
 /// Any error a command reports: one line for the user.
 pub type CommandError = Box<dyn std::error::Error>;
@@ -39,18 +38,20 @@ impl ModelArgs {
         })
     }
 
-    /// The configuration in effect, with the tuning factor tf overridden if `tuning_factor` is
-    /// given (the `--tf` option of the commands that have one).
-    pub fn load_with_tuning_factor(
-        &self,
-        tuning_factor: Option<f64>,
-    ) -> Result<Config, CommandError> {
+    /// The configuration in effect with `flag` (a `--tf` or `--p12-0` given on the command
+    /// line) laid over the file by the rule of [`Config::with_relief`]: the flag beats the
+    /// file, and setting one of tf and (P12)_0 clears the other.
+    pub fn load_with_relief(&self, flag: Option<ReliefSetting>) -> Result<Config, CommandError> {
         let config = self.load()?;
-        let Some(tf) = tuning_factor else {
+        let Some(setting) = flag else {
             return Ok(config);
         };
-        let config = config.with_tuning_factor(tf);
-        config.validate(&format!("command line (--tf {})", shortened_number(tf)))?;
+        let config = config.with_relief(setting);
+        let flag = match setting {
+            ReliefSetting::TuningFactor(tf) => format!("--tf {}", shortened_number(tf)),
+            ReliefSetting::ReliefPressure(pa) => format!("--p12-0 {}", shortened_number(pa)),
+        };
+        config.validate(&format!("command line ({flag})"))?;
         Ok(config)
     }
 }
@@ -95,26 +96,22 @@ pub fn finish_output(
     Ok(finished?)
 }
 
-/// Which dampers to run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum DamperChoice {
-    /// Constant-orifice only.
-    Constant,
-    /// Sequential only.
-    Sequential,
-    /// Both, side by side.
-    Both,
+/// Parses `--damper`: `constant`, `sequential`, or `both` (constant first, then sequential).
+pub fn parse_dampers(text: &str) -> Result<Vec<DamperKind>, String> {
+    match text.trim() {
+        "constant" => Ok(vec![DamperKind::Constant]),
+        "sequential" => Ok(vec![DamperKind::Sequential]),
+        "both" => Ok(vec![DamperKind::Constant, DamperKind::Sequential]),
+        other => Err(format!(
+            "{} is not a damper (constant, sequential, both)",
+            quoted(other)
+        )),
+    }
 }
 
-impl DamperChoice {
-    /// The damper kinds selected, constant first.
-    pub fn kinds(self) -> Vec<DamperKind> {
-        match self {
-            Self::Constant => vec![DamperKind::Constant],
-            Self::Sequential => vec![DamperKind::Sequential],
-            Self::Both => vec![DamperKind::Constant, DamperKind::Sequential],
-        }
-    }
+/// A `--tf` flag as the relief setting it lays over the configuration.
+pub fn tf_flag(tf: Option<f64>) -> Option<ReliefSetting> {
+    tf.map(ReliefSetting::TuningFactor)
 }
 
 /// Parses a tuning factor: finite and > 0.
@@ -196,16 +193,5 @@ pub fn parse_fraction(text: &str) -> Result<f64, String> {
         Ok(value)
     } else {
         Err(format!("must be in (0, 1], got {value}"))
-    }
-}
-
-/// A number for an error message: `{:e}` for very large or small magnitudes, at most 4
-/// decimals otherwise.
-pub fn shortened_number(value: f64) -> String {
-    if value != 0.0 && !(1e-3..1e6).contains(&value.abs()) {
-        format!("{value:e}")
-    } else {
-        let text = format!("{value:.4}");
-        text.trim_end_matches('0').trim_end_matches('.').to_string()
     }
 }

@@ -3,8 +3,8 @@
 use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 
+use super::StrutMotion;
 use super::{BodyMotion, Plant};
-use crate::coupling::StrutMotion;
 use crate::model::road::RoadInput;
 
 /// Half-car parameters (paper Table 2). SI units.

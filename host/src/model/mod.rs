@@ -7,10 +7,17 @@ pub mod road;
 
 use nalgebra::SVector;
 
-use crate::coupling::StrutMotion;
-
 pub use half_car::{HalfCar, HalfCarParams};
 pub use one_dof::{OneDof, OneDofParams};
+
+/// Relative motion of one strut, extension positive.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StrutMotion {
+    /// Relative displacement Z = x_s - x_u [m].
+    pub relative_displacement_m: f64,
+    /// Relative velocity dZ [m/s].
+    pub relative_velocity_m_s: f64,
+}
 
 /// What the metrics look at: the body's heave, pitch and heave acceleration.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

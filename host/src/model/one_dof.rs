@@ -3,8 +3,8 @@
 use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 
+use super::StrutMotion;
 use super::{BodyMotion, Plant};
-use crate::coupling::StrutMotion;
 
 /// 1-DOF parameters. SI units.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

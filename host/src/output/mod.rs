@@ -4,4 +4,5 @@ pub mod comfort;
 pub mod metrics;
 pub mod output_dir;
 pub mod plot;
+pub mod tables;
 pub mod trace;

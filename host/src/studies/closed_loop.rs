@@ -12,9 +12,8 @@ use serde::Serialize;
 use crate::cancel::CancelToken;
 use crate::config::{Config, DamperKind};
 use crate::coupling::bus::bus_link::LATE_AFTER_PERIOD_FRACTION;
-use crate::coupling::bus::latency::LatencyHistogram;
 use crate::coupling::bus::param_client::{ParamClient, ParamError};
-use crate::coupling::bus::{BusLink, Pacing, Transport};
+use crate::coupling::bus::{BusLink, ExchangeStats, Pacing, Transport};
 use crate::model::road::Scenario;
 use crate::output::trace::Trace;
 use crate::studies::simulate::{run_half_car_traced, HalfCarRun};
@@ -40,26 +39,9 @@ pub struct BusReport {
     pub interface: String,
     /// "lockstep" or "real-time".
     pub mode: &'static str,
-    /// Exchanges made.
-    pub exchanges: u64,
-    /// Motion frames sent.
-    pub motions_sent: u64,
-    /// Force frames used.
-    pub forces_used: u64,
-    /// Steps whose Force was late (previous force held).
-    pub late_held: u64,
-    /// Force frames discarded as stale.
-    pub stale_discarded: u64,
-    /// Frames that failed to parse.
-    pub corrupt: u64,
-    /// Real-time exchanges started after their deadline.
-    pub deadline_misses: u64,
-    /// Parameter acknowledges from other clients seen during the run.
-    pub live_parameter_acks: u64,
-    /// Valid heartbeats received during the run.
-    pub heartbeats: u64,
-    /// Motion frames the interface refused (e.g. while it was down).
-    pub send_errors: u64,
+    /// The link's counts and histograms, at the top level of the report.
+    #[serde(flatten)]
+    pub stats: ExchangeStats,
     /// Latency p50 [us].
     pub latency_p50_us: Option<u32>,
     /// Latency p99 [us].
@@ -68,11 +50,6 @@ pub struct BusReport {
     pub latency_max_us: Option<u32>,
     /// Latency p99.9 [us].
     pub latency_p99_9_us: Option<u32>,
-    /// Motion-to-Force latency of every used Force frame: 1 us bins, overflow counted.
-    pub latency_histogram: LatencyHistogram,
-    /// Real time: how late the host woke for each exchange against its absolute deadline
-    /// (empty in lockstep): 1 us bins, overflow counted.
-    pub wakeup_lateness_histogram: LatencyHistogram,
     /// Late threshold of a Force frame after the exchange's start [us] (real time only).
     pub late_threshold_us: Option<u32>,
     /// Wall time of the run [s].
@@ -89,6 +66,14 @@ pub struct BusReport {
     /// The real-time settings in force for the exchange loop (`null` where the caller
     /// applied none, e.g. `tune --bus`).
     pub realtime: Option<damper_realtime::AppliedRealTime>,
+}
+
+/// The name of a pacing in reports: "lockstep" or "real-time".
+pub fn mode_name(pacing: Pacing) -> &'static str {
+    match pacing {
+        Pacing::Lockstep { .. } => "lockstep",
+        Pacing::RealTime { .. } => "real-time",
+    }
 }
 
 /// What one closed-loop run drives: the road input, the damper kind and the duration.
@@ -142,10 +127,10 @@ pub fn run_on_bus<T: Transport>(
             (timeout.as_secs_f64() / config.numerics.exchange_period_s)
                 .ceil()
                 .clamp(10.0, 60_000.0) as u32,
-            "lockstep",
+            mode_name(pacing),
             timeout.max(Duration::from_millis(200)),
         ),
-        Pacing::RealTime { .. } => (10, "real-time", Duration::from_secs(1)),
+        Pacing::RealTime { .. } => (10, mode_name(pacing), Duration::from_secs(1)),
     };
     let mut client = ParamClient::new(ack_timeout);
     let mut steps_before = [0u32; 2];
@@ -183,22 +168,10 @@ pub fn run_on_bus<T: Transport>(
     let report = BusReport {
         interface: interface.to_string(),
         mode,
-        exchanges: stats.exchanges,
-        motions_sent: stats.motions_sent,
-        forces_used: stats.forces_used,
-        late_held: stats.late,
-        stale_discarded: stats.stale_discarded,
-        corrupt: stats.corrupt,
-        deadline_misses: stats.deadline_misses,
-        live_parameter_acks: stats.live_acks,
-        heartbeats: stats.heartbeats,
-        send_errors: stats.send_errors,
         latency_p50_us: stats.latency_percentile_us(50.0),
         latency_p99_us: stats.latency_percentile_us(99.0),
         latency_max_us: stats.latency_percentile_us(100.0),
         latency_p99_9_us: stats.latency_percentile_us(99.9),
-        latency_histogram: stats.latency.clone(),
-        wakeup_lateness_histogram: stats.wakeup_lateness.clone(),
         late_threshold_us: match pacing {
             Pacing::RealTime { period, .. } => {
                 Some(period.mul_f64(LATE_AFTER_PERIOD_FRACTION).as_micros() as u32)
@@ -211,6 +184,7 @@ pub fn run_on_bus<T: Transport>(
         stopped_early: error.as_ref().map(ToString::to_string).or(trace_error),
         degraded: stats.late > 0,
         realtime: None,
+        stats,
     };
     Ok(ClosedLoopRun {
         run,

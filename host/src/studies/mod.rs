@@ -1,7 +1,64 @@
-//! The runs behind the CLI's commands.
+//! The runs behind the CLI's commands. Each study takes a typed spec (never the CLI's
+//! arguments), the [`Config`](crate::config::Config) in effect and a
+//! [`CancelToken`](crate::cancel::CancelToken), runs, and writes its files into an
+//! [`OutputDir`](crate::output::output_dir::OutputDir) and its table to a `Write`.
 
+pub mod bus_runs;
 pub mod closed_loop;
 pub mod dyno;
+pub mod half_car_outputs;
+pub mod latency_plot;
 pub mod simulate;
 pub mod transmissibility;
 pub mod tune;
+
+use crate::config::ConfigFileError;
+use crate::coupling::bus::choice::OpenBusError;
+use crate::coupling::bus::param_client::ParamError;
+use crate::coupling::integrator::SimError;
+use crate::coupling::LinkError;
+use crate::output::output_dir::WriteError;
+
+/// Why a study failed. Each variant prints as its cause alone: one line for the user.
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    /// The configuration, with the study's settings laid over it, is out of range.
+    #[error("{0}")]
+    Config(#[from] ConfigFileError),
+    /// The damper core rejected a strut configuration.
+    #[error("{0}")]
+    Damper(#[from] damper_firmware::ConfigError),
+    /// An output file could not be written.
+    #[error("{0}")]
+    Write(#[from] WriteError),
+    /// The table could not be printed (e.g. the reader of stdout went away).
+    #[error("{0}")]
+    Print(#[from] std::io::Error),
+    /// A run stopped with an error that ends the study.
+    #[error("{0}")]
+    Simulation(#[from] SimError),
+    /// An exchange with the dampers failed.
+    #[error("{0}")]
+    Link(#[from] LinkError),
+    /// The bus could not be opened or closed.
+    #[error("{0}")]
+    Bus(#[from] OpenBusError),
+    /// A half-car run could not be made.
+    #[error("{0}")]
+    Run(#[from] simulate::RunError),
+    /// A closed-loop run could not set up its nodes.
+    #[error("{0}")]
+    ClosedLoop(#[from] closed_loop::ClosedLoopError),
+    /// A node could not be set up.
+    #[error("{0}")]
+    Param(#[from] ParamError),
+    /// The bus cannot carry the exchanges at the rate asked for.
+    #[error("{0}")]
+    Schedule(#[from] bus_runs::ScheduleError),
+    /// The frame set could not be analysed.
+    #[error("{0}")]
+    FrameSet(#[from] crate::coupling::bus::response_time::SetError),
+    /// The spec asks for something the study refuses to run (the reason says what to change).
+    #[error("{0}")]
+    Refused(String),
+}

@@ -3,6 +3,9 @@
 use damper_firmware::ConfigError;
 use nalgebra::SVector;
 
+use std::io::Write;
+use std::path::PathBuf;
+
 use crate::cancel::CancelToken;
 use crate::config::{Config, DamperKind};
 use crate::coupling::integrator::{SimError, Simulator};
@@ -10,7 +13,11 @@ use crate::coupling::{DamperLink, DirectLink};
 use crate::model::road::Scenario;
 use crate::model::{HalfCar, Plant};
 use crate::output::metrics::{Metrics, PeakTracker};
+use crate::output::output_dir::{OutputDir, WriteError};
 use crate::output::trace::Trace;
+use crate::output::trace::WriterPriority;
+use crate::studies::half_car_outputs::{streaming_trace, write_outputs, LabelledRun, RunContext};
+use crate::studies::StudyError;
 
 /// Default simulated duration of `simulate` [s].
 pub const DEFAULT_DURATION_S: f64 = 5.0;
@@ -20,7 +27,7 @@ pub const DEFAULT_DURATION_S: f64 = 5.0;
 pub struct HalfCarRun {
     /// Samples at every exchange instant.
     pub trace: Trace<2>,
-    /// Metrics of DESIGN 3.5.
+    /// Metrics of docs/design.md §3.5.
     pub metrics: Metrics,
 }
 
@@ -177,4 +184,71 @@ pub fn simulate_half_car_partial(
     Ok(run_half_car_traced(
         config, scenario, link, duration_s, trace, cancel,
     ))
+}
+
+/// What `simulate` runs: the half-car over one road input with each damper, in-process.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimulateSpec {
+    /// Road input.
+    pub scenario: Scenario,
+    /// Dampers to run, one after the other; two are compared side by side.
+    pub dampers: Vec<DamperKind>,
+    /// Simulated duration [s].
+    pub duration_s: f64,
+}
+
+/// Runs `spec` with each damper, prints the table to `out`, writes the CSVs, metrics.json and
+/// the plot into `output`. Once `cancel` is cancelled the run in progress stops; what was
+/// recorded is written, marked as stopped early.
+pub fn simulate(
+    spec: &SimulateSpec,
+    config: &Config,
+    cancel: &CancelToken,
+    output: &mut OutputDir,
+    out: &mut impl Write,
+) -> Result<(), StudyError> {
+    let mut runs: Vec<(DamperKind, HalfCarRun, PathBuf, Option<String>)> = Vec::new();
+    for &kind in &spec.dampers {
+        if cancel.is_cancelled() {
+            break;
+        }
+        let (trace, csv) = streaming_trace(output, spec.scenario, kind, WriterPriority::Ordinary)?;
+        let partial =
+            simulate_half_car_partial(config, spec.scenario, kind, spec.duration_s, trace, cancel)?;
+        if let Some(e) = partial.trace_error {
+            return Err(WriteError::at(&csv, e).into());
+        }
+        let stopped_early = match partial.error {
+            None => None,
+            Some(e @ SimError::Interrupted { .. }) => Some(e.to_string()),
+            Some(e) => return Err(e.into()),
+        };
+        runs.push((kind, partial.run, csv, stopped_early));
+    }
+    let labelled: Vec<LabelledRun<'_, ()>> = runs
+        .iter()
+        .map(|(kind, run, csv, stopped_early)| LabelledRun {
+            kind: *kind,
+            run,
+            bus: None,
+            stopped_early: stopped_early.clone(),
+            csv: csv.clone(),
+        })
+        .collect();
+    for (kind, _, _, stopped_early) in &runs {
+        if let Some(reason) = stopped_early {
+            writeln!(
+                out,
+                "{} run stopped early: {reason}; its outputs hold what it recorded",
+                kind.name()
+            )?;
+        }
+    }
+    let context = RunContext {
+        config,
+        scenario: spec.scenario,
+        duration_s: spec.duration_s,
+        coupling: "in-process",
+    };
+    write_outputs(out, output, &context, &labelled)
 }

@@ -50,8 +50,8 @@ pub enum Pacing {
 /// Share of the period a Force frame may take before it counts as late.
 pub const LATE_AFTER_PERIOD_FRACTION: f64 = 0.8;
 
-/// Counts and timings of a run's exchanges.
-#[derive(Debug, Clone, Default, PartialEq)]
+/// Counts and timings of a run's exchanges (in a run's metrics.json under the names given).
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct ExchangeStats {
     /// Exchanges made.
     pub exchanges: u64,
@@ -60,6 +60,7 @@ pub struct ExchangeStats {
     /// Force frames used (on time, right counter).
     pub forces_used: u64,
     /// Steps for which a strut's Force was late and its previous force was held.
+    #[serde(rename = "late_held")]
     pub late: u64,
     /// Force frames that arrived after their step (discarded).
     pub stale_discarded: u64,
@@ -68,11 +69,14 @@ pub struct ExchangeStats {
     /// Real-time exchanges that started after their deadline (the host itself was late).
     pub deadline_misses: u64,
     /// Response latency of every used Force frame (send of Motion to arrival of Force).
+    #[serde(rename = "latency_histogram")]
     pub latency: LatencyHistogram,
     /// Real time: how late the host woke for each exchange (actual start minus its absolute
     /// deadline t0 + k T), cyclictest's figure.
+    #[serde(rename = "wakeup_lateness_histogram")]
     pub wakeup_lateness: LatencyHistogram,
     /// Parameter acknowledges seen during the run (live tuning by another client).
+    #[serde(rename = "live_parameter_acks")]
     pub live_acks: u64,
     /// Valid heartbeats received.
     pub heartbeats: u64,

@@ -5,6 +5,7 @@
 pub mod budget;
 pub mod bus_link;
 pub mod candump;
+pub mod choice;
 pub mod fault;
 pub mod frame;
 pub mod latency;
@@ -14,6 +15,7 @@ pub mod response_time;
 pub mod socket;
 
 pub use bus_link::{BusLink, ExchangeStats, Pacing};
+pub use choice::{BusChoice, OpenBus};
 pub use frame::BusFrame;
 
 use std::time::Instant;
@@ -36,4 +38,15 @@ pub struct Received {
     pub frame: BusFrame,
     /// Arrival time (monotonic).
     pub at: Instant,
+}
+
+/// A transport lent to one run without giving it up.
+impl<T: Transport> Transport for &mut T {
+    fn send(&mut self, frame: &BusFrame) -> Result<(), LinkError> {
+        (**self).send(frame)
+    }
+
+    fn receive_until(&mut self, deadline: Instant) -> Result<Option<Received>, LinkError> {
+        (**self).receive_until(deadline)
+    }
 }

@@ -3,8 +3,11 @@
 
 use serde::Serialize;
 
+mod files;
+pub mod sweep;
+
 use crate::cancel::{CancelToken, Interruption};
-use crate::config::{Config, DamperKind};
+use crate::config::{Config, DamperKind, ReliefSetting};
 use crate::model::road::Scenario;
 use crate::model::{HalfCar, Plant};
 use crate::output::metrics::Metrics;
@@ -50,35 +53,6 @@ impl TuneInput {
     }
 }
 
-/// A relief setting.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Setting {
-    /// Tuning factor tf (per-axle (P12)_0 from each axle's spring).
-    TuningFactor(f64),
-    /// (P12)_0 [Pa] on both axles.
-    ReliefPressure(f64),
-}
-
-impl Setting {
-    /// The configuration with this setting applied.
-    pub fn apply(&self, config: &Config) -> Config {
-        let mut config = *config;
-        match *self {
-            Self::TuningFactor(tf) => config = config.with_tuning_factor(tf),
-            Self::ReliefPressure(p) => config.relief.relief_pressure_pa = Some(p),
-        }
-        config
-    }
-
-    /// The swept value (tf, or P12_0 in Pa), for plots.
-    pub fn value(&self) -> f64 {
-        match *self {
-            Self::TuningFactor(v) | Self::ReliefPressure(v) => v,
-        }
-    }
-}
-
 /// What one input gave for one setting.
 #[derive(Debug, Clone, Serialize)]
 pub struct InputResult {
@@ -101,7 +75,7 @@ pub struct InputResult {
 #[derive(Debug, Clone, Serialize)]
 pub struct SettingResult {
     /// The setting.
-    pub setting: Setting,
+    pub setting: ReliefSetting,
     /// Resulting (P12)_0 front and rear [Pa].
     pub relief_pressure_pa: [f64; 2],
     /// Per input.
@@ -219,14 +193,14 @@ pub fn harmonic_response(
 /// every input was done (the setting is then unfinished, not failed).
 pub fn evaluate_in_process(
     config: &Config,
-    setting: Setting,
+    setting: ReliefSetting,
     kind: DamperKind,
     inputs: &[TuneInput],
     duration_s: f64,
     frequencies_hz: &[f64],
     cancel: &CancelToken,
 ) -> Result<SettingResult, Interruption> {
-    let config = setting.apply(config);
+    let config = config.with_relief(setting);
     let mut results = Vec::with_capacity(inputs.len());
     for &input in inputs {
         let result = match input {
@@ -298,7 +272,7 @@ pub fn failed(input: TuneInput, error: String) -> InputResult {
 /// Bundles the inputs of a setting with the pressures it gives.
 pub fn setting_result(
     config: &Config,
-    setting: Setting,
+    setting: ReliefSetting,
     inputs: Vec<InputResult>,
 ) -> SettingResult {
     SettingResult {
@@ -331,7 +305,7 @@ mod tests {
             input.error = Some("bottomed out".into());
         }
         SettingResult {
-            setting: Setting::TuningFactor(tf),
+            setting: ReliefSetting::TuningFactor(tf),
             relief_pressure_pa: [0.0, 0.0],
             inputs: vec![input],
         }

@@ -1,21 +1,22 @@
-//! What `simulate` and `run` print and write for half-car runs: the metrics table, one CSV
+//! What `simulate` and `run` print and write for their half-car runs: the metrics table, one CSV
 //! per damper, `metrics.json` and the PNG plot.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 
-use damper_host::config::{Config, DamperKind};
-use damper_host::model::road::Scenario;
-use damper_host::model::{HalfCar, Plant};
-use damper_host::output::metrics::Metrics;
-use damper_host::output::output_dir::{metrics_table, write_json, Column, OutputDir, WriteError};
-use damper_host::output::plot::{draw_panels, Panel, Series};
-use damper_host::output::trace::{Trace, TraceRow, WriterPriority};
-use damper_host::studies::simulate::HalfCarRun;
+use super::simulate::HalfCarRun;
+use crate::config::{Config, DamperKind};
+use crate::model::road::Scenario;
+use crate::model::{HalfCar, Plant};
+use crate::output::metrics::Metrics;
+use crate::output::output_dir::{write_json, OutputDir, WriteError};
+use crate::output::plot::{draw_panels, Panel, Series};
+use crate::output::tables::{metrics_table, Column};
+use crate::output::trace::{Trace, TraceRow, WriterPriority};
 use serde::Serialize;
 
-use super::CommandError;
+use super::StudyError;
 
 #[derive(Serialize)]
 struct MetricsFile<'a, E: Serialize> {
@@ -68,7 +69,7 @@ pub fn streaming_trace(
     scenario: Scenario,
     kind: DamperKind,
     priority: WriterPriority,
-) -> Result<(Trace<2>, PathBuf), CommandError> {
+) -> Result<(Trace<2>, PathBuf), StudyError> {
     let path = output.file(&format!("{}-{}.csv", scenario.name(), kind.name()))?;
     let file = File::create(&path).map_err(|e| WriteError::at(&path, e))?;
     let trace = Trace::streaming(
@@ -93,17 +94,33 @@ fn input_not_reached(config: &Config, run: &HalfCarRun) -> Option<String> {
     })
 }
 
+/// What every half-car run of a command shares, for its table header and metrics.json.
+#[derive(Debug, Clone, Copy)]
+pub struct RunContext<'a> {
+    /// The configuration in effect.
+    pub config: &'a Config,
+    /// Road input.
+    pub scenario: Scenario,
+    /// Simulated duration [s].
+    pub duration_s: f64,
+    /// How the dampers were reached ("in-process", "SocketCAN vcan0, lockstep", ...).
+    pub coupling: &'a str,
+}
+
 /// Prints the table and writes metrics.json and the PNG into `output` (the CSVs were streamed
 /// there during the runs).
-pub fn report<E: Serialize>(
+pub fn write_outputs<E: Serialize>(
     out: &mut impl Write,
     output: &mut OutputDir,
-    config: &Config,
-    scenario: Scenario,
-    duration_s: f64,
-    coupling: &str,
+    context: &RunContext<'_>,
     runs: &[LabelledRun<'_, E>],
-) -> Result<(), CommandError> {
+) -> Result<(), StudyError> {
+    let RunContext {
+        config,
+        scenario,
+        duration_s,
+        coupling,
+    } = *context;
     let labels: Vec<&str> = runs.iter().map(|r| r.kind.name()).collect();
     let not_reached: Vec<Option<String>> = runs
         .iter()

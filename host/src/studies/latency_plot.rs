@@ -3,12 +3,12 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use damper_host::config::DamperKind;
-use damper_host::model::road::Scenario;
-use damper_host::output::plot::{draw_histograms, HistogramPanel};
-use damper_host::studies::closed_loop::BusReport;
+use crate::config::DamperKind;
+use crate::model::road::Scenario;
+use crate::output::plot::{draw_histograms, HistogramPanel};
+use crate::studies::closed_loop::BusReport;
 
-use super::CommandError;
+use super::StudyError;
 
 /// Draws `latency-<scenario>-<damper>.png` in `dir`: Motion-to-Force latency and, in real
 /// time, the host's wake-up lateness, both in 1 us bins on a log count axis. A missing font
@@ -19,7 +19,7 @@ pub fn write_latency_histograms(
     scenario: Scenario,
     kind: DamperKind,
     bus: &BusReport,
-) -> Result<(), CommandError> {
+) -> Result<(), StudyError> {
     let late = bus
         .late_threshold_us
         .map(|us| (us, format!("late after {us} us (0.8 T)")));
@@ -29,23 +29,23 @@ pub fn write_latency_histograms(
             kind.name(),
             bus.interface,
             bus.mode,
-            bus.latency_histogram.count(),
-            bus.latency_histogram.overflow(),
-            damper_host::coupling::bus::latency::CAP_US
+            bus.stats.latency.count(),
+            bus.stats.latency.overflow(),
+            crate::coupling::bus::latency::CAP_US
         ),
         x_label: "latency [us]".into(),
-        bins: bus.latency_histogram.nonempty_bins().collect(),
+        bins: bus.stats.latency.nonempty_bins().collect(),
         counted: "Force frames per 1 us bin".into(),
         marker: late.clone(),
     }];
-    if bus.wakeup_lateness_histogram.count() > 0 {
+    if bus.stats.wakeup_lateness.count() > 0 {
         panels.push(HistogramPanel {
             title: format!(
                 "host wake-up lateness against the absolute deadline, {} exchanges",
-                bus.wakeup_lateness_histogram.count()
+                bus.stats.wakeup_lateness.count()
             ),
             x_label: "lateness [us]".into(),
-            bins: bus.wakeup_lateness_histogram.nonempty_bins().collect(),
+            bins: bus.stats.wakeup_lateness.nonempty_bins().collect(),
             counted: "exchanges per 1 us bin".into(),
             marker: None,
         });

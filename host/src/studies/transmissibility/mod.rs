@@ -12,6 +12,8 @@ use damper_firmware::StrutConfig;
 use nalgebra::SVector;
 use serde::Serialize;
 
+pub mod sweep;
+
 use crate::cancel::{CancelToken, Interruption};
 use crate::config::{Config, DamperKind};
 use crate::coupling::integrator::{Observer, SimError, Simulator, StepSizes};

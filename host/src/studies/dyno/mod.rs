@@ -3,6 +3,8 @@
 
 use serde::Serialize;
 
+pub mod rig;
+
 use crate::cancel::CancelToken;
 use crate::coupling::{DamperLink, LinkError, StrutMotion};
 

@@ -1,0 +1,162 @@
+//! Which bus a command talks to, decided once from its `--bus` value, and the transport opened
+//! on it: the in-process loopback test double or a SocketCAN interface. Code that runs over the
+//! bus is written once, against [`OpenBus`].
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant, UNIX_EPOCH};
+
+use damper_firmware::node::NodeConfig;
+use damper_protocol::{FrameId, NodeId};
+
+use super::loopback::LoopbackBus;
+use super::socket::SocketTransport;
+use super::{candump, BusFrame, Received, Transport};
+use crate::coupling::LinkError;
+
+/// The `--bus` value that selects the in-process loopback test double.
+pub const LOOPBACK: &str = "loopback";
+
+/// The bus a command runs over.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum BusChoice {
+    /// The in-process loopback test double: the node runtime behind the codec, no SocketCAN.
+    Loopback,
+    /// A SocketCAN interface (e.g. `vcan0`) with the damper nodes on it.
+    SocketCan(String),
+}
+
+/// Why a bus could not be opened or closed.
+#[derive(Debug, thiserror::Error)]
+pub enum OpenBusError {
+    /// The loopback's node runtime rejected its configuration.
+    #[error("loopback node configuration rejected: {0}")]
+    LoopbackNode(#[from] damper_firmware::ConfigError),
+    /// The SocketCAN interface failed to open or close.
+    #[error(transparent)]
+    Link(#[from] LinkError),
+    /// The loopback's traffic log could not be written.
+    #[error("cannot write {}: {source}", path.display())]
+    TrafficLog {
+        /// The log file.
+        path: PathBuf,
+        /// What failed.
+        source: std::io::Error,
+    },
+}
+
+impl BusChoice {
+    /// The choice a `--bus` value names: [`LOOPBACK`], or else a SocketCAN interface.
+    pub fn parse(text: &str) -> Result<Self, std::convert::Infallible> {
+        Ok(if text == LOOPBACK {
+            Self::Loopback
+        } else {
+            Self::SocketCan(text.to_string())
+        })
+    }
+
+    /// The interface name as reports print it (`loopback` for the test double).
+    pub fn interface(&self) -> &str {
+        match self {
+            Self::Loopback => LOOPBACK,
+            Self::SocketCan(interface) => interface,
+        }
+    }
+
+    /// Opens the bus for `nodes` (the loopback builds their runtimes from the paper's values).
+    /// With `traffic_log`, every frame is logged there in candump format: by SocketCAN as it
+    /// passes, by the loopback when it is closed (see [`OpenBus::close`]).
+    pub fn open(
+        &self,
+        nodes: &[NodeId],
+        traffic_log: Option<&Path>,
+    ) -> Result<OpenBus, OpenBusError> {
+        Ok(match self {
+            Self::Loopback => {
+                let configs: Vec<NodeConfig> =
+                    nodes.iter().map(|&n| NodeConfig::paper(n)).collect();
+                let mut bus = LoopbackBus::new(&configs)?;
+                if traffic_log.is_some() {
+                    bus.record_traffic();
+                }
+                OpenBus::Loopback {
+                    bus,
+                    traffic_log: traffic_log.map(Path::to_path_buf),
+                }
+            }
+            Self::SocketCan(interface) => {
+                OpenBus::SocketCan(SocketTransport::open(interface, traffic_log)?)
+            }
+        })
+    }
+}
+
+/// An open bus of either kind.
+#[derive(Debug)]
+pub enum OpenBus {
+    /// The loopback test double, and where its traffic is to be logged.
+    Loopback {
+        /// The double.
+        bus: LoopbackBus,
+        /// Where [`OpenBus::close`] writes the recorded traffic.
+        traffic_log: Option<PathBuf>,
+    },
+    /// A SocketCAN interface.
+    SocketCan(SocketTransport),
+}
+
+impl OpenBus {
+    /// Closes the bus; afterwards its traffic log is complete on disk. The loopback has no wall
+    /// clock: each frame is stamped with the exchange it belongs to, `exchange_period_s` apart.
+    pub fn close(self, exchange_period_s: f64) -> Result<(), OpenBusError> {
+        match self {
+            Self::Loopback {
+                bus,
+                traffic_log: Some(path),
+            } => write_loopback_log(&path, bus.traffic(), exchange_period_s),
+            Self::Loopback { .. } => Ok(()),
+            // Closing joins the logger thread.
+            Self::SocketCan(transport) => Ok(transport.close()?),
+        }
+    }
+}
+
+impl Transport for OpenBus {
+    fn send(&mut self, frame: &BusFrame) -> Result<(), LinkError> {
+        match self {
+            Self::Loopback { bus, .. } => bus.send(frame),
+            Self::SocketCan(transport) => transport.send(frame),
+        }
+    }
+
+    fn receive_until(&mut self, deadline: Instant) -> Result<Option<Received>, LinkError> {
+        match self {
+            Self::Loopback { bus, .. } => bus.receive_until(deadline),
+            Self::SocketCan(transport) => transport.receive_until(deadline),
+        }
+    }
+}
+
+/// Writes the loopback's `traffic` as a candump log, a new exchange at each front Motion frame.
+fn write_loopback_log(
+    path: &Path,
+    traffic: &[BusFrame],
+    exchange_period_s: f64,
+) -> Result<(), OpenBusError> {
+    let mut text = String::new();
+    let mut exchange = 0u64;
+    for frame in traffic {
+        if matches!(
+            FrameId::from_raw(frame.raw_id()),
+            Some(FrameId::Motion(NodeId::FRONT))
+        ) {
+            exchange += 1;
+        }
+        let at = UNIX_EPOCH + Duration::from_secs_f64(exchange as f64 * exchange_period_s);
+        text.push_str(&candump::log_line(at, LOOPBACK, frame));
+        text.push('\n');
+    }
+    std::fs::write(path, text).map_err(|source| OpenBusError::TrafficLog {
+        path: path.to_path_buf(),
+        source,
+    })
+}
