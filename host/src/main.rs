@@ -89,8 +89,17 @@ fn main() -> ExitCode {
     }
 }
 
-/// Output piped into a program that stopped reading (e.g. `| head`) is not an error.
+/// Output piped into a program that stopped reading (e.g. `| head`) is not an error, however
+/// deep in the error's chain of causes the broken pipe is.
 fn is_broken_pipe(err: &(dyn std::error::Error + 'static)) -> bool {
-    err.downcast_ref::<std::io::Error>()
-        .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
+    let mut cause = Some(err);
+    while let Some(e) = cause {
+        if e.downcast_ref::<std::io::Error>()
+            .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
+        {
+            return true;
+        }
+        cause = e.source();
+    }
+    false
 }

@@ -1,6 +1,7 @@
 //! `damper-host run`: the half-car closed loop with each strut's force from its damper node
 //! over the bus (SocketCAN, or the in-process loopback test double).
 
+use std::io::Write;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -104,7 +105,7 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
     let pacing = plan_pacing(&spec, &mut config, &mut out)?;
     config.check_run_size(args.duration, "command line (--duration)")?;
     let applied = damper_realtime::apply(&args.realtime)?;
-    println!("real time: {applied}");
+    writeln!(out, "real time: {applied}")?;
     let mut output = args.output.prepare(&args.out, "run")?;
     let result = run_on_nodes(&spec, &config, pacing, &applied, &mut output, &mut out);
     let stopped = result.as_ref().ok().cloned().flatten();

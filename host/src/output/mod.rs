@@ -1,8 +1,10 @@
 //! What a run leaves behind: the time series, the metrics, plots, and the output directory.
 
 pub mod comfort;
+pub mod html;
 pub mod metrics;
 pub mod output_dir;
 pub mod plot;
+pub mod run_check;
 pub mod tables;
 pub mod trace;

@@ -3,6 +3,7 @@
 //! [`CancelToken`](crate::cancel::CancelToken), runs, and writes its files into an
 //! [`OutputDir`](crate::output::output_dir::OutputDir) and its table to a `Write`.
 
+pub mod bench;
 pub mod bus_runs;
 pub mod closed_loop;
 pub mod dyno;
@@ -58,6 +59,9 @@ pub enum StudyError {
     /// The frame set could not be analysed.
     #[error("{0}")]
     FrameSet(#[from] crate::coupling::bus::response_time::SetError),
+    /// The thread pool of a timed sweep could not be built.
+    #[error("{0}")]
+    ThreadPool(#[from] rayon::ThreadPoolBuildError),
     /// The spec asks for something the study refuses to run (the reason says what to change).
     #[error("{0}")]
     Refused(String),
