@@ -1,14 +1,13 @@
 //! `damper-host node`: set, read and watch the parameters and status of a running node.
 
-use std::io::Write;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use damper_host::coupling::bus::param_client::ParamClient;
-use damper_host::coupling::bus::socket::SocketTransport;
-use damper_host::coupling::bus::Transport;
-use damper_protocol::frame::heartbeat::Heartbeat;
+use damper_host::config::DamperKind;
+use damper_host::studies::live_tuning::{
+    print_parameters, print_status, set_parameters, NodeTarget,
+};
 use damper_protocol::frame::param::{ParamId, ParamValue};
-use damper_protocol::{FrameId, NodeId};
+use damper_protocol::NodeId;
 
 use super::{parse_fraction, parse_positive_f32, parse_time_constant, CommandError};
 
@@ -39,21 +38,8 @@ enum Action {
     Set {
         #[command(flatten)]
         target: Target,
-        /// Tuning factor tf (sets the relief pressure from the node's axle spring).
-        #[arg(long, value_parser = parse_positive_f32)]
-        tf: Option<f64>,
-        /// Relief pressure (P12)_0 [Pa].
-        #[arg(long = "p12-0", value_parser = parse_positive_f32)]
-        p12_0: Option<f64>,
-        /// Damper mode.
-        #[arg(long, value_enum)]
-        mode: Option<ModeArg>,
-        /// Relief-valve time constant [s] (0 = ideal valve).
-        #[arg(long, value_parser = parse_time_constant)]
-        valve_tau: Option<f64>,
-        /// Reseat pressure as a fraction of the cracking pressure, (0, 1].
-        #[arg(long, value_parser = parse_fraction)]
-        reseat: Option<f64>,
+        #[command(flatten)]
+        changes: Changes,
     },
     /// Print every parameter of a node.
     Get {
@@ -67,112 +53,73 @@ enum Action {
     },
 }
 
-#[derive(Debug, Clone, Copy, clap::ValueEnum)]
-enum ModeArg {
-    Constant,
-    Sequential,
+/// The parameters `node set` changes.
+#[derive(Debug, clap::Args)]
+struct Changes {
+    /// Tuning factor tf (sets the relief pressure from the node's axle spring).
+    #[arg(long, value_parser = parse_positive_f32)]
+    tf: Option<f64>,
+    /// Relief pressure (P12)_0 [Pa].
+    #[arg(long = "p12-0", value_parser = parse_positive_f32)]
+    p12_0: Option<f64>,
+    /// Damper mode.
+    #[arg(long, value_enum)]
+    mode: Option<DamperKind>,
+    /// Relief-valve time constant [s] (0 = ideal valve).
+    #[arg(long, value_parser = parse_time_constant)]
+    valve_tau: Option<f64>,
+    /// Reseat pressure as a fraction of the cracking pressure, (0, 1].
+    #[arg(long, value_parser = parse_fraction)]
+    reseat: Option<f64>,
 }
 
 /// Runs the action.
 pub fn run(args: &Args) -> Result<(), CommandError> {
     let mut out = std::io::stdout().lock();
     match &args.action {
-        Action::Set {
-            target,
-            tf,
-            p12_0,
-            mode,
-            valve_tau,
-            reseat,
-        } => {
+        Action::Set { target, changes } => {
             // Every value is checked (by the argument parsers) before the bus is opened.
-            let mut changes: Vec<(ParamId, ParamValue)> = Vec::new();
-            if let Some(mode) = mode {
-                let code = match mode {
-                    ModeArg::Constant => 0.0,
-                    ModeArg::Sequential => 1.0,
-                };
-                changes.push((ParamId::Mode, ParamValue::Float(code)));
-            }
-            if let Some(tf) = tf {
-                changes.push((ParamId::TuningFactor, ParamValue::Float(*tf as f32)));
-            }
-            if let Some(p) = p12_0 {
-                changes.push((ParamId::ReliefPressurePa, ParamValue::Float(*p as f32)));
-            }
-            if let Some(tau) = valve_tau {
-                changes.push((ParamId::ValveTimeConstantS, ParamValue::Float(*tau as f32)));
-            }
-            if let Some(r) = reseat {
-                changes.push((ParamId::ValveReseatRatio, ParamValue::Float(*r as f32)));
-            }
+            let changes = changes.params();
             if changes.is_empty() {
                 return Err(
                     "node set: give at least one of --tf, --p12-0, --mode, --valve-tau, --reseat"
                         .into(),
                 );
             }
-            let (mut transport, node, mut client) = connect(target)?;
-            for (param, value) in changes {
-                let ack = client.set(&mut transport, node, param, value)?;
-                writeln!(
-                    out,
-                    "node {}: {param:?} = {} (read back)",
-                    node.value(),
-                    show(ack.value)
-                )?;
-            }
-            let cap = client.get(&mut transport, node, ParamId::ForceCapN)?;
-            writeln!(out, "node {}: ForceCapN = {}", node.value(), show(cap))?;
-            Ok(())
+            Ok(set_parameters(&target.resolve()?, &changes, &mut out)?)
         }
-        Action::Get { target } => {
-            let (mut transport, node, mut client) = connect(target)?;
-            for param in ParamId::ALL.into_iter().filter(|p| *p != ParamId::Resync) {
-                let value = client.get(&mut transport, node, param)?;
-                writeln!(out, "node {}: {param:?} = {}", node.value(), show(value))?;
-            }
-            Ok(())
-        }
-        Action::Status { target } => {
-            let (mut transport, node, _) = connect(target)?;
-            let deadline = Instant::now() + Duration::from_millis(target.timeout_ms);
-            while let Some(received) = transport.receive_until(deadline)? {
-                if received.frame.raw_id() == FrameId::Heartbeat(node).raw() {
-                    let beat = Heartbeat::parse(node, received.frame.bytes())?;
-                    writeln!(
-                        out,
-                        "node {}: state {:?}, faults {:?}",
-                        node.value(),
-                        beat.state,
-                        beat.faults
-                    )?;
-                    return Ok(());
-                }
-            }
-            Err(format!(
-                "node {}: no heartbeat within {} ms",
-                node.value(),
-                target.timeout_ms
-            )
-            .into())
-        }
+        Action::Get { target } => Ok(print_parameters(&target.resolve()?, &mut out)?),
+        Action::Status { target } => Ok(print_status(&target.resolve()?, &mut out)?),
     }
 }
 
-fn connect(target: &Target) -> Result<(SocketTransport, NodeId, ParamClient), CommandError> {
-    let node = NodeId::new(target.node).ok_or("node id out of range")?;
-    let transport = SocketTransport::open(&target.bus, None)?;
-    Ok((
-        transport,
-        node,
-        ParamClient::new(Duration::from_millis(target.timeout_ms)),
-    ))
+impl Target {
+    fn resolve(&self) -> Result<NodeTarget, CommandError> {
+        Ok(NodeTarget {
+            interface: self.bus.clone(),
+            node: NodeId::new(self.node).ok_or("node id out of range")?,
+            timeout: Duration::from_millis(self.timeout_ms),
+        })
+    }
 }
 
-fn show(value: ParamValue) -> String {
-    match value {
-        ParamValue::Float(v) => format!("{v}"),
-        ParamValue::Count(n) => format!("{n}"),
+impl Changes {
+    /// The parameters to set, in the order mode, tf, (P12)_0, valve tau, reseat.
+    fn params(&self) -> Vec<(ParamId, ParamValue)> {
+        let float = |value: f64| ParamValue::Float(value as f32);
+        let mode_code = |kind: DamperKind| match kind {
+            DamperKind::Constant => 0.0,
+            DamperKind::Sequential => 1.0,
+        };
+        [
+            (ParamId::Mode, self.mode.map(mode_code)),
+            (ParamId::TuningFactor, self.tf),
+            (ParamId::ReliefPressurePa, self.p12_0),
+            (ParamId::ValveTimeConstantS, self.valve_tau),
+            (ParamId::ValveReseatRatio, self.reseat),
+        ]
+        .into_iter()
+        .filter_map(|(param, value)| value.map(|v| (param, float(v))))
+        .collect()
     }
 }

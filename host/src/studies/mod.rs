@@ -9,7 +9,9 @@ pub mod closed_loop;
 pub mod dyno;
 pub mod half_car_outputs;
 pub mod latency_plot;
+pub mod live_tuning;
 pub mod simulate;
+pub mod timing;
 pub mod transmissibility;
 pub mod tune;
 
@@ -59,6 +61,9 @@ pub enum StudyError {
     /// The frame set could not be analysed.
     #[error("{0}")]
     FrameSet(#[from] crate::coupling::bus::response_time::SetError),
+    /// A frame from a node could not be read.
+    #[error("{0}")]
+    Frame(#[from] damper_protocol::frame::FrameError),
     /// The thread pool of a timed sweep could not be built.
     #[error("{0}")]
     ThreadPool(#[from] rayon::ThreadPoolBuildError),

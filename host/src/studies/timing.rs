@@ -1,0 +1,150 @@
+//! The `timing` study: the bus-time budget of the frame set (docs/design.md §6), the worst-case
+//! response time of every frame (Davis et al. 2007) and the Motion-to-Force bound of one
+//! exchange against the late threshold.
+
+use std::io::Write;
+
+use crate::coupling::bus::budget::Budget;
+use crate::coupling::bus::response_time::{
+    format_us, highest_safe_rate_hz, ExchangeSpec, ExchangeVerdict, FrameResponse, TimingAnalysis,
+    Unbounded, Verdict,
+};
+
+use super::StudyError;
+
+/// The frame set `timing` analyses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimingSpec {
+    /// Bus bitrate [bit/s].
+    pub bitrate_bit_s: u32,
+    /// Exchange rate [Hz].
+    pub rate_hz: f64,
+    /// Number of nodes (struts) on the bus.
+    pub nodes: u32,
+    /// Node core clock [Hz].
+    pub node_clock_hz: f64,
+    /// Node instructions per exchange.
+    pub node_instructions: u32,
+}
+
+/// A period or deadline for the table [ms].
+fn ms(ns: u64) -> String {
+    format!("{:.3}", ns as f64 / 1e6)
+}
+
+fn us(ns: u64) -> String {
+    format!("{:.1}", ns as f64 / 1000.0)
+}
+
+fn table_row(frame: &FrameResponse) -> String {
+    let m = &frame.message;
+    let (response, ok) = match frame.verdict {
+        Verdict::Meets => (frame.response_ns.map_or("-".into(), us), "yes".to_string()),
+        Verdict::MissesDeadline => (frame.response_ns.map_or("-".into(), us), "NO".to_string()),
+        Verdict::Unbounded(Unbounded::Overloaded { utilisation }) => (
+            "unbounded".into(),
+            format!("NO (load {:.0} %)", utilisation * 100.0),
+        ),
+        Verdict::Unbounded(_) => ("unbounded".into(), "NO".to_string()),
+    };
+    format!(
+        "{:<15} 0x{:03X} {:>7} {:>8} {:>7} {:>7} {:>10} {:>8}  {}",
+        m.name,
+        m.id,
+        us(m.transmission_ns),
+        ms(m.period_ns),
+        us(m.jitter_ns),
+        us(frame.blocking_ns),
+        response,
+        ms(m.deadline_ns),
+        ok
+    )
+}
+
+/// Prints the budget, the per-frame table and the exchange bound; exits non-zero if the frame
+/// set does not fit or the exchange bound exceeds 0.8 T.
+pub fn timing(spec: &TimingSpec, out: &mut impl Write) -> Result<(), StudyError> {
+    let budget = Budget::new(spec.bitrate_bit_s, spec.rate_hz, spec.nodes);
+    let exchange = ExchangeSpec {
+        node_clock_hz: spec.node_clock_hz,
+        node_instructions: spec.node_instructions,
+        ..ExchangeSpec::new(spec.bitrate_bit_s, spec.rate_hz, spec.nodes)
+    };
+    let analysis = exchange.analyse()?;
+    writeln!(out, "budget: {}", budget.report())?;
+    print_frames(out, spec, &analysis)?;
+    let highest = highest_safe_rate_hz(&exchange);
+    writeln!(
+        out,
+        "highest rate with the exchange bound within 0.8 T: {}",
+        highest.map_or("none".to_string(), |r| format!("{r} Hz"))
+    )?;
+    verdict(spec, &budget, &analysis, highest)
+}
+
+/// The per-frame response times and the exchange bound.
+fn print_frames(
+    out: &mut impl Write,
+    spec: &TimingSpec,
+    analysis: &TimingAnalysis,
+) -> Result<(), StudyError> {
+    writeln!(
+        out,
+        "response times (Davis, Burns, Bril, Lukkien 2007; times from the exchange start; node \
+         {} instructions at {:.0} MHz = {}):",
+        spec.node_instructions,
+        spec.node_clock_hz / 1e6,
+        format_us(analysis.exchange.node_execution_ns)
+    )?;
+    writeln!(
+        out,
+        "{:<15} {:<5} {:>7} {:>8} {:>7} {:>7} {:>10} {:>8}  ok",
+        "frame", "id", "C [us]", "T [ms]", "J [us]", "B [us]", "R [us]", "D [ms]"
+    )?;
+    for frame in &analysis.frames {
+        writeln!(out, "{}", table_row(frame))?;
+    }
+    let per_frame: Vec<String> = analysis
+        .per_frame_bounds_ns()
+        .iter()
+        .enumerate()
+        .map(|(n, r)| format!("node {n} {}", r.map_or("unbounded".into(), format_us)))
+        .collect();
+    writeln!(
+        out,
+        "per-frame bound (R of the Force; sound, double-counts): {}",
+        per_frame.join(", ")
+    )?;
+    writeln!(out, "{}", analysis.exchange.summary())?;
+    Ok(())
+}
+
+/// An error if the frame set does not fit or the exchange bound exceeds 0.8 T.
+fn verdict(
+    spec: &TimingSpec,
+    budget: &Budget,
+    analysis: &TimingAnalysis,
+    highest: Option<u32>,
+) -> Result<(), StudyError> {
+    if !budget.fits() {
+        return Err(StudyError::Refused(format!(
+            "{} nodes at {} Hz need {:.1} % of a {} bit/s bus",
+            spec.nodes,
+            spec.rate_hz,
+            budget.utilisation * 100.0,
+            spec.bitrate_bit_s
+        )));
+    }
+    if analysis.exchange.verdict != ExchangeVerdict::OnTime {
+        return Err(StudyError::Refused(format!(
+            "{} nodes at {} Hz: worst-case Motion-to-Force latency {} exceeds 0.8 T = {}; \
+             highest safe rate {}",
+            spec.nodes,
+            spec.rate_hz,
+            format_us(analysis.exchange.worst_ns),
+            format_us(analysis.exchange.late_after_ns),
+            highest.map_or("none".to_string(), |r| format!("{r} Hz"))
+        )));
+    }
+    Ok(())
+}
