@@ -7,10 +7,10 @@ use std::time::Duration;
 
 use criterion::{criterion_main, Criterion};
 use damper_firmware::node::NodeConfig;
-use damper_host::bus::loopback::LoopbackBus;
-use damper_host::bus::{BusLink, Pacing};
-use damper_host::link::{DamperLink, StrutMotion};
-use damper_host::params::{Config, DamperKind};
+use damper_host::config::{Config, DamperKind};
+use damper_host::coupling::bus::loopback::LoopbackBus;
+use damper_host::coupling::bus::{BusLink, Pacing};
+use damper_host::coupling::{DamperLink, StrutMotion};
 use damper_protocol::NodeId;
 
 fn loopback_exchange(c: &mut Criterion) {
@@ -21,7 +21,7 @@ fn loopback_exchange(c: &mut Criterion) {
         timeout: Duration::from_millis(100),
         max_held_steps: 0,
     };
-    let mut link = BusLink::new(bus, nodes, struts, [19960.0, 17550.0], pacing).expect("link");
+    let mut link = BusLink::new(bus, nodes, struts, pacing).expect("link");
     let mut step = 0u64;
     c.bench_function("loopback exchange, 2 nodes", |b| {
         b.iter(|| {

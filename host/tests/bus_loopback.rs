@@ -4,13 +4,13 @@
 use std::time::Duration;
 
 use damper_firmware::node::NodeConfig;
-use damper_host::bus::loopback::LoopbackBus;
-use damper_host::bus::nodes::ParamClient;
-use damper_host::bus::{BusLink, Pacing};
-use damper_host::metrics::Metrics;
-use damper_host::params::{Config, DamperKind};
-use damper_host::road::Scenario;
-use damper_host::simulate::{run_half_car, simulate_half_car, HalfCarRun};
+use damper_host::config::{Config, DamperKind};
+use damper_host::coupling::bus::loopback::LoopbackBus;
+use damper_host::coupling::bus::param_client::ParamClient;
+use damper_host::coupling::bus::{BusLink, Pacing};
+use damper_host::model::road::Scenario;
+use damper_host::output::metrics::Metrics;
+use damper_host::studies::simulate::{run_half_car, simulate_half_car, HalfCarRun};
 use damper_protocol::frame::force::Force;
 use damper_protocol::frame::motion::Motion;
 use damper_protocol::{FrameId, NodeId};
@@ -31,12 +31,11 @@ fn loopback_run(
         client.resync(&mut bus, *node).unwrap();
     }
     bus.record_traffic();
-    let springs = [19960.0, 17550.0];
     let pacing = Pacing::Lockstep {
         timeout: Duration::from_millis(100),
         max_held_steps: 0,
     };
-    let link = BusLink::new(bus, NODES, struts, springs, pacing).unwrap();
+    let link = BusLink::new(bus, NODES, struts, pacing).unwrap();
     let (run, link) = run_half_car(config, scenario, link, duration_s).unwrap();
     let exchanges = link.stats().exchanges;
     (run, link.into_transport(), exchanges)

@@ -9,15 +9,17 @@ use std::time::Duration;
 
 use damper_firmware::node::NodeConfig;
 use damper_firmware::{DamperCore, MotionSample};
-use damper_host::bus::candump;
-use damper_host::bus::nodes::ParamClient;
-use damper_host::bus::socket::SocketTransport;
-use damper_host::bus::{BusFrame, Transport};
+use damper_host::coupling::bus::candump;
+use damper_host::coupling::bus::param_client::ParamClient;
+use damper_host::coupling::bus::socket::SocketTransport;
+use damper_host::coupling::bus::{BusFrame, Transport};
 use damper_protocol::frame::force::Force;
 use damper_protocol::frame::motion::Motion;
 use damper_protocol::{AliveCounter, FrameId, NodeId};
 use system_tests::{host, interface_exists, metrics, NodeProcess};
 
+#[path = "vcan/exchange_period.rs"]
+mod exchange_period;
 #[path = "vcan/real_time.rs"]
 mod real_time;
 #[path = "vcan/realtime_options.rs"]
@@ -260,7 +262,7 @@ fn cansend_motion_gets_the_right_force_back_through_candump() {
     )
     .unwrap();
     let config = NodeConfig::paper(NodeId::FRONT);
-    let mut core = DamperCore::new(&config.strut, config.step_s).unwrap();
+    let mut core = DamperCore::new(&config.strut, config.step_s()).unwrap();
     let (output, _) = core.step(Some(MotionSample {
         relative_velocity_m_s: motion.relative_velocity_m_s,
         relative_displacement_m: Some(motion.relative_displacement_m),

@@ -1,0 +1,82 @@
+//! `damper-host dyno`: a damper dynamometer, in-process or against a node on a bus.
+
+use std::path::PathBuf;
+
+use damper_host::cancel::CancelToken;
+use damper_host::config::DamperKind;
+use damper_host::coupling::bus::BusChoice;
+use damper_host::studies::dyno::rig::{check_drive, dyno, DynoSpec};
+use damper_protocol::NodeId;
+
+use super::{
+    finish_output, parse_dampers, parse_positive, parse_tuning_factor, tf_flag, CommandError,
+    ModelArgs, OutputArgs,
+};
+
+/// Arguments of `dyno`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// `in-process` (the firmware core called directly), `loopback` (the node runtime through
+    /// the codec, test double) or a SocketCAN interface with the node on it.
+    // `::std::option::Option`: `in-process` is a value of its own (clap's rule).
+    #[arg(long, default_value = "in-process", value_parser = parse_dyno_bus)]
+    bus: ::std::option::Option<BusChoice>,
+    /// Node id on the bus (0 = front, 1 = rear); also picks the axle spring for --tf.
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u8).range(0..=1))]
+    node: u8,
+    /// Displacement amplitude [m].
+    #[arg(long, default_value_t = 0.025, value_parser = parse_positive)]
+    amplitude: f64,
+    /// Frequencies [Hz], comma-separated.
+    #[arg(long, value_delimiter = ',', value_parser = parse_positive, default_value = "0.5,1,2,4,8")]
+    freq: Vec<f64>,
+    /// Recorded cycles per frequency (after one warm-up cycle).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    cycles: u32,
+    /// Damper(s): constant, sequential, or both.
+    // `::std::vec::Vec`: one value that is a list, not a repeatable option (clap's rule).
+    #[arg(long, default_value = "both", value_parser = parse_dampers)]
+    damper: ::std::vec::Vec<DamperKind>,
+    /// Tuning factor of the sequential damper.
+    #[arg(long, value_parser = parse_tuning_factor)]
+    tf: Option<f64>,
+    /// Output directory for dyno.csv, dyno.png and metrics.json.
+    #[arg(long, value_name = "DIR", default_value = "out/dyno")]
+    out: PathBuf,
+    #[command(flatten)]
+    output: OutputArgs,
+    #[command(flatten)]
+    model: ModelArgs,
+}
+
+/// Parses `--bus`: `in-process` (no bus), or a bus (see [`BusChoice::parse`]).
+fn parse_dyno_bus(text: &str) -> Result<Option<BusChoice>, std::convert::Infallible> {
+    match text {
+        "in-process" => Ok(None),
+        bus => BusChoice::parse(bus).map(Some),
+    }
+}
+
+/// Runs the dyno and writes its files.
+pub fn run(args: &Args, cancel: &CancelToken) -> Result<(), CommandError> {
+    let config = args.model.load_with_relief(tf_flag(args.tf))?;
+    let spec = DynoSpec {
+        bus: args.bus.clone(),
+        node: NodeId::new(args.node).ok_or("node id out of range")?,
+        amplitude_m: args.amplitude,
+        frequencies_hz: args.freq.clone(),
+        cycles: args.cycles,
+        dampers: args.damper.clone(),
+    };
+    check_drive(&spec, &config)?;
+    let mut output = args.output.prepare(&args.out, "dyno")?;
+    let result = dyno(
+        &spec,
+        &config,
+        cancel,
+        &mut output,
+        &mut std::io::stdout().lock(),
+    );
+    let stopped_early = cancel.interruption().map(|i| i.to_string());
+    finish_output(output, result.map_err(Into::into), stopped_early)
+}

@@ -1,0 +1,42 @@
+//! `damper-host timing`: the bus-time budget of the frame set (docs/design.md §6), the
+//! worst-case response time of every frame and the Motion-to-Force bound of one exchange.
+
+use damper_host::coupling::bus::response_time::{
+    DEFAULT_NODE_CLOCK_HZ, NODE_INSTRUCTIONS_PER_EXCHANGE,
+};
+use damper_host::studies::timing::{timing, TimingSpec};
+
+use super::{parse_positive, CommandError};
+
+/// Arguments of `timing`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Bus bitrate [bit/s].
+    #[arg(long, default_value_t = 1_000_000, value_parser = clap::value_parser!(u32).range(10_000..=1_000_000))]
+    bitrate: u32,
+    /// Exchange rate [Hz].
+    #[arg(long, default_value_t = 1000.0, value_parser = parse_positive)]
+    rate: f64,
+    /// Number of nodes (struts) on the bus.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=64))]
+    nodes: u32,
+    /// Node core clock [Hz] (default: the STM32F405's 168 MHz).
+    #[arg(long, default_value_t = DEFAULT_NODE_CLOCK_HZ, value_parser = parse_positive)]
+    node_clock_hz: f64,
+    /// Node instructions per exchange (default: 834, measured under QEMU by firmware/qemu).
+    #[arg(long, default_value_t = NODE_INSTRUCTIONS_PER_EXCHANGE, value_parser = clap::value_parser!(u32).range(1..))]
+    node_instructions: u32,
+}
+
+/// Prints the analysis; exits non-zero if the frame set does not fit or the exchange bound
+/// exceeds 0.8 T.
+pub fn run(args: &Args) -> Result<(), CommandError> {
+    let spec = TimingSpec {
+        bitrate_bit_s: args.bitrate,
+        rate_hz: args.rate,
+        nodes: args.nodes,
+        node_clock_hz: args.node_clock_hz,
+        node_instructions: args.node_instructions,
+    };
+    Ok(timing(&spec, &mut std::io::stdout().lock())?)
+}
