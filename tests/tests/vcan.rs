@@ -580,13 +580,14 @@ fn soak_through_the_fault_proxy_reconciles_host_log_proxy_and_nodes() {
     // warm-up is a tenth of the run, and at least the time the trace takes to fill the rows it
     // keeps in memory once (with a half for margin): until then it touches new pages.
     let run_wall = stats["wall_time_s"].as_f64().unwrap();
-    let warm_fraction =
-        (1.5 * damper_host::record::MAX_TRACE_ROWS as f64 / soak_exchanges() as f64).max(0.1);
+    let warm_fraction = (1.5 * damper_host::output::trace::MAX_TRACE_ROWS as f64
+        / soak_exchanges() as f64)
+        .max(0.1);
     assert!(
         warm_fraction <= 0.5,
         "a soak of {} exchanges is too short for the memory check (at least {})",
         soak_exchanges(),
-        3 * damper_host::record::MAX_TRACE_ROWS
+        3 * damper_host::output::trace::MAX_TRACE_ROWS
     );
     let warm_at = host_wall_s - run_wall + warm_fraction * run_wall;
     let steady: Vec<u64> = rss
