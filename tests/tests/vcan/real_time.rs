@@ -108,19 +108,7 @@ fn closed_loop_on(
     let rear = NodeProcess::start_with(1, buses.1, &node_args);
     let (rate_arg, duration) = (rate_hz.to_string(), seconds.to_string());
     let out = dir.join("out");
-    let mut args = vec![
-        "run",
-        "--bus",
-        buses.0,
-        "--scenario",
-        "half-round",
-        "--damper",
-        "sequential",
-        "--duration",
-        &duration,
-        "--out",
-        out.to_str().unwrap(),
-    ];
+    let mut args = run_args(buses.0, &duration, &out);
     if real_time {
         // Hold late forces for the whole run: the run completes and its counts say how it went.
         args.extend(["--rate", &rate_arg, "--max-held-steps", "1000000"]);
@@ -154,6 +142,24 @@ fn closed_loop_on(
     }
 }
 
+/// The arguments of `damper-host run` common to every run here: the half-round with the
+/// sequential damper on `bus` for `duration` seconds, outputs in `out`.
+fn run_args<'a>(bus: &'a str, duration: &'a str, out: &'a Path) -> Vec<&'a str> {
+    vec![
+        "run",
+        "--bus",
+        bus,
+        "--scenario",
+        "half-round",
+        "--damper",
+        "sequential",
+        "--duration",
+        duration,
+        "--out",
+        out.to_str().unwrap(),
+    ]
+}
+
 /// A directory `dir` with a config file setting the exchange period, and that file's path.
 fn period_config(dir: &Path, period_us: u32) -> PathBuf {
     std::fs::create_dir_all(dir).unwrap();
@@ -177,22 +183,9 @@ fn lockstep_reference(work: &Path, rate_hz: u32, seconds: f64) -> LoopRun {
     let config = period_config(&dir, period_us);
     let out = dir.join("out");
     let duration = seconds.to_string();
-    host(&[
-        "run",
-        "--bus",
-        "loopback",
-        "--lockstep",
-        "--config",
-        config.to_str().unwrap(),
-        "--scenario",
-        "half-round",
-        "--damper",
-        "sequential",
-        "--duration",
-        &duration,
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let mut args = run_args("loopback", &duration, &out);
+    args.extend(["--lockstep", "--config", config.to_str().unwrap()]);
+    host(&args);
     let run = metrics(&out)["runs"][0].clone();
     LoopRun {
         dir: out,
