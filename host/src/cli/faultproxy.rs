@@ -1,19 +1,11 @@
-//! `damper-host faultproxy`: forwards frames between the host's interface and the nodes'
-//! interface, injecting faults into the cyclic traffic (Motion, Force, heartbeat) by rates
-//! and a seed; parameter frames pass unchanged, so that runs can be configured through it.
-//! Ends on SIGINT/SIGTERM (or after --duration) and prints what it injected as JSON.
+//! `damper-host faultproxy`: forward frames between two CAN interfaces, injecting faults into
+//! the cyclic traffic (reproducibly, by seed); prints what it injected when it stops.
 
 use std::io::Write;
-use std::sync::atomic::Ordering;
-use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use damper_host::cancel::CancelToken;
-use damper_host::coupling::bus::fault::{FaultRates, Mangler};
-use damper_host::coupling::bus::socket::{open_interface, to_bus_frame, to_can_frame};
-use damper_host::coupling::bus::BusFrame;
-use serde::Serialize;
-use socketcan::{CanFrame, CanSocket, Socket};
+use damper_host::coupling::bus::fault::FaultRates;
+use damper_host::coupling::bus::proxy::{open_proxy, run_proxy, ProxySpec};
 
 use super::{parse_number, parse_positive, CommandError};
 
@@ -87,18 +79,6 @@ fn parse_probability(text: &str) -> Result<f64, String> {
     }
 }
 
-/// Whether a frame is cyclic traffic that faults apply to.
-fn is_cyclic(frame: &BusFrame) -> bool {
-    matches!(frame.raw_id(), 0x100..=0x1ff | 0x700..=0x7ff)
-}
-
-#[derive(Serialize)]
-struct Summary {
-    injected: damper_host::coupling::bus::fault::InjectedFaults,
-    in_flight: u64,
-    passed_unchanged: u64,
-}
-
 /// Runs the proxy until stopped.
 pub fn run(args: &Args) -> Result<(), CommandError> {
     let rates = FaultRates {
@@ -113,86 +93,20 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
         burst: args.burst,
         burst_length: args.burst_length,
     };
-    let host = Arc::new(open_interface(&args.host_side)?);
-    let nodes = Arc::new(open_interface(&args.node_side)?);
-    for socket in [&host, &nodes] {
-        socket.set_read_timeout(Duration::from_millis(1))?;
-    }
-    let mangler = Arc::new(Mutex::new(Mangler::new(rates, args.seed)));
-    let passed = Arc::new(std::sync::atomic::AtomicU64::new(0));
-    let deadline = args
-        .duration
-        .map(|d| Instant::now() + Duration::from_secs_f64(d));
+    let spec = ProxySpec {
+        host_side: args.host_side.clone(),
+        node_side: args.node_side.clone(),
+        seed: args.seed,
+        rates,
+        duration: args.duration.map(Duration::from_secs_f64),
+    };
+    let sockets = open_proxy(&spec)?;
     eprintln!(
         "faultproxy: {} <-> {}, seed {}",
-        args.host_side, args.node_side, args.seed
+        spec.host_side, spec.node_side, spec.seed
     );
-    let forward = |from: Arc<CanSocket>, to: Arc<CanSocket>, toward_nodes: bool| {
-        let mangler = Arc::clone(&mangler);
-        let passed = Arc::clone(&passed);
-        std::thread::spawn(move || -> Result<(), String> {
-            let send = |frame: &BusFrame| -> Result<(), String> {
-                let data = to_can_frame(frame).map_err(|e| e.to_string())?;
-                to.write_frame_insist(&data)
-                    .map_err(|e| format!("forward: {e}"))
-            };
-            let cancel = CancelToken::process();
-            while !cancel.is_cancelled() && deadline.is_none_or(|d| Instant::now() < d) {
-                let out = match from.read_frame() {
-                    Ok(CanFrame::Data(data)) => match to_bus_frame(&data) {
-                        Some(frame) if is_cyclic(&frame) => mangler
-                            .lock()
-                            .map_err(|_| "poisoned")?
-                            .mangle(frame, toward_nodes),
-                        Some(frame) => {
-                            passed.fetch_add(1, Ordering::SeqCst);
-                            vec![frame]
-                        }
-                        None => Vec::new(),
-                    },
-                    Ok(_) => Vec::new(),
-                    Err(e)
-                        if matches!(
-                            e.kind(),
-                            std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                        ) =>
-                    {
-                        mangler
-                            .lock()
-                            .map_err(|_| "poisoned")?
-                            .release(toward_nodes)
-                    }
-                    Err(e) => return Err(format!("read: {e}")),
-                };
-                for frame in &out {
-                    send(frame)?;
-                }
-            }
-            Ok(())
-        })
-    };
-    let a = forward(Arc::clone(&host), Arc::clone(&nodes), true);
-    let b = forward(Arc::clone(&nodes), Arc::clone(&host), false);
-    let results = [a.join(), b.join()];
-    let summary = {
-        let m = mangler.lock().map_err(|_| "faultproxy: poisoned")?;
-        Summary {
-            injected: *m.injected(),
-            in_flight: m.in_flight(),
-            passed_unchanged: passed.load(Ordering::SeqCst),
-        }
-    };
-    writeln!(
-        std::io::stdout().lock(),
-        "{}",
-        serde_json::to_string(&summary)?
-    )?;
-    for result in results {
-        match result {
-            Ok(Ok(())) => {}
-            Ok(Err(e)) => return Err(format!("faultproxy: {e}").into()),
-            Err(_) => return Err("faultproxy: a forwarding thread panicked".into()),
-        }
-    }
-    Ok(())
+    let (summary, outcome) = run_proxy(&spec, sockets)?;
+    let json = serde_json::to_string(&summary)?;
+    writeln!(std::io::stdout().lock(), "{json}")?;
+    Ok(outcome?)
 }

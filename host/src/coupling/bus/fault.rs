@@ -162,38 +162,57 @@ impl Mangler {
         frames.into_iter().map(|(f, _)| f).collect()
     }
 
+    /// The state of the direction toward the nodes (`outgoing`) or toward the host: the one
+    /// place the direction flag is read.
+    fn direction(&mut self, outgoing: bool) -> &mut Direction {
+        if outgoing {
+            &mut self.outgoing
+        } else {
+            &mut self.incoming
+        }
+    }
+
+    /// The faults in the order they are drawn: burst loss, drop, corruption, delay, then
+    /// reordering, duplication and foreign frames on what is delivered.
     fn mangle_tagged(&mut self, frame: BusFrame, outgoing: bool) -> Vec<Tagged> {
         self.counts.frames_in += 1;
-        let mut out = Vec::with_capacity(2);
-        {
-            let direction = if outgoing {
-                &mut self.outgoing
-            } else {
-                &mut self.incoming
-            };
-            if direction.burst_left > 0 {
-                direction.burst_left -= 1;
-                self.counts.dropped += 1;
-                return out;
-            }
+        if self.lost_in_burst(outgoing) {
+            self.counts.dropped += 1;
+            return Vec::new();
+        }
+        if self.chance(self.rates.drop) {
+            self.counts.dropped += 1;
+            return Vec::new();
+        }
+        let tagged = self.corrupt(frame);
+        if self.chance(self.rates.delay) {
+            self.counts.delayed += 1;
+            self.direction(outgoing).delayed.push_back(tagged);
+            return Vec::new();
+        }
+        self.pass(tagged, outgoing)
+    }
+
+    /// Whether the frame is lost in a burst: one under way, or one starting with it.
+    fn lost_in_burst(&mut self, outgoing: bool) -> bool {
+        let direction = self.direction(outgoing);
+        if direction.burst_left > 0 {
+            direction.burst_left -= 1;
+            return true;
         }
         let rates = self.rates;
         if self.chance(rates.burst) && rates.burst_length > 0 {
             self.counts.bursts += 1;
-            self.counts.dropped += 1;
-            let direction = if outgoing {
-                &mut self.outgoing
-            } else {
-                &mut self.incoming
-            };
-            direction.burst_left = rates.burst_length - 1;
-            return out;
+            self.direction(outgoing).burst_left = rates.burst_length - 1;
+            return true;
         }
-        if self.chance(rates.drop) {
-            self.counts.dropped += 1;
-            return out;
-        }
-        let mut frame = frame;
+        false
+    }
+
+    /// The frame with a flipped bit, a cut payload and a wrong identifier, each by its own
+    /// chance; tagged corrupted if its bytes changed.
+    fn corrupt(&mut self, mut frame: BusFrame) -> Tagged {
+        let rates = self.rates;
         let mut corrupted = false;
         if self.chance(rates.bit_flip) && !frame.bytes().is_empty() {
             let mut bytes = frame.bytes().to_vec();
@@ -219,32 +238,24 @@ impl Mangler {
             frame = BusFrame::new_standard(id, frame.bytes()).unwrap_or(frame);
             self.counts.wrong_id += 1;
         }
-        if self.chance(rates.delay) {
-            self.counts.delayed += 1;
-            let direction = if outgoing {
-                &mut self.outgoing
-            } else {
-                &mut self.incoming
-            };
-            direction.delayed.push_back((frame, corrupted));
-            return out;
-        }
+        (frame, corrupted)
+    }
+
+    /// What passes now: the frame (or the one held back before it, if it is held back for a
+    /// swap), a duplicate of the last, and a foreign frame, each by its own chance.
+    fn pass(&mut self, tagged: Tagged, outgoing: bool) -> Vec<Tagged> {
+        let rates = self.rates;
         let duplicate = self.chance(rates.duplicate);
         let reorder = self.chance(rates.reorder);
         let foreign = self.chance(rates.foreign);
-        let direction = if outgoing {
-            &mut self.outgoing
-        } else {
-            &mut self.incoming
-        };
+        let mut out = Vec::with_capacity(2);
+        let direction = self.direction(outgoing);
         if reorder && direction.held.is_none() {
-            direction.held = Some((frame, corrupted));
+            direction.held = Some(tagged);
             self.counts.reordered += 1;
         } else {
-            out.push((frame, corrupted));
-            if let Some(held) = direction.held.take() {
-                out.push(held);
-            }
+            out.push(tagged);
+            out.extend(direction.held.take());
         }
         if duplicate {
             if let Some(last) = out.last().copied() {
@@ -267,11 +278,7 @@ impl Mangler {
 
     /// Delivers what was delayed or held back in a direction.
     pub fn release(&mut self, outgoing: bool) -> Vec<BusFrame> {
-        let direction = if outgoing {
-            &mut self.outgoing
-        } else {
-            &mut self.incoming
-        };
+        let direction = self.direction(outgoing);
         let mut frames: Vec<Tagged> = direction.delayed.drain(..).collect();
         frames.extend(direction.held.take());
         self.deliver(frames, outgoing)
