@@ -52,6 +52,55 @@ pub enum LinkError {
     /// The transport failed (bus error, node silent, bad frame) with a reason.
     #[error("damper link: {0}")]
     Transport(String),
+    /// A SocketCAN interface could not be opened.
+    #[error(
+        "damper link: cannot open CAN interface {interface}: {source} (does it exist and is it \
+         up? e.g. ip link add dev vcan0 type vcan && ip link set up vcan0)"
+    )]
+    Open {
+        /// The interface.
+        interface: String,
+        /// What the kernel said.
+        source: std::io::Error,
+    },
+    /// An open interface could not be set up (its read timeout).
+    #[error("damper link: {interface}: {source}")]
+    Setup {
+        /// The interface.
+        interface: String,
+        /// What the kernel said.
+        source: std::io::Error,
+    },
+    /// A frame could not be sent.
+    #[error("damper link: {interface}: send: {source}")]
+    Send {
+        /// The interface.
+        interface: String,
+        /// What the kernel said.
+        source: std::io::Error,
+    },
+    /// A receiver or logger thread could not be started.
+    #[error("damper link: cannot start a thread: {0}")]
+    Thread(#[source] std::io::Error),
+    /// The candump log could not be created.
+    #[error("damper link: cannot write {}: {source}", path.display())]
+    Log {
+        /// The log file.
+        path: std::path::PathBuf,
+        /// What failed.
+        source: std::io::Error,
+    },
+    /// The receiver thread stopped; the reason it reported, if any.
+    #[error("damper link: {interface}: receiver stopped: {reason}")]
+    ReceiverStopped {
+        /// The interface.
+        interface: String,
+        /// What the thread reported (may be empty).
+        reason: String,
+    },
+    /// A frame does not fit a classic CAN data frame.
+    #[error("damper link: {0}")]
+    NotACanFrame(&'static str),
 }
 
 /// Something that answers exchanges for `S` struts.

@@ -34,7 +34,7 @@ pub const RECEIVER_THREAD: &str = "can-receiver";
 pub const LOGGER_THREAD: &str = "candump-logger";
 
 fn spawned(thread: std::io::Result<JoinHandle<()>>) -> Result<JoinHandle<()>, LinkError> {
-    thread.map_err(|e| LinkError::Transport(format!("cannot start a thread: {e}")))
+    thread.map_err(LinkError::Thread)
 }
 
 /// A SocketCAN interface with its receiver and logger threads.
@@ -49,11 +49,9 @@ pub struct SocketTransport {
 }
 
 fn open(interface: &str) -> Result<CanSocket, LinkError> {
-    CanSocket::open(interface).map_err(|e| {
-        LinkError::Transport(format!(
-            "cannot open CAN interface {interface}: {e} (does it exist and is it up? \
-             e.g. ip link add dev vcan0 type vcan && ip link set up vcan0)"
-        ))
+    CanSocket::open(interface).map_err(|source| LinkError::Open {
+        interface: interface.to_string(),
+        source,
     })
 }
 
@@ -63,7 +61,10 @@ impl SocketTransport {
         let tx = open(interface)?;
         let rx = open(interface)?;
         rx.set_read_timeout(RECEIVE_POLL)
-            .map_err(|e| LinkError::Transport(format!("{interface}: {e}")))?;
+            .map_err(|source| LinkError::Setup {
+                interface: interface.to_string(),
+                source,
+            })?;
         // Bounded: an array channel, so that receiving in the exchange loop neither allocates
         // nor frees. Full only if the loop stops reading for seconds; the receiver thread
         // then waits and the kernel's socket buffer holds what comes next.
@@ -73,8 +74,9 @@ impl SocketTransport {
         let mut threads = Vec::new();
         let log_tx = match log {
             Some(path) => {
-                let file = File::create(path).map_err(|e| {
-                    LinkError::Transport(format!("cannot write {}: {e}", path.display()))
+                let file = File::create(path).map_err(|source| LinkError::Log {
+                    path: path.to_path_buf(),
+                    source,
                 })?;
                 let (log_tx, log_rx) = crossbeam_channel::unbounded();
                 let name = interface.to_string();
@@ -204,9 +206,9 @@ pub fn to_bus_frame(frame: &CanDataFrame) -> Option<BusFrame> {
 /// A SocketCAN data frame of the host's frame.
 pub fn to_can_frame(frame: &BusFrame) -> Result<CanDataFrame, LinkError> {
     let id = embedded_can::StandardId::new(frame.raw_id())
-        .ok_or_else(|| LinkError::Transport("id out of range".into()))?;
+        .ok_or(LinkError::NotACanFrame("id out of range"))?;
     CanDataFrame::new(id, frame.bytes())
-        .ok_or_else(|| LinkError::Transport("frame too long".into()))
+        .ok_or(LinkError::NotACanFrame("frame too long"))
 }
 
 /// Opens a SocketCAN interface with a clear error if it is missing.
@@ -219,7 +221,10 @@ impl Transport for SocketTransport {
         let data = to_can_frame(frame)?;
         self.tx
             .write_frame_insist(&data)
-            .map_err(|e| LinkError::Transport(format!("{}: send: {e}", self.interface)))
+            .map_err(|source| LinkError::Send {
+                interface: self.interface.clone(),
+                source,
+            })
     }
 
     fn receive_until(&mut self, deadline: Instant) -> Result<Option<Received>, LinkError> {
@@ -227,11 +232,10 @@ impl Transport for SocketTransport {
         match self.frames.recv_timeout(wait) {
             Ok(received) => Ok(Some(received)),
             Err(RecvTimeoutError::Timeout) => Ok(None),
-            Err(RecvTimeoutError::Disconnected) => Err(LinkError::Transport(format!(
-                "{}: receiver stopped: {}",
-                self.interface,
-                self.errors.try_recv().unwrap_or_default()
-            ))),
+            Err(RecvTimeoutError::Disconnected) => Err(LinkError::ReceiverStopped {
+                interface: self.interface.clone(),
+                reason: self.errors.try_recv().unwrap_or_default(),
+            }),
         }
     }
 }
