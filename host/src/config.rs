@@ -43,7 +43,7 @@ impl Default for ReliefParams {
     }
 }
 
-/// Road dimensions and speed (DESIGN 3.4).
+/// Road dimensions and speed (docs/design.md §3.4).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RoadParams {

@@ -388,7 +388,7 @@ fn the_slope_makes_the_sampled_coupling_more_accurate_than_a_held_force() {
 
 #[test]
 fn half_car_plant_is_the_corrected_equations() {
-    // One spring deflection at a time, the accelerations follow DESIGN 3.3 by hand.
+    // One spring deflection at a time, the accelerations follow docs/design.md §3.3 by hand.
     let p = Config::default().half_car;
     let plant = HalfCar::new(
         p,

@@ -22,7 +22,7 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
     let one_dof = config.strut_config(DamperKind::Sequential, config.one_dof.spring_n_per_m);
     let alpha = g.effective_area_m2();
     writeln!(out)?;
-    writeln!(out, "# derived (DESIGN 3.1)")?;
+    writeln!(out, "# derived (docs/design.md §3.1)")?;
     writeln!(out, "# K_o = {:.5e} Pa s^2/m^2", g.orifice_coefficient())?;
     writeln!(out, "# lambda = {:.6}", g.pressure_ratio())?;
     writeln!(out, "# alpha = {alpha:.5e} m^2")?;

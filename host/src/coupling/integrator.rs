@@ -1,4 +1,4 @@
-//! Fixed-step RK4 in f64 with sub-steps inside each exchange period (DESIGN 4).
+//! Fixed-step RK4 in f64 with sub-steps inside each exchange period (docs/design.md §4).
 //!
 //! Exchange step k at t_k = k T: the plant's strut motions go out through the
 //! [`DamperLink`], the forces come back, and the plant is integrated to t_k + T in

@@ -4,8 +4,8 @@
 //! the strut force F_k and its slope dF/d(dZ). Within the period the plant applies the
 //! linearised force `F_k + slope_k (dZ(t) - dZ_k)` ([`StrutForce::at`]): the quadratic
 //! orifice is stiff, and a force held constant over a 1 ms period goes unstable on a 36 kg
-//! wheel at a few m/s (DESIGN 4). The same plant code runs against the in-process cores
-//! ([`DirectLink`]) and, through the codec, against nodes on a bus.
+//! wheel at a few m/s (docs/design.md §4). The same plant code runs against the in-process
+//! cores ([`DirectLink`]) and, through the codec, against nodes on a bus.
 
 pub mod bus;
 pub mod direct;

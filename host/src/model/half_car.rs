@@ -1,4 +1,4 @@
-//! The 4-DOF half-car of DESIGN 3.3 (paper eqs. 15-18, corrected).
+//! The 4-DOF half-car of docs/design.md §3.3 (paper eqs. 15-18, corrected).
 
 use nalgebra::SVector;
 use serde::{Deserialize, Serialize};

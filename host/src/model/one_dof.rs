@@ -1,4 +1,4 @@
-//! The base-excited 1-DOF system of DESIGN 3.2 (paper Table 1).
+//! The base-excited 1-DOF system of docs/design.md §3.2 (paper Table 1).
 
 use nalgebra::SVector;
 use serde::{Deserialize, Serialize};

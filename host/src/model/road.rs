@@ -1,4 +1,4 @@
-//! Road inputs (DESIGN 3.4): the paper's three obstacles and harmonic excitation.
+//! Road inputs (docs/design.md §3.4): the paper's three obstacles and harmonic excitation.
 
 use serde::{Deserialize, Serialize};
 

@@ -1,4 +1,5 @@
-//! The metrics of DESIGN 3.5: peaks at every RK4 sub-step, RMS acceleration, settling times.
+//! The metrics of docs/design.md §3.5: peaks at every RK4 sub-step, RMS acceleration,
+//! settling times.
 
 use serde::Serialize;
 

@@ -1,5 +1,5 @@
-//! Bus-time budget of the frame set (DESIGN 6): whether the exchanges fit the bitrate at the
-//! exchange rate, checked before a run starts.
+//! Bus-time budget of the frame set (docs/design.md §6): whether the exchanges fit the
+//! bitrate at the exchange rate, checked before a run starts.
 
 /// Worst-case length of a classic CAN data frame with an 11-bit id and `data_bytes` bytes,
 /// stuff bits included (Tindell/Davis): 34 + 8s + 13 + floor((34 + 8s - 1) / 4) bits.
