@@ -83,7 +83,7 @@ impl CancelToken {
     }
 
     /// The token of this process, the one the handlers of [`cancel_on_signals`] trip. Library
-    /// entry points whose callers pass no token (e.g. [`crate::studies::closed_loop::run_on_bus`])
+    /// entry points whose callers pass no token (e.g. `studies::closed_loop::run_on_bus`)
     /// check this one; the CLI hands it to every command.
     pub fn process() -> Self {
         static PROCESS: OnceLock<CancelToken> = OnceLock::new();

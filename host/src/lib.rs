@@ -1,13 +1,42 @@
-//! The plant side of the sequential-damper HIL emulator.
+//! The plant side of the sequential-damper HIL emulator: the vehicle models, how they reach
+//! their dampers (in-process or over a CAN bus), the studies the CLI runs, and what they write.
 //!
-//! - [`model`]: the 1-DOF and 4-DOF half-car plants, the paper's road inputs, ISO 8608 roads.
-//! - [`coupling`]: how the plant reaches its dampers (the `DamperLink` exchange, the
-//!   in-process link), the fixed-step integrator, and [`coupling::bus`]: transports, the
-//!   codec link, faults, the parameter client, candump logs, bus-time budget and response time.
-//! - [`config`]: parameters from TOML, the paper's tables as defaults.
-//! - [`output`]: time series, metrics, plots, the output directory and its manifest.
-//! - [`studies`]: the runs behind the CLI's commands.
-//! - [`cancel`]: the process-wide stop flag (SIGINT, SIGTERM, SIGHUP).
+//! # The rooms
+//!
+//! - [`model`]: the plants (the 1-DOF system and the 4-DOF half-car, as first-order systems
+//!   x' = f(t, x, F_D)), the paper's road inputs and ISO 8608 random roads. Physics only.
+//! - [`coupling`]: how a plant reaches its dampers. The [`DamperLink`](coupling::DamperLink)
+//!   exchange (motion out, force and slope back, once per period), the in-process links
+//!   ([`coupling::direct`]), the fixed-step RK4 [`Simulator`](coupling::integrator::Simulator)
+//!   with sub-steps inside each exchange, and [`coupling::bus`]: frames, transports (SocketCAN
+//!   and the loopback test double, chosen once as a [`BusChoice`](coupling::bus::BusChoice)),
+//!   the codec link [`BusLink`](coupling::bus::BusLink), fault injection and the fault proxy,
+//!   the parameter client, candump logs, the bus-time budget and the response-time analysis.
+//! - [`config`]: every parameter, from TOML with the paper's tables as defaults, and the rule
+//!   by which a `--tf` or `--p12-0` flag is laid over it ([`Config::with_relief`](config::Config::with_relief)).
+//! - [`output`]: the time series ([`Trace`](output::trace::Trace)), metrics and ride comfort,
+//!   printed tables, plots, the output directory with its manifest, the HTML report.
+//! - [`studies`]: the runs behind the commands (simulate, the closed loop on a bus,
+//!   transmissibility, tune, dyno, bench, timing, live tuning); each takes a typed spec.
+//! - [`cancel`]: the process-wide stop flag that SIGINT, SIGTERM and SIGHUP trip.
+//!
+//! The binary's `cli` module holds one thin file per command: arguments to a spec, the spec to
+//! a study, the study's error to one line for the user.
+//!
+//! # How data flows
+//!
+//! A study builds a plant from the [`Config`](config::Config) and a road, and a
+//! [`Simulator`](coupling::integrator::Simulator) steps it: at every exchange the plant's
+//! strut motions go through a `DamperLink` (the firmware's damper core in-process, or Motion
+//! and Force frames to damper nodes on a bus) and the forces come back; observers (a
+//! [`Trace`](output::trace::Trace), a [`PeakTracker`](output::metrics::PeakTracker)) see
+//! every step. The study then writes the trace, metrics and plots through [`output`].
+//!
+//! # Dependency order
+//!
+//! `cancel` -> `model` -> `coupling` -> `config`, `output` -> `studies` -> `cli`: a room
+//! imports only rooms before it (`config` and `output` do not import each other), so `model`
+//! uses nothing of the crate and nothing below `studies` calls a study.
 
 pub mod cancel;
 pub mod config;

@@ -1,6 +1,7 @@
 //! The plant's side of the bus: frames, transports (SocketCAN, and an in-process loopback test
-//! double), the damper link that exchanges Motion and Force frames through the codec, the
-//! candump log, and the bus-time budget.
+//! double, chosen once in [`choice`]), the damper link that exchanges Motion and Force frames
+//! through the codec ([`bus_link`]), the parameter client, fault injection and the fault
+//! proxy, the candump log, the bus-time budget and the response-time analysis.
 
 pub mod budget;
 pub mod bus_link;

@@ -207,8 +207,7 @@ pub fn to_bus_frame(frame: &CanDataFrame) -> Option<BusFrame> {
 pub fn to_can_frame(frame: &BusFrame) -> Result<CanDataFrame, LinkError> {
     let id = embedded_can::StandardId::new(frame.raw_id())
         .ok_or(LinkError::NotACanFrame("id out of range"))?;
-    CanDataFrame::new(id, frame.bytes())
-        .ok_or(LinkError::NotACanFrame("frame too long"))
+    CanDataFrame::new(id, frame.bytes()).ok_or(LinkError::NotACanFrame("frame too long"))
 }
 
 /// Opens a SocketCAN interface with a clear error if it is missing.
