@@ -246,6 +246,52 @@ impl DamperKind {
     }
 }
 
+/// Builds the errors of one validation, naming its source (the file, or the command line).
+struct Checker<'a> {
+    source_name: &'a str,
+}
+
+impl Checker<'_> {
+    fn invalid(&self, key: String, reason: String) -> ConfigFileError {
+        ConfigFileError::Invalid {
+            source_name: self.source_name.to_string(),
+            key,
+            reason,
+        }
+    }
+
+    /// `section.key` must be finite and > 0.
+    fn positive(&self, section: &str, key: &str, value: f64) -> Result<(), ConfigFileError> {
+        if value == f64::INFINITY {
+            Err(self.invalid(
+                format!("{section}.{key}"),
+                "is too large (above 3.4e38, the node's f32 range, or not finite)".into(),
+            ))
+        } else if value.is_finite() && value > 0.0 {
+            Ok(())
+        } else {
+            Err(self.invalid(
+                format!("{section}.{key}"),
+                format!("must be finite and > 0, got {value}"),
+            ))
+        }
+    }
+
+    /// A value the node computes with in f32: positive and within f32.
+    fn fits_f32(&self, section: &str, key: &str, value: f64) -> Result<(), ConfigFileError> {
+        if value > F32_MAX {
+            Err(self.invalid(
+                format!("{section}.{key}"),
+                format!(
+                    "is too large for the node's f32 arithmetic (at most 3.4e38), got {value:e}"
+                ),
+            ))
+        } else {
+            self.positive(section, key, value)
+        }
+    }
+}
+
 impl Config {
     /// Reads and validates a TOML file.
     pub fn load(path: &Path) -> Result<Self, ConfigFileError> {
@@ -280,52 +326,35 @@ impl Config {
 
     /// Checks every value; `source_name` names the file in the error.
     pub fn validate(&self, source_name: &str) -> Result<(), ConfigFileError> {
-        let invalid = |key: String, reason: String| ConfigFileError::Invalid {
-            source_name: source_name.to_string(),
-            key,
-            reason,
-        };
-        let positive = |section: &str, key: &str, value: f64| {
-            if value == f64::INFINITY {
-                Err(invalid(
-                    format!("{section}.{key}"),
-                    "is too large (above 3.4e38, the node's f32 range, or not finite)".into(),
-                ))
-            } else if value.is_finite() && value > 0.0 {
-                Ok(())
-            } else {
-                Err(invalid(
-                    format!("{section}.{key}"),
-                    format!("must be finite and > 0, got {value}"),
-                ))
-            }
-        };
-        // Values the node computes with in f32.
-        let fits_f32 = |section: &str, key: &str, value: f64| {
-            if value > F32_MAX {
-                Err(invalid(
-                    format!("{section}.{key}"),
-                    format!("is too large for the node's f32 arithmetic (at most 3.4e38), got {value:e}"),
-                ))
-            } else {
-                positive(section, key, value)
-            }
-        };
+        let check = Checker { source_name };
+        self.validate_vehicle(&check)?;
+        self.validate_relief(&check)?;
+        self.validate_road(&check)?;
+        self.validate_numerics(&check)
+    }
+
+    /// The half-car, the 1-DOF system and the damper geometry.
+    fn validate_vehicle(&self, check: &Checker<'_>) -> Result<(), ConfigFileError> {
         for (key, value) in self.half_car.fields() {
-            positive("half_car", key, value)?;
+            check.positive("half_car", key, value)?;
         }
-        positive("one_dof", "mass_kg", self.one_dof.mass_kg)?;
-        positive("one_dof", "spring_n_per_m", self.one_dof.spring_n_per_m)?;
+        check.positive("one_dof", "mass_kg", self.one_dof.mass_kg)?;
+        check.positive("one_dof", "spring_n_per_m", self.one_dof.spring_n_per_m)?;
         if let Some((key, value)) = self.damper.first_invalid_field() {
-            positive("damper", key, f64::from(value))?;
+            check.positive("damper", key, f64::from(value))?;
         }
-        self.check_damper_consistency(&invalid)?;
+        self.check_damper_consistency(check)?;
+        Ok(())
+    }
+
+    /// The relief setting and valve, and the relief pressure it gives on every axle.
+    fn validate_relief(&self, check: &Checker<'_>) -> Result<(), ConfigFileError> {
         let r = &self.relief;
-        fits_f32("relief", "tuning_factor", r.tuning_factor)?;
-        fits_f32("relief", "design_damping_ratio", r.design_damping_ratio)?;
-        fits_f32("relief", "design_amplitude_m", r.design_amplitude_m)?;
+        check.fits_f32("relief", "tuning_factor", r.tuning_factor)?;
+        check.fits_f32("relief", "design_damping_ratio", r.design_damping_ratio)?;
+        check.fits_f32("relief", "design_amplitude_m", r.design_amplitude_m)?;
         if let Some(p) = r.relief_pressure_pa {
-            fits_f32("relief", "relief_pressure_pa", p)?;
+            check.fits_f32("relief", "relief_pressure_pa", p)?;
         }
         for spring in [
             self.half_car.front_spring_n_per_m,
@@ -334,7 +363,7 @@ impl Config {
         ] {
             let pressure = self.relief_pressure_pa(spring);
             if !(pressure.is_finite() && pressure > 0.0 && pressure <= F32_MAX) {
-                return Err(invalid(
+                return Err(check.invalid(
                     "relief.tuning_factor".into(),
                     format!(
                         "gives a relief pressure of {pressure:e} Pa for a {spring} N/m spring, \
@@ -344,46 +373,56 @@ impl Config {
             }
         }
         if !(r.valve_time_constant_s.is_finite() && r.valve_time_constant_s >= 0.0) {
-            return Err(invalid(
+            return Err(check.invalid(
                 "relief.valve_time_constant_s".into(),
                 format!("must be finite and >= 0, got {}", r.valve_time_constant_s),
             ));
         }
         if !(r.valve_reseat_ratio > 0.0 && r.valve_reseat_ratio <= 1.0) {
-            return Err(invalid(
+            return Err(check.invalid(
                 "relief.valve_reseat_ratio".into(),
                 format!("must be in (0, 1], got {}", r.valve_reseat_ratio),
             ));
         }
+        Ok(())
+    }
+
+    /// The road inputs.
+    fn validate_road(&self, check: &Checker<'_>) -> Result<(), ConfigFileError> {
         let road = &self.road;
-        positive("road", "half_round_radius_m", road.half_round_radius_m)?;
-        positive("road", "sine_bump_height_m", road.sine_bump_height_m)?;
-        positive("road", "sine_bump_length_m", road.sine_bump_length_m)?;
-        positive("road", "ramp_height_m", road.ramp_height_m)?;
-        positive("road", "ramp_length_m", road.ramp_length_m)?;
-        positive("road", "speed_m_s", road.speed_m_s)?;
-        positive("road", "harmonic_amplitude_m", road.harmonic_amplitude_m)?;
-        positive("road", "random_length_m", road.random_length_m)?;
+        check.positive("road", "half_round_radius_m", road.half_round_radius_m)?;
+        check.positive("road", "sine_bump_height_m", road.sine_bump_height_m)?;
+        check.positive("road", "sine_bump_length_m", road.sine_bump_length_m)?;
+        check.positive("road", "ramp_height_m", road.ramp_height_m)?;
+        check.positive("road", "ramp_length_m", road.ramp_length_m)?;
+        check.positive("road", "speed_m_s", road.speed_m_s)?;
+        check.positive("road", "harmonic_amplitude_m", road.harmonic_amplitude_m)?;
+        check.positive("road", "random_length_m", road.random_length_m)?;
         if road.random_length_m > 100_000.0 {
-            return Err(invalid(
+            return Err(check.invalid(
                 "road.random_length_m".into(),
                 format!("must be at most 100000 m, got {}", road.random_length_m),
             ));
         }
         if !(road.initial_distance_m.is_finite() && road.initial_distance_m >= 0.0) {
-            return Err(invalid(
+            return Err(check.invalid(
                 "road.initial_distance_m".into(),
                 format!("must be finite and >= 0, got {}", road.initial_distance_m),
             ));
         }
-        positive(
+        Ok(())
+    }
+
+    /// The step sizes, against the plant's fastest mode.
+    fn validate_numerics(&self, check: &Checker<'_>) -> Result<(), ConfigFileError> {
+        check.positive(
             "numerics",
             "exchange_period_s",
             self.numerics.exchange_period_s,
         )?;
         let substeps = self.numerics.substeps_per_exchange;
         if !(1..=MAX_SUBSTEPS_PER_EXCHANGE).contains(&substeps) {
-            return Err(invalid(
+            return Err(check.invalid(
                 "numerics.substeps_per_exchange".into(),
                 format!("must be 1 to {MAX_SUBSTEPS_PER_EXCHANGE}, got {substeps}"),
             ));
@@ -391,7 +430,7 @@ impl Config {
         let omega = self.wheel_hop_rad_s();
         let period = self.numerics.exchange_period_s;
         if period * omega > MAX_EXCHANGE_PERIOD_OMEGA {
-            return Err(invalid(
+            return Err(check.invalid(
                 "numerics.exchange_period_s".into(),
                 format!(
                     "must be at most {:.4} s (1 / the wheel-hop frequency {omega:.1} rad/s: \
@@ -402,7 +441,7 @@ impl Config {
         }
         let substep = period / f64::from(substeps);
         if substep * omega > MAX_SUBSTEP_OMEGA {
-            return Err(invalid(
+            return Err(check.invalid(
                 "numerics.substeps_per_exchange".into(),
                 format!(
                     "gives RK4 sub-steps of {substep} s, above the stable {:.6} s \
@@ -449,13 +488,10 @@ impl Config {
     }
 
     /// The damper's values that are positive one by one but not together.
-    fn check_damper_consistency(
-        &self,
-        invalid: &dyn Fn(String, String) -> ConfigFileError,
-    ) -> Result<(), ConfigFileError> {
+    fn check_damper_consistency(&self, check: &Checker<'_>) -> Result<(), ConfigFileError> {
         let d = &self.damper;
         if d.rod_area_m2 >= d.piston_area_m2 {
-            return Err(invalid(
+            return Err(check.invalid(
                 "damper.rod_area_m2".into(),
                 format!(
                     "must be below damper.piston_area_m2 ({} m^2), got {}",
@@ -471,7 +507,7 @@ impl Config {
             ("base_discharge_coefficient", d.base_discharge_coefficient),
         ] {
             if value > 1.0 {
-                return Err(invalid(
+                return Err(check.invalid(
                     format!("damper.{key}"),
                     format!("must be in (0, 1] (a discharge coefficient), got {value}"),
                 ));
@@ -479,7 +515,7 @@ impl Config {
         }
         let count = d.piston_orifice_count;
         if count.fract() != 0.0 || count < 1.0 {
-            return Err(invalid(
+            return Err(check.invalid(
                 "damper.piston_orifice_count".into(),
                 format!("must be a whole number >= 1, got {count}"),
             ));

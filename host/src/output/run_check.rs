@@ -47,48 +47,7 @@ pub fn check_run_dir(
         }
     };
     if let Some(manifest) = &manifest {
-        match (&manifest.error, &manifest.stopped_early, manifest.complete) {
-            (Some(error), _, _) => findings.problems.push(format!(
-                "the {} run failed: {error}; its files are partial",
-                manifest.command
-            )),
-            (None, Some(reason), _) => findings.warnings.push(format!(
-                "the {} run stopped early: {reason}; the report shows what it finished",
-                manifest.command
-            )),
-            (None, None, false) => findings.problems.push(format!(
-                "the {} run did not finish (no completion marker in {MANIFEST_FILE}: it was \
-                 killed, or is still running); its files are partial",
-                manifest.command
-            )),
-            (None, None, true) => {}
-        }
-        for listed in &manifest.files {
-            let path = dir.join(&listed.name);
-            match (std::fs::metadata(&path), listed.bytes) {
-                (Err(_), _) => findings.problems.push(format!(
-                    "{} is listed in {MANIFEST_FILE} but missing",
-                    listed.name
-                )),
-                (Ok(meta), Some(bytes)) if meta.len() != bytes => {
-                    findings.problems.push(format!(
-                        "{} is {} bytes, {MANIFEST_FILE} says {bytes}: changed or cut short \
-                         since the run",
-                        listed.name,
-                        meta.len()
-                    ));
-                }
-                _ => {}
-            }
-        }
-        for name in &names {
-            let listed = manifest.files.iter().any(|f| &f.name == name);
-            if !listed && name != MANIFEST_FILE && !is_report(name) {
-                findings.warnings.push(format!(
-                    "{name} is not listed in {MANIFEST_FILE}: not written by this run"
-                ));
-            }
-        }
+        check_against_manifest(dir, manifest, &names, &is_report, &mut findings);
     }
     for path in files {
         let name = name_of(path);
@@ -104,6 +63,58 @@ pub fn check_run_dir(
         }
     }
     (manifest, findings)
+}
+
+/// The run's end as its manifest records it, and each file against the manifest's list.
+fn check_against_manifest(
+    dir: &Path,
+    manifest: &Manifest,
+    names: &[String],
+    is_report: &dyn Fn(&str) -> bool,
+    findings: &mut Findings,
+) {
+    match (&manifest.error, &manifest.stopped_early, manifest.complete) {
+        (Some(error), _, _) => findings.problems.push(format!(
+            "the {} run failed: {error}; its files are partial",
+            manifest.command
+        )),
+        (None, Some(reason), _) => findings.warnings.push(format!(
+            "the {} run stopped early: {reason}; the report shows what it finished",
+            manifest.command
+        )),
+        (None, None, false) => findings.problems.push(format!(
+            "the {} run did not finish (no completion marker in {MANIFEST_FILE}: it was \
+             killed, or is still running); its files are partial",
+            manifest.command
+        )),
+        (None, None, true) => {}
+    }
+    for listed in &manifest.files {
+        let path = dir.join(&listed.name);
+        match (std::fs::metadata(&path), listed.bytes) {
+            (Err(_), _) => findings.problems.push(format!(
+                "{} is listed in {MANIFEST_FILE} but missing",
+                listed.name
+            )),
+            (Ok(meta), Some(bytes)) if meta.len() != bytes => {
+                findings.problems.push(format!(
+                    "{} is {} bytes, {MANIFEST_FILE} says {bytes}: changed or cut short \
+                     since the run",
+                    listed.name,
+                    meta.len()
+                ));
+            }
+            _ => {}
+        }
+    }
+    for name in names {
+        let listed = manifest.files.iter().any(|f| &f.name == name);
+        if !listed && name != MANIFEST_FILE && !is_report(name) {
+            findings.warnings.push(format!(
+                "{name} is not listed in {MANIFEST_FILE}: not written by this run"
+            ));
+        }
+    }
 }
 
 /// A text file must be UTF-8, and a JSON file valid JSON.

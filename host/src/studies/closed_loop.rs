@@ -121,34 +121,8 @@ pub fn run_on_bus<T: Transport>(
         config.half_car.front_spring_n_per_m as f32,
         config.half_car.rear_spring_n_per_m as f32,
     ];
-    let (watchdog, mode, ack_timeout) = match pacing {
-        // In lockstep the host may pause (e.g. a slow VM); the watchdog covers the timeout.
-        Pacing::Lockstep { timeout, .. } => (
-            (timeout.as_secs_f64() / config.numerics.exchange_period_s)
-                .ceil()
-                .clamp(10.0, 60_000.0) as u32,
-            mode_name(pacing),
-            timeout.max(Duration::from_millis(200)),
-        ),
-        Pacing::RealTime { .. } => (10, mode_name(pacing), Duration::from_secs(1)),
-    };
-    let mut client = ParamClient::new(ack_timeout);
-    let mut steps_before = [0u32; 2];
-    for (i, node) in NODES.iter().enumerate() {
-        client.configure_strut(&mut transport, *node, &struts[i])?;
-        let spring = ParamValue::Float(springs[i]);
-        client.set(&mut transport, *node, ParamId::SpringStiffnessNPerM, spring)?;
-        client.set(
-            &mut transport,
-            *node,
-            ParamId::WatchdogPeriods,
-            ParamValue::Count(watchdog),
-        )?;
-        if let ParamValue::Count(n) = client.get(&mut transport, *node, ParamId::StepCount)? {
-            steps_before[i] = n;
-        }
-        client.resync(&mut transport, *node)?;
-    }
+    let (mut client, steps_before) =
+        configure_nodes(config, pacing, &mut transport, &struts, springs)?;
     let link = BusLink::new(transport, NODES, struts, springs, pacing)?;
     let started = Instant::now();
     let cancel = CancelToken::process();
@@ -167,17 +141,12 @@ pub fn run_on_bus<T: Transport>(
     }
     let report = BusReport {
         interface: interface.to_string(),
-        mode,
+        mode: mode_name(pacing),
         latency_p50_us: stats.latency_percentile_us(50.0),
         latency_p99_us: stats.latency_percentile_us(99.0),
         latency_max_us: stats.latency_percentile_us(100.0),
         latency_p99_9_us: stats.latency_percentile_us(99.9),
-        late_threshold_us: match pacing {
-            Pacing::RealTime { period, .. } => {
-                Some(period.mul_f64(LATE_AFTER_PERIOD_FRACTION).as_micros() as u32)
-            }
-            Pacing::Lockstep { .. } => None,
-        },
+        late_threshold_us: late_threshold_us(pacing),
         wall_time_s,
         exchanges_per_s: stats.exchanges as f64 / wall_time_s.max(1e-9),
         node_steps,
@@ -192,4 +161,49 @@ pub fn run_on_bus<T: Transport>(
         transport,
         error,
     })
+}
+
+/// Sets each node up for the run (strut, spring, watchdog), resyncs its Motion sequence and
+/// reads its step count; the parameter client for the run and the step counts.
+fn configure_nodes<T: Transport>(
+    config: &Config,
+    pacing: Pacing,
+    transport: &mut T,
+    struts: &[StrutConfig; 2],
+    springs: [f32; 2],
+) -> Result<(ParamClient, [u32; 2]), ClosedLoopError> {
+    let (watchdog, ack_timeout) = match pacing {
+        // In lockstep the host may pause (e.g. a slow VM); the watchdog covers the timeout.
+        Pacing::Lockstep { timeout, .. } => (
+            (timeout.as_secs_f64() / config.numerics.exchange_period_s)
+                .ceil()
+                .clamp(10.0, 60_000.0) as u32,
+            timeout.max(Duration::from_millis(200)),
+        ),
+        Pacing::RealTime { .. } => (10, Duration::from_secs(1)),
+    };
+    let mut client = ParamClient::new(ack_timeout);
+    let mut steps_before = [0u32; 2];
+    for (i, node) in NODES.iter().enumerate() {
+        client.configure_strut(transport, *node, &struts[i])?;
+        let spring = ParamValue::Float(springs[i]);
+        client.set(transport, *node, ParamId::SpringStiffnessNPerM, spring)?;
+        let watchdog = ParamValue::Count(watchdog);
+        client.set(transport, *node, ParamId::WatchdogPeriods, watchdog)?;
+        if let ParamValue::Count(n) = client.get(transport, *node, ParamId::StepCount)? {
+            steps_before[i] = n;
+        }
+        client.resync(transport, *node)?;
+    }
+    Ok((client, steps_before))
+}
+
+/// When a Force frame counts as late after its exchange's start [us] (real time only).
+fn late_threshold_us(pacing: Pacing) -> Option<u32> {
+    match pacing {
+        Pacing::RealTime { period, .. } => {
+            Some(period.mul_f64(LATE_AFTER_PERIOD_FRACTION).as_micros() as u32)
+        }
+        Pacing::Lockstep { .. } => None,
+    }
 }

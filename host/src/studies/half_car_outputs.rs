@@ -115,54 +115,20 @@ pub fn write_outputs<E: Serialize>(
     context: &RunContext<'_>,
     runs: &[LabelledRun<'_, E>],
 ) -> Result<(), StudyError> {
+    let not_reached: Vec<Option<String>> = runs
+        .iter()
+        .map(|r| input_not_reached(context.config, r.run))
+        .collect();
+    print_table(out, context, runs, &not_reached)?;
+    for run in runs {
+        writeln!(out, "wrote {}", run.csv.display())?;
+    }
     let RunContext {
         config,
         scenario,
         duration_s,
         coupling,
     } = *context;
-    let labels: Vec<&str> = runs.iter().map(|r| r.kind.name()).collect();
-    let not_reached: Vec<Option<String>> = runs
-        .iter()
-        .map(|r| input_not_reached(config, r.run))
-        .collect();
-    let columns: Vec<Column<'_>> = runs
-        .iter()
-        .zip(&not_reached)
-        .map(|(r, not_reached)| Column {
-            label: r.kind.name(),
-            metrics: &r.run.metrics,
-            input_reached: not_reached.is_none(),
-        })
-        .collect();
-    writeln!(
-        out,
-        "half-car, {} input, {} s, tf = {}, exchange {} ms x {} RK4 sub-steps, {coupling}",
-        scenario.name(),
-        duration_s,
-        config.relief.tuning_factor,
-        config.numerics.exchange_period_s * 1e3,
-        config.numerics.substeps_per_exchange
-    )?;
-    write!(out, "{}", metrics_table(&columns))?;
-    for (run, not_reached) in runs.iter().zip(&not_reached) {
-        if let Some(reason) = not_reached {
-            writeln!(out, "warning: {} run: {reason}", run.kind.name())?;
-        }
-        let not_finite = run.run.metrics.non_finite_keys();
-        if !not_finite.is_empty() {
-            writeln!(
-                out,
-                "warning: {} run: not finite (null in metrics.json): {}",
-                run.kind.name(),
-                not_finite.join(", ")
-            )?;
-        }
-    }
-
-    for run in runs {
-        writeln!(out, "wrote {}", run.csv.display())?;
-    }
     let json = output.file("metrics.json")?;
     write_json(
         &json,
@@ -189,10 +155,57 @@ pub fn write_outputs<E: Serialize>(
     )?;
     writeln!(out, "wrote {}", json.display())?;
     let png = output.file(&format!("{}.png", scenario.name()))?;
+    let labels: Vec<&str> = runs.iter().map(|r| r.kind.name()).collect();
     let traces: Vec<&HalfCarRun> = runs.iter().map(|r| r.run).collect();
     match draw_panels(&png, &panels(&labels, &traces), "time [s]", false) {
         Ok(()) => writeln!(out, "wrote {}", png.display())?,
         Err(err) => eprintln!("warning: no plot: {err}"),
+    }
+    Ok(())
+}
+
+/// The header line, the metrics table and a warning for each run that did not reach the
+/// input or has metrics that are not finite.
+fn print_table<E>(
+    out: &mut impl Write,
+    context: &RunContext<'_>,
+    runs: &[LabelledRun<'_, E>],
+    not_reached: &[Option<String>],
+) -> Result<(), StudyError> {
+    let config = context.config;
+    let columns: Vec<Column<'_>> = runs
+        .iter()
+        .zip(not_reached)
+        .map(|(r, not_reached)| Column {
+            label: r.kind.name(),
+            metrics: &r.run.metrics,
+            input_reached: not_reached.is_none(),
+        })
+        .collect();
+    writeln!(
+        out,
+        "half-car, {} input, {} s, tf = {}, exchange {} ms x {} RK4 sub-steps, {}",
+        context.scenario.name(),
+        context.duration_s,
+        config.relief.tuning_factor,
+        config.numerics.exchange_period_s * 1e3,
+        config.numerics.substeps_per_exchange,
+        context.coupling
+    )?;
+    write!(out, "{}", metrics_table(&columns))?;
+    for (run, not_reached) in runs.iter().zip(not_reached) {
+        if let Some(reason) = not_reached {
+            writeln!(out, "warning: {} run: {reason}", run.kind.name())?;
+        }
+        let not_finite = run.run.metrics.non_finite_keys();
+        if !not_finite.is_empty() {
+            writeln!(
+                out,
+                "warning: {} run: not finite (null in metrics.json): {}",
+                run.kind.name(),
+                not_finite.join(", ")
+            )?;
+        }
     }
     Ok(())
 }
