@@ -3,15 +3,12 @@
 use std::path::PathBuf;
 
 use damper_host::cancel::CancelToken;
-use damper_host::config::DamperKind;
 use damper_host::coupling::bus::BusChoice;
 use damper_host::studies::dyno::rig::{check_drive, dyno, DynoSpec};
 use damper_protocol::NodeId;
 
-use super::{
-    finish_output, parse_dampers, parse_positive, parse_tuning_factor, tf_flag, CommandError,
-    ModelArgs, OutputArgs,
-};
+use super::parse::parse_positive;
+use super::{CommandError, DamperArgs, ModelArgs, OutputArgs};
 
 /// Arguments of `dyno`.
 #[derive(Debug, clap::Args)]
@@ -33,13 +30,8 @@ pub struct Args {
     /// Recorded cycles per frequency (after one warm-up cycle).
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=1000))]
     cycles: u32,
-    /// Damper(s): constant, sequential, or both.
-    // `::std::vec::Vec`: one value that is a list, not a repeatable option (clap's rule).
-    #[arg(long, default_value = "both", value_parser = parse_dampers)]
-    damper: ::std::vec::Vec<DamperKind>,
-    /// Tuning factor of the sequential damper.
-    #[arg(long, value_parser = parse_tuning_factor)]
-    tf: Option<f64>,
+    #[command(flatten)]
+    dampers: DamperArgs,
     /// Output directory for dyno.csv, dyno.png and metrics.json.
     #[arg(long, value_name = "DIR", default_value = "out/dyno")]
     out: PathBuf,
@@ -59,24 +51,20 @@ fn parse_dyno_bus(text: &str) -> Result<Option<BusChoice>, std::convert::Infalli
 
 /// Runs the dyno and writes its files.
 pub fn run(args: &Args, cancel: &CancelToken) -> Result<(), CommandError> {
-    let config = args.model.load_with_relief(tf_flag(args.tf))?;
+    let config = args.model.load_with_relief(args.dampers.relief_flag())?;
     let spec = DynoSpec {
         bus: args.bus.clone(),
         node: NodeId::new(args.node).ok_or("node id out of range")?,
         amplitude_m: args.amplitude,
         frequencies_hz: args.freq.clone(),
         cycles: args.cycles,
-        dampers: args.damper.clone(),
+        dampers: args.dampers.damper.clone(),
     };
     check_drive(&spec, &config)?;
-    let mut output = args.output.prepare(&args.out, "dyno")?;
-    let result = dyno(
-        &spec,
-        &config,
-        cancel,
-        &mut output,
-        &mut std::io::stdout().lock(),
-    );
-    let stopped_early = cancel.interruption().map(|i| i.to_string());
-    finish_output(output, result.map_err(Into::into), stopped_early)
+    args.output.run_study(
+        &args.out,
+        "dyno",
+        |output, out| dyno(&spec, &config, cancel, output, out),
+        |_| cancel.interruption().map(|i| i.to_string()),
+    )
 }

@@ -7,7 +7,8 @@ use std::time::Duration;
 use damper_host::coupling::bus::fault::FaultRates;
 use damper_host::coupling::bus::proxy::{open_proxy, run_proxy, ProxySpec};
 
-use super::{parse_number, parse_positive, CommandError};
+use super::parse::{parse_probability, parse_proxy_duration};
+use super::CommandError;
 
 /// Arguments of `faultproxy`.
 #[derive(Debug, clap::Args)]
@@ -54,29 +55,6 @@ pub struct Args {
     /// Stop after this many seconds, at most a day (default: on SIGINT/SIGTERM).
     #[arg(long, value_parser = parse_proxy_duration)]
     duration: Option<f64>,
-}
-
-/// Longest `--duration` [s]: a day.
-const MAX_PROXY_DURATION_S: f64 = 86_400.0;
-
-fn parse_proxy_duration(text: &str) -> Result<f64, String> {
-    let seconds = parse_positive(text)?;
-    if seconds <= MAX_PROXY_DURATION_S {
-        Ok(seconds)
-    } else {
-        Err(format!(
-            "at most {MAX_PROXY_DURATION_S} s (a day), got {seconds:e}"
-        ))
-    }
-}
-
-fn parse_probability(text: &str) -> Result<f64, String> {
-    let p = parse_number(text)?;
-    if (0.0..=1.0).contains(&p) {
-        Ok(p)
-    } else {
-        Err(format!("a probability must be in [0, 1], got {p}"))
-    }
 }
 
 /// Runs the proxy until stopped.

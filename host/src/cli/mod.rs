@@ -1,10 +1,12 @@
-//! The CLI's commands, one module each, and what they share.
+//! The CLI's commands, one module each, and what they share: the option groups, and running a
+//! study into an output directory.
 
 pub mod bench;
 pub mod dyno;
 pub mod faultproxy;
 pub mod node;
 pub mod params;
+pub mod parse;
 pub mod report;
 pub mod run;
 pub mod simulate;
@@ -12,11 +14,15 @@ pub mod timing;
 pub mod transmissibility;
 pub mod tune;
 
+use std::io::StdoutLock;
 use std::path::{Path, PathBuf};
 
 use damper_host::config::{Config, DamperKind, ReliefSetting};
 use damper_host::output::output_dir::{OutputDir, RunEnd};
-pub use damper_host::output::tables::shortened_number;
+use damper_host::output::tables::shortened_number;
+use damper_host::studies::StudyError;
+
+use parse::{parse_dampers, parse_tuning_factor};
 
 /// Any error a command reports: one line for the user.
 pub type CommandError = Box<dyn std::error::Error>;
@@ -76,122 +82,46 @@ impl OutputArgs {
             .collect();
         Ok(OutputDir::prepare(dir, command, arguments, self.force)?)
     }
-}
 
-/// Ends the manifest of `output` by the command's `result`: failed if it is an error,
-/// stopped early if `stopped_early` says why, complete otherwise. Returns the command's
-/// result, or the manifest's write error if the command had none.
-pub fn finish_output(
-    output: OutputDir,
-    result: Result<(), CommandError>,
-    stopped_early: Option<String>,
-) -> Result<(), CommandError> {
-    let end = match (&result, stopped_early) {
-        (Err(e), _) => RunEnd::Failed(e.to_string()),
-        (Ok(()), Some(reason)) => RunEnd::StoppedEarly(reason),
-        (Ok(()), None) => RunEnd::Complete,
-    };
-    let finished = output.finish(end);
-    result?;
-    Ok(finished?)
-}
-
-/// Parses `--damper`: `constant`, `sequential`, or `both` (constant first, then sequential).
-pub fn parse_dampers(text: &str) -> Result<Vec<DamperKind>, String> {
-    match text.trim() {
-        "constant" => Ok(vec![DamperKind::Constant]),
-        "sequential" => Ok(vec![DamperKind::Sequential]),
-        "both" => Ok(vec![DamperKind::Constant, DamperKind::Sequential]),
-        other => Err(format!(
-            "{} is not a damper (constant, sequential, both)",
-            quoted(other)
-        )),
-    }
-}
-
-/// A `--tf` flag as the relief setting it lays over the configuration.
-pub fn tf_flag(tf: Option<f64>) -> Option<ReliefSetting> {
-    tf.map(ReliefSetting::TuningFactor)
-}
-
-/// Parses a tuning factor: finite and > 0.
-pub fn parse_tuning_factor(text: &str) -> Result<f64, String> {
-    parse_positive(text).map_err(|reason| format!("tuning factor {reason}"))
-}
-
-/// Longest simulated duration a run accepts [s]: its CSV holds one row per exchange (about
-/// 120 bytes), so an hour at 1 kHz is about 0.4 GB of disk.
-pub const MAX_DURATION_S: f64 = 3600.0;
-
-/// Parses a simulated duration: finite, > 0 and at most [`MAX_DURATION_S`].
-pub fn parse_duration(text: &str) -> Result<f64, String> {
-    let value = parse_positive(text)?;
-    if value <= MAX_DURATION_S {
+    /// Prepares `dir` for `command`, runs `study` into it (its table to stdout), and ends the
+    /// manifest: failed if the study failed, stopped early if `stopped_early` gives a reason
+    /// for its value, complete otherwise. The study's value, or the manifest's write error.
+    pub fn run_study<T>(
+        &self,
+        dir: &Path,
+        command: &str,
+        study: impl FnOnce(&mut OutputDir, &mut StdoutLock<'static>) -> Result<T, StudyError>,
+        stopped_early: impl FnOnce(&T) -> Option<String>,
+    ) -> Result<T, CommandError> {
+        let mut output = self.prepare(dir, command)?;
+        let result = study(&mut output, &mut std::io::stdout().lock());
+        let end = match &result {
+            Err(e) => RunEnd::Failed(e.to_string()),
+            Ok(value) => stopped_early(value).map_or(RunEnd::Complete, RunEnd::StoppedEarly),
+        };
+        let finished = output.finish(end);
+        let value = result?;
+        finished?;
         Ok(value)
-    } else {
-        Err(format!(
-            "at most {MAX_DURATION_S} s (the run writes one CSV row per exchange), got {value}"
-        ))
     }
 }
 
-/// `text` quoted for an error message, cut to 40 characters.
-fn quoted(text: &str) -> String {
-    const MAX_CHARS: usize = 40;
-    let total = text.chars().count();
-    if total <= MAX_CHARS {
-        format!("'{text}'")
-    } else {
-        let kept: String = text.chars().take(MAX_CHARS).collect();
-        format!("'{kept}...' ({total} characters)")
-    }
+/// The damper options of the commands that run one strut kind after the other.
+#[derive(Debug, clap::Args)]
+pub struct DamperArgs {
+    /// Damper(s): constant, sequential, or both (one after the other; `both` compares them).
+    // `::std::vec::Vec`: one value that is a list, not a repeatable option (clap's rule).
+    #[arg(long, default_value = "both", value_parser = parse_dampers)]
+    pub damper: ::std::vec::Vec<DamperKind>,
+    /// Tuning factor tf of the sequential damper; beats the config file's tf and
+    /// relief_pressure_pa.
+    #[arg(long, value_parser = parse_tuning_factor)]
+    pub tf: Option<f64>,
 }
 
-/// Parses a number, naming the text (cut to 40 characters) if it is not one.
-pub fn parse_number(text: &str) -> Result<f64, String> {
-    text.trim()
-        .parse()
-        .map_err(|_| format!("{} is not a number", quoted(text)))
-}
-
-/// Parses a finite, strictly positive number.
-pub fn parse_positive(text: &str) -> Result<f64, String> {
-    let value = parse_number(text)?;
-    if value.is_finite() && value > 0.0 {
-        Ok(value)
-    } else {
-        Err(format!("must be finite and > 0, got {value}"))
-    }
-}
-
-/// Parses a finite, strictly positive number the node's f32 arithmetic holds.
-pub fn parse_positive_f32(text: &str) -> Result<f64, String> {
-    let value = parse_positive(text)?;
-    if value <= f64::from(f32::MAX) {
-        Ok(value)
-    } else {
-        Err(format!(
-            "too large for the node's f32 arithmetic (at most 3.4e38), got {value:e}"
-        ))
-    }
-}
-
-/// Parses a time constant for the node: finite, >= 0 and within f32.
-pub fn parse_time_constant(text: &str) -> Result<f64, String> {
-    let value = parse_number(text)?;
-    if value == 0.0 {
-        Ok(value)
-    } else {
-        parse_positive_f32(text)
-    }
-}
-
-/// Parses a fraction in (0, 1].
-pub fn parse_fraction(text: &str) -> Result<f64, String> {
-    let value = parse_number(text)?;
-    if value > 0.0 && value <= 1.0 {
-        Ok(value)
-    } else {
-        Err(format!("must be in (0, 1], got {value}"))
+impl DamperArgs {
+    /// The relief setting `--tf` lays over the configuration, if given.
+    pub fn relief_flag(&self) -> Option<ReliefSetting> {
+        self.tf.map(ReliefSetting::TuningFactor)
     }
 }

@@ -9,7 +9,8 @@ use damper_host::studies::live_tuning::{
 use damper_protocol::frame::param::{ParamId, ParamValue};
 use damper_protocol::NodeId;
 
-use super::{parse_fraction, parse_positive_f32, parse_time_constant, CommandError};
+use super::parse::{parse_fraction, parse_positive_f32, parse_time_constant};
+use super::CommandError;
 
 /// Arguments of `node`.
 #[derive(Debug, clap::Args)]

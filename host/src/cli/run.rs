@@ -6,7 +6,6 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use damper_firmware::DamperGeometry;
-use damper_host::config::DamperKind;
 use damper_host::coupling::bus::response_time::DEFAULT_NODE_CLOCK_HZ;
 use damper_host::coupling::bus::BusChoice;
 use damper_host::model::road::Scenario;
@@ -14,10 +13,8 @@ use damper_host::studies::bus_runs::{plan_pacing, run_on_nodes, BusRunSpec, Timi
 use damper_host::studies::simulate::DEFAULT_DURATION_S;
 use damper_realtime::RealTimeOptions;
 
-use super::{
-    finish_output, parse_dampers, parse_duration, parse_positive, parse_tuning_factor, tf_flag,
-    CommandError, ModelArgs, OutputArgs,
-};
+use super::parse::{parse_duration, parse_positive};
+use super::{CommandError, DamperArgs, ModelArgs, OutputArgs};
 
 /// Arguments of `run`.
 #[derive(Debug, clap::Args)]
@@ -29,13 +26,8 @@ pub struct Args {
     /// Road input.
     #[arg(long, value_enum, default_value = "half-round")]
     scenario: Scenario,
-    /// Damper(s): constant, sequential, or both (the nodes are reconfigured between the runs).
-    // `::std::vec::Vec`: one value that is a list, not a repeatable option (clap's rule).
-    #[arg(long, default_value = "both", value_parser = parse_dampers)]
-    damper: ::std::vec::Vec<DamperKind>,
-    /// Tuning factor tf of the sequential damper.
-    #[arg(long, value_parser = parse_tuning_factor)]
-    tf: Option<f64>,
+    #[command(flatten)]
+    dampers: DamperArgs,
     /// Lockstep: wait for every Force frame (deterministic). The default.
     #[arg(long, conflicts_with = "rate")]
     lockstep: bool,
@@ -80,7 +72,7 @@ pub struct Args {
 /// Runs the closed loop and writes the same outputs as `simulate`, plus the traffic log.
 pub fn run(args: &Args) -> Result<(), CommandError> {
     let mut out = std::io::stdout().lock();
-    let mut config = args.model.load_with_relief(tf_flag(args.tf))?;
+    let mut config = args.model.load_with_relief(args.dampers.relief_flag())?;
     if config.damper != DamperGeometry::PAPER {
         return Err("config: damper geometry must be the paper's when running against nodes \
                     (the node firmware carries it; only relief and valve settings travel on the bus)"
@@ -89,7 +81,7 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
     let spec = BusRunSpec {
         bus: args.bus.clone(),
         scenario: args.scenario,
-        dampers: args.damper.clone(),
+        dampers: args.dampers.damper.clone(),
         duration_s: args.duration,
         timing: match args.rate {
             Some(rate_hz) => Timing::RealTime { rate_hz },
@@ -106,13 +98,11 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
     config.check_run_size(args.duration, "command line (--duration)")?;
     let applied = damper_realtime::apply(&args.realtime)?;
     writeln!(out, "real time: {applied}")?;
-    let mut output = args.output.prepare(&args.out, "run")?;
-    let result = run_on_nodes(&spec, &config, pacing, &applied, &mut output, &mut out);
-    let stopped = result.as_ref().ok().cloned().flatten();
-    finish_output(
-        output,
-        result.map(|_| ()).map_err(Into::into),
-        stopped.clone(),
+    let stopped = args.output.run_study(
+        &args.out,
+        "run",
+        |output, out| run_on_nodes(&spec, &config, pacing, &applied, output, out),
+        Clone::clone,
     )?;
     match stopped {
         // The outputs hold what was recorded; the exit status says the run failed.

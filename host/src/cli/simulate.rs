@@ -3,14 +3,11 @@
 use std::path::PathBuf;
 
 use damper_host::cancel::CancelToken;
-use damper_host::config::DamperKind;
 use damper_host::model::road::Scenario;
 use damper_host::studies::simulate::{simulate, SimulateSpec, DEFAULT_DURATION_S};
 
-use super::{
-    finish_output, parse_dampers, parse_duration, parse_tuning_factor, tf_flag, CommandError,
-    ModelArgs, OutputArgs,
-};
+use super::parse::parse_duration;
+use super::{CommandError, DamperArgs, ModelArgs, OutputArgs};
 
 /// Arguments of `simulate`.
 #[derive(Debug, clap::Args)]
@@ -18,13 +15,8 @@ pub struct Args {
     /// Road input.
     #[arg(long, value_enum, default_value = "half-round")]
     scenario: Scenario,
-    /// Damper(s) to run: constant, sequential, or both (side by side with the change in %).
-    // `::std::vec::Vec`: one value that is a list, not a repeatable option (clap's rule).
-    #[arg(long, default_value = "both", value_parser = parse_dampers)]
-    damper: ::std::vec::Vec<DamperKind>,
-    /// Pressure-limiting tuning factor tf of the sequential damper (overrides the config file).
-    #[arg(long, value_parser = parse_tuning_factor)]
-    tf: Option<f64>,
+    #[command(flatten)]
+    dampers: DamperArgs,
     /// Simulated duration [s].
     #[arg(long, default_value_t = DEFAULT_DURATION_S, value_parser = parse_duration)]
     duration: f64,
@@ -37,23 +29,20 @@ pub struct Args {
     model: ModelArgs,
 }
 
-/// Runs the scenario with each damper, prints the table, writes the files.
+/// Runs the scenario with each damper, prints the table, writes the files; once `cancel` is
+/// cancelled what was recorded is written, marked as stopped early.
 pub fn run(args: &Args, cancel: &CancelToken) -> Result<(), CommandError> {
-    let config = args.model.load_with_relief(tf_flag(args.tf))?;
+    let config = args.model.load_with_relief(args.dampers.relief_flag())?;
     config.check_run_size(args.duration, "command line (--duration)")?;
     let spec = SimulateSpec {
         scenario: args.scenario,
-        dampers: args.damper.clone(),
+        dampers: args.dampers.damper.clone(),
         duration_s: args.duration,
     };
-    let mut output = args.output.prepare(&args.out, "simulate")?;
-    let result = simulate(
-        &spec,
-        &config,
-        cancel,
-        &mut output,
-        &mut std::io::stdout().lock(),
-    );
-    let stopped_early = cancel.interruption().map(|i| i.to_string());
-    finish_output(output, result.map_err(Into::into), stopped_early)
+    args.output.run_study(
+        &args.out,
+        "simulate",
+        |output, out| simulate(&spec, &config, cancel, output, out),
+        |_| cancel.interruption().map(|i| i.to_string()),
+    )
 }

@@ -6,7 +6,8 @@ use damper_host::coupling::bus::response_time::{
 };
 use damper_host::studies::timing::{timing, TimingSpec};
 
-use super::{parse_positive, CommandError};
+use super::parse::parse_positive;
+use super::CommandError;
 
 /// Arguments of `timing`.
 #[derive(Debug, clap::Args)]

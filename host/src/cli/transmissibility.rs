@@ -7,10 +7,8 @@ use damper_host::config::DamperKind;
 use damper_host::studies::transmissibility::sweep::{sweep, Start, SweepSpec};
 use damper_host::studies::transmissibility::Model;
 
-use super::{
-    finish_output, parse_dampers, parse_positive, parse_tuning_factor, CommandError, ModelArgs,
-    OutputArgs,
-};
+use super::parse::{parse_dampers, parse_positive, parse_tuning_factor};
+use super::{CommandError, ModelArgs, OutputArgs};
 
 /// Arguments of `transmissibility`.
 #[derive(Debug, clap::Args)]
@@ -61,14 +59,10 @@ pub fn run(args: &Args, cancel: &CancelToken) -> Result<(), CommandError> {
         points: args.points as usize,
         start: args.start,
     };
-    let mut output = args.output.prepare(&args.out, "transmissibility")?;
-    let result = sweep(
-        &spec,
-        &config,
-        cancel,
-        &mut output,
-        &mut std::io::stdout().lock(),
-    );
-    let stopped_early = cancel.interruption().map(|i| i.to_string());
-    finish_output(output, result.map_err(Into::into), stopped_early)
+    args.output.run_study(
+        &args.out,
+        "transmissibility",
+        |output, out| sweep(&spec, &config, cancel, output, out),
+        |_| cancel.interruption().map(|i| i.to_string()),
+    )
 }

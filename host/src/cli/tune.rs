@@ -10,9 +10,8 @@ use damper_host::studies::tune::sweep::{
 };
 use damper_host::studies::tune::{Criterion, TuneInput};
 
-use super::{
-    finish_output, parse_positive, parse_tuning_factor, CommandError, ModelArgs, OutputArgs,
-};
+use super::parse::{parse_positive, parse_tuning_factor};
+use super::{CommandError, ModelArgs, OutputArgs};
 
 /// Arguments of `tune`.
 #[derive(Debug, clap::Args)]
@@ -79,20 +78,11 @@ pub fn run(args: &Args, cancel: &CancelToken) -> Result<(), CommandError> {
         bus: args.bus.clone(),
     };
     check_inputs_reached(&spec, &config)?;
-    let mut output = args.output.prepare(&args.out, "tune")?;
-    let result = tune(
-        &spec,
-        &config,
-        cancel,
-        &mut output,
-        &mut std::io::stdout().lock(),
-    );
-    let stopped_early = cancel.interruption().map(|i| i.to_string());
-    let concluded = matches!(result, Ok(true));
-    finish_output(
-        output,
-        result.map(|_| ()).map_err(Into::into),
-        stopped_early,
+    let concluded = args.output.run_study(
+        &args.out,
+        "tune",
+        |output, out| tune(&spec, &config, cancel, output, out),
+        |_| cancel.interruption().map(|i| i.to_string()),
     )?;
     if !concluded {
         let out = args.out.display();

@@ -1,0 +1,123 @@
+//! The parsers of the CLI's option values: each names the text it refuses and why.
+
+use damper_host::config::DamperKind;
+
+/// Parses `--damper`: `constant`, `sequential`, or `both` (constant first, then sequential).
+pub fn parse_dampers(text: &str) -> Result<Vec<DamperKind>, String> {
+    match text.trim() {
+        "constant" => Ok(vec![DamperKind::Constant]),
+        "sequential" => Ok(vec![DamperKind::Sequential]),
+        "both" => Ok(vec![DamperKind::Constant, DamperKind::Sequential]),
+        other => Err(format!(
+            "{} is not a damper (constant, sequential, both)",
+            quoted(other)
+        )),
+    }
+}
+
+/// Parses a tuning factor: finite and > 0.
+pub fn parse_tuning_factor(text: &str) -> Result<f64, String> {
+    parse_positive(text).map_err(|reason| format!("tuning factor {reason}"))
+}
+
+/// Longest simulated duration a run accepts [s]: its CSV holds one row per exchange (about
+/// 120 bytes), so an hour at 1 kHz is about 0.4 GB of disk.
+pub const MAX_DURATION_S: f64 = 3600.0;
+
+/// Parses a simulated duration: finite, > 0 and at most [`MAX_DURATION_S`].
+pub fn parse_duration(text: &str) -> Result<f64, String> {
+    let value = parse_positive(text)?;
+    if value <= MAX_DURATION_S {
+        Ok(value)
+    } else {
+        Err(format!(
+            "at most {MAX_DURATION_S} s (the run writes one CSV row per exchange), got {value}"
+        ))
+    }
+}
+
+/// `text` quoted for an error message, cut to 40 characters.
+fn quoted(text: &str) -> String {
+    const MAX_CHARS: usize = 40;
+    let total = text.chars().count();
+    if total <= MAX_CHARS {
+        format!("'{text}'")
+    } else {
+        let kept: String = text.chars().take(MAX_CHARS).collect();
+        format!("'{kept}...' ({total} characters)")
+    }
+}
+
+/// Parses a number, naming the text (cut to 40 characters) if it is not one.
+pub fn parse_number(text: &str) -> Result<f64, String> {
+    text.trim()
+        .parse()
+        .map_err(|_| format!("{} is not a number", quoted(text)))
+}
+
+/// Parses a finite, strictly positive number.
+pub fn parse_positive(text: &str) -> Result<f64, String> {
+    let value = parse_number(text)?;
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(format!("must be finite and > 0, got {value}"))
+    }
+}
+
+/// Parses a finite, strictly positive number the node's f32 arithmetic holds.
+pub fn parse_positive_f32(text: &str) -> Result<f64, String> {
+    let value = parse_positive(text)?;
+    if value <= f64::from(f32::MAX) {
+        Ok(value)
+    } else {
+        Err(format!(
+            "too large for the node's f32 arithmetic (at most 3.4e38), got {value:e}"
+        ))
+    }
+}
+
+/// Parses a time constant for the node: finite, >= 0 and within f32.
+pub fn parse_time_constant(text: &str) -> Result<f64, String> {
+    let value = parse_number(text)?;
+    if value == 0.0 {
+        Ok(value)
+    } else {
+        parse_positive_f32(text)
+    }
+}
+
+/// Parses a fraction in (0, 1].
+pub fn parse_fraction(text: &str) -> Result<f64, String> {
+    let value = parse_number(text)?;
+    if value > 0.0 && value <= 1.0 {
+        Ok(value)
+    } else {
+        Err(format!("must be in (0, 1], got {value}"))
+    }
+}
+
+/// Longest `--duration` [s]: a day.
+const MAX_PROXY_DURATION_S: f64 = 86_400.0;
+
+/// Parses the proxy's `--duration`: positive, at most a day.
+pub fn parse_proxy_duration(text: &str) -> Result<f64, String> {
+    let seconds = parse_positive(text)?;
+    if seconds <= MAX_PROXY_DURATION_S {
+        Ok(seconds)
+    } else {
+        Err(format!(
+            "at most {MAX_PROXY_DURATION_S} s (a day), got {seconds:e}"
+        ))
+    }
+}
+
+/// Parses a probability in [0, 1].
+pub fn parse_probability(text: &str) -> Result<f64, String> {
+    let p = parse_number(text)?;
+    if (0.0..=1.0).contains(&p) {
+        Ok(p)
+    } else {
+        Err(format!("a probability must be in [0, 1], got {p}"))
+    }
+}
