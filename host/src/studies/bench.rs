@@ -80,9 +80,7 @@ fn min_time(repeat: u32, cancel: &CancelToken, mut f: impl FnMut()) -> Result<f6
 /// whole one, so none is written.
 fn stop_if_cancelled(cancel: &CancelToken) -> Result<(), StudyError> {
     match cancel.interruption() {
-        Some(reason) => Err(StudyError::Refused(format!(
-            "bench stopped early ({reason}): no figures written (a partial set is not comparable)"
-        ))),
+        Some(reason) => Err(StudyError::BenchStopped(reason)),
         None => Ok(()),
     }
 }
@@ -117,7 +115,7 @@ fn timed_run(
     let wall = min_time(repeat, cancel, || {
         metrics = half_car(config, scenario, kind, 5.0, cancel);
     })?;
-    let m = metrics.ok_or_else(|| StudyError::Refused("bench: a half-car run failed".into()))?;
+    let m = metrics.ok_or(StudyError::BenchRunFailed)?;
     Ok(RunFigure {
         scenario: scenario.name(),
         damper: kind.name(),
@@ -184,8 +182,9 @@ pub fn bench(spec: &BenchSpec, cancel: &CancelToken, path: &Path) -> Result<(), 
         cost_vs_sweep_points: cost_vs_sweep_points(&config, threads, cancel)?,
     };
     if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir).map_err(|e| {
-            StudyError::Refused(format!("bench: cannot create {}: {e}", dir.display()))
+        std::fs::create_dir_all(dir).map_err(|source| StudyError::BenchDirectory {
+            path: dir.to_path_buf(),
+            source,
         })?;
     }
     Ok(write_json(path, &figures)?)

@@ -83,11 +83,10 @@ pub fn print_status(target: &NodeTarget, out: &mut impl Write) -> Result<(), Stu
             return Ok(());
         }
     }
-    Err(StudyError::Refused(format!(
-        "node {}: no heartbeat within {} ms",
-        node.value(),
-        target.timeout.as_millis()
-    )))
+    Err(StudyError::NoHeartbeat {
+        node: node.value(),
+        timeout_ms: target.timeout.as_millis(),
+    })
 }
 
 fn show(value: ParamValue) -> String {

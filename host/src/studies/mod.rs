@@ -67,7 +67,45 @@ pub enum StudyError {
     /// The thread pool of a timed sweep could not be built.
     #[error("{0}")]
     ThreadPool(#[from] rayon::ThreadPoolBuildError),
-    /// The spec asks for something the study refuses to run (the reason says what to change).
+    /// A road input reaches the front wheel only after the run ends: nothing to measure.
+    #[error(
+        "--duration {duration_s}: the {input} input reaches the front wheel only at \
+         t = {reached_at_s:.4} s (l_i / V); a shorter run measures nothing"
+    )]
+    InputNotReached {
+        /// Simulated duration of each input [s].
+        duration_s: f64,
+        /// The road input.
+        input: &'static str,
+        /// When it reaches the front wheel [s].
+        reached_at_s: f64,
+    },
+    /// A dyno drive the Motion frame cannot carry (the message names the options to change).
     #[error("{0}")]
-    Refused(String),
+    DriveOutOfRange(#[from] dyno::rig::DriveError),
+    /// The frame set does not fit the bus, or its exchange bound passes 0.8 T.
+    #[error("{0}")]
+    Unschedulable(#[from] timing::TimingError),
+    /// The bench was cancelled: a partial set of figures is not comparable, none is written.
+    #[error("bench stopped early ({0}): no figures written (a partial set is not comparable)")]
+    BenchStopped(crate::cancel::Interruption),
+    /// A timed half-car run of the bench failed.
+    #[error("bench: a half-car run failed")]
+    BenchRunFailed,
+    /// The bench's output directory could not be created.
+    #[error("bench: cannot create {}: {source}", path.display())]
+    BenchDirectory {
+        /// The directory.
+        path: std::path::PathBuf,
+        /// What failed.
+        source: std::io::Error,
+    },
+    /// The node sent no heartbeat in time.
+    #[error("node {node}: no heartbeat within {timeout_ms} ms")]
+    NoHeartbeat {
+        /// Node id.
+        node: u8,
+        /// How long was waited [ms].
+        timeout_ms: u128,
+    },
 }

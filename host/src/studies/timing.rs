@@ -27,6 +27,43 @@ pub struct TimingSpec {
     pub node_instructions: u32,
 }
 
+/// Why the frame set is not schedulable.
+#[derive(Debug, thiserror::Error)]
+pub enum TimingError {
+    /// The frame set needs more of the bus than there is.
+    #[error(
+        "{nodes} nodes at {rate_hz} Hz need {:.1} % of a {bitrate_bit_s} bit/s bus",
+        utilisation * 100.0
+    )]
+    OverBudget {
+        /// Nodes on the bus.
+        nodes: u32,
+        /// Exchange rate [Hz].
+        rate_hz: f64,
+        /// Share of the bus needed [-].
+        utilisation: f64,
+        /// Bitrate [bit/s].
+        bitrate_bit_s: u32,
+    },
+    /// The worst-case Motion-to-Force latency passes 0.8 T.
+    #[error(
+        "{nodes} nodes at {rate_hz} Hz: worst-case Motion-to-Force latency {worst} exceeds \
+         0.8 T = {late_after}; highest safe rate {highest_safe}"
+    )]
+    TooLate {
+        /// Nodes on the bus.
+        nodes: u32,
+        /// Exchange rate [Hz].
+        rate_hz: f64,
+        /// Worst-case latency, formatted.
+        worst: String,
+        /// Late threshold, formatted.
+        late_after: String,
+        /// Highest safe rate, or "none".
+        highest_safe: String,
+    },
+}
+
 /// A period or deadline for the table [ms].
 fn ms(ns: u64) -> String {
     format!("{:.3}", ns as f64 / 1e6)
@@ -127,24 +164,23 @@ fn verdict(
     highest: Option<u32>,
 ) -> Result<(), StudyError> {
     if !budget.fits() {
-        return Err(StudyError::Refused(format!(
-            "{} nodes at {} Hz need {:.1} % of a {} bit/s bus",
-            spec.nodes,
-            spec.rate_hz,
-            budget.utilisation * 100.0,
-            spec.bitrate_bit_s
-        )));
+        return Err(TimingError::OverBudget {
+            nodes: spec.nodes,
+            rate_hz: spec.rate_hz,
+            utilisation: budget.utilisation,
+            bitrate_bit_s: spec.bitrate_bit_s,
+        }
+        .into());
     }
     if analysis.exchange.verdict != ExchangeVerdict::OnTime {
-        return Err(StudyError::Refused(format!(
-            "{} nodes at {} Hz: worst-case Motion-to-Force latency {} exceeds 0.8 T = {}; \
-             highest safe rate {}",
-            spec.nodes,
-            spec.rate_hz,
-            format_us(analysis.exchange.worst_ns),
-            format_us(analysis.exchange.late_after_ns),
-            highest.map_or("none".to_string(), |r| format!("{r} Hz"))
-        )));
+        return Err(TimingError::TooLate {
+            nodes: spec.nodes,
+            rate_hz: spec.rate_hz,
+            worst: format_us(analysis.exchange.worst_ns),
+            late_after: format_us(analysis.exchange.late_after_ns),
+            highest_safe: highest.map_or("none".to_string(), |r| format!("{r} Hz")),
+        }
+        .into());
     }
     Ok(())
 }

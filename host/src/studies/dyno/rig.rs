@@ -39,6 +39,34 @@ pub struct DynoSpec {
     pub dampers: Vec<DamperKind>,
 }
 
+/// A drive the Motion frame cannot carry.
+#[derive(Debug, thiserror::Error)]
+pub enum DriveError {
+    /// The displacement amplitude is out of the frame's range.
+    #[error("--amplitude {amplitude}: more than the Motion frame carries ({max_m:.2} m)")]
+    Amplitude {
+        /// The amplitude asked for, as given.
+        amplitude: String,
+        /// The largest the frame carries [m].
+        max_m: f64,
+    },
+    /// The peak velocity 2 pi f A is out of the frame's range.
+    #[error(
+        "--freq {frequency} with --amplitude {amplitude}: peak velocity {peak} m/s, more than \
+         the Motion frame carries ({max_m_s:.1} m/s)"
+    )]
+    Velocity {
+        /// The frequency, as given.
+        frequency: String,
+        /// The amplitude, as given.
+        amplitude: String,
+        /// The peak velocity [m/s].
+        peak: String,
+        /// The largest the frame carries [m/s].
+        max_m_s: f64,
+    },
+}
+
 /// Refuses a drive the bus cannot carry or that would run for hours: the amplitude and the
 /// peak velocity 2 pi f A must fit the Motion frame's fields (the same limits for every bus,
 /// so that in-process and bus runs stay comparable), and the simulated time, every frequency's
@@ -48,22 +76,23 @@ pub fn check_drive(spec: &DynoSpec, config: &Config) -> Result<(), StudyError> {
     let max_z = field_max(RELATIVE_DISPLACEMENT);
     let max_dz = field_max(RELATIVE_VELOCITY);
     if spec.amplitude_m > max_z {
-        return Err(StudyError::Refused(format!(
-            "--amplitude {}: more than the Motion frame carries ({max_z:.2} m)",
-            shortened_number(spec.amplitude_m)
-        )));
+        return Err(DriveError::Amplitude {
+            amplitude: shortened_number(spec.amplitude_m),
+            max_m: max_z,
+        }
+        .into());
     }
     let mut simulated_s = 0.0;
     for &f in &spec.frequencies_hz {
         let peak = 2.0 * std::f64::consts::PI * f * spec.amplitude_m;
         if peak > max_dz {
-            return Err(StudyError::Refused(format!(
-                "--freq {} with --amplitude {}: peak velocity {} m/s, more than the Motion frame \
-                 carries ({max_dz:.1} m/s)",
-                shortened_number(f),
-                shortened_number(spec.amplitude_m),
-                shortened_number(peak)
-            )));
+            return Err(DriveError::Velocity {
+                frequency: shortened_number(f),
+                amplitude: shortened_number(spec.amplitude_m),
+                peak: shortened_number(peak),
+                max_m_s: max_dz,
+            }
+            .into());
         }
         simulated_s += f64::from(spec.cycles + 1) / f;
     }

@@ -183,12 +183,9 @@ where
         .min((settings.max_time_s * frequency_hz).ceil() as u32)
         .max(settings.stable_periods + 2);
     for period in 1..=max_periods {
-        let mut range = HeaveRange {
-            min_m: f64::INFINITY,
-            max_m: f64::NEG_INFINITY,
-        };
-        for _ in 0..exchanges_per_period {
-            if let Some(reason) = cancel.interruption() {
+        let range = match heave_over_period(&mut sim, exchanges_per_period, cancel) {
+            Ok(range) => range,
+            Err(PeriodEnd::Interrupted(reason)) => {
                 return Point {
                     frequency_hz,
                     outcome: PointOutcome::Interrupted {
@@ -196,12 +193,10 @@ where
                         periods: period - 1,
                     },
                     final_state: *sim.state(),
-                };
+                }
             }
-            if let Err(err) = sim.advance(&mut range) {
-                return unbounded(frequency_hz, &err, *sim.state());
-            }
-        }
+            Err(PeriodEnd::Failed(err)) => return unbounded(frequency_hz, &err, *sim.state()),
+        };
         let amplitude = 0.5 * (range.max_m - range.min_m) / amplitude_m;
         if amplitude > settings.unbounded_ratio {
             return Point {
@@ -240,6 +235,37 @@ where
         },
         final_state: *sim.state(),
     }
+}
+
+/// Why a period of a point was not finished.
+enum PeriodEnd {
+    /// The cancellation came.
+    Interrupted(Interruption),
+    /// The integration failed (e.g. the damper bottomed out).
+    Failed(SimError),
+}
+
+/// Steps `sim` through one excitation period; the heave range over it.
+fn heave_over_period<P, L, const D: usize, const S: usize>(
+    sim: &mut Simulator<'_, P, L, D, S>,
+    exchanges_per_period: u64,
+    cancel: &CancelToken,
+) -> Result<HeaveRange, PeriodEnd>
+where
+    P: Plant<D, S>,
+    L: DamperLink<S>,
+{
+    let mut range = HeaveRange {
+        min_m: f64::INFINITY,
+        max_m: f64::NEG_INFINITY,
+    };
+    for _ in 0..exchanges_per_period {
+        if let Some(reason) = cancel.interruption() {
+            return Err(PeriodEnd::Interrupted(reason));
+        }
+        sim.advance(&mut range).map_err(PeriodEnd::Failed)?;
+    }
+    Ok(range)
 }
 
 fn unbounded<const D: usize>(

@@ -60,12 +60,11 @@ pub fn check_inputs_reached(spec: &TuneSpec, config: &Config) -> Result<(), Stud
     let reached_at_s = config.road.initial_distance_m / config.road.speed_m_s;
     let road = spec.inputs.iter().find(|i| matches!(i, TuneInput::Road(_)));
     match road {
-        Some(input) if spec.duration_s <= reached_at_s => Err(StudyError::Refused(format!(
-            "--duration {}: the {} input reaches the front wheel only at t = {reached_at_s:.4} s \
-             (l_i / V); a shorter run measures nothing",
-            spec.duration_s,
-            input.name()
-        ))),
+        Some(input) if spec.duration_s <= reached_at_s => Err(StudyError::InputNotReached {
+            duration_s: spec.duration_s,
+            input: input.name(),
+            reached_at_s,
+        }),
         _ => Ok(()),
     }
 }
