@@ -305,3 +305,31 @@ fn run_in_real_time_records_its_latency_histograms_and_settings() {
     );
     assert!(out.join("latency-half-round-sequential.png").exists());
 }
+
+#[test]
+fn a_tf_flag_beats_the_relief_pressure_of_the_config_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("car.toml");
+    std::fs::write(&config, "[relief]\nrelief_pressure_pa = 4.0e5\n").unwrap();
+    let config = config.to_str().unwrap();
+    let run = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let mut args = vec!["simulate", "--damper", "sequential", "--duration", "0.3"];
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&["--out", out.to_str().unwrap()]);
+        let output = damper_host(&args);
+        assert!(output.status.success(), "{}", stdout(&output));
+        std::fs::read_to_string(out.join("half-round-sequential.csv")).unwrap()
+    };
+    let file_and_flag = run("both", &["--config", config, "--tf", "2"]);
+    let flag_only = run("flag", &["--tf", "2"]);
+    let file_only = run("file", &["--config", config]);
+    assert_eq!(
+        file_and_flag, flag_only,
+        "--tf decides, the file's pressure is cleared"
+    );
+    assert_ne!(
+        file_only, flag_only,
+        "without --tf the file's pressure decides"
+    );
+}

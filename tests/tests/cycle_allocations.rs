@@ -35,7 +35,7 @@ fn allocations_of_a_run(pacing: Pacing, duration_s: f64) -> u64 {
     });
     let run = run.unwrap();
     assert!(run.error.is_none(), "{:?}", run.error);
-    assert_eq!(run.report.stats.exchanges, (duration_s * 1000.0).round() as u64);
+    assert_eq!(run.bus.stats.exchanges, (duration_s * 1000.0).round() as u64);
     info.count_total
 }
 

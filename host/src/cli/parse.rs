@@ -121,3 +121,29 @@ pub fn parse_probability(text: &str) -> Result<f64, String> {
         Err(format!("a probability must be in [0, 1], got {p}"))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn both_dampers_run_constant_first() {
+        assert_eq!(
+            parse_dampers("both"),
+            Ok(vec![DamperKind::Constant, DamperKind::Sequential])
+        );
+        assert_eq!(
+            parse_dampers("sequential"),
+            Ok(vec![DamperKind::Sequential])
+        );
+    }
+
+    #[test]
+    fn an_unknown_damper_is_named_with_the_choices() {
+        let err = parse_dampers("linear").unwrap_err();
+        assert!(
+            err.contains("'linear'") && err.contains("constant, sequential, both"),
+            "{err}"
+        );
+    }
+}

@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use damper_realtime::AppliedRealTime;
 
-use super::closed_loop::{mode_name, run_on_bus, BusReport, Experiment, NODES};
+use super::closed_loop::{mode_name, run_on_bus, BusFigures, Experiment, NODES};
 use super::half_car_outputs::{streaming_trace, write_outputs, LabelledRun, RunContext};
 use super::latency_plot::write_latency_histograms;
 use super::simulate::HalfCarRun;
@@ -171,7 +171,7 @@ fn check_schedule(spec: &BusRunSpec, rate_hz: f64, out: &mut impl Write) -> Resu
 struct BusRun {
     kind: DamperKind,
     run: HalfCarRun,
-    bus: BusReport,
+    bus: BusFigures,
     csv: PathBuf,
     /// Whether the run ended with an error (the next damper is then not run).
     failed: bool,
@@ -239,12 +239,12 @@ fn run_one(
     };
     let interface = spec.bus.interface();
     let mut result = run_on_bus(config, experiment, pacing, bus, interface, trace)?;
-    result.report.realtime = Some(applied.clone());
+    result.bus.realtime = Some(applied.clone());
     Ok(BusRun {
         kind,
         failed: result.error.is_some(),
         run: result.run,
-        bus: result.report,
+        bus: result.bus,
         csv,
     })
 }
@@ -258,7 +258,7 @@ fn write_run_outputs(
     out: &mut impl Write,
     runs: &[BusRun],
 ) -> Result<(), StudyError> {
-    let labelled: Vec<LabelledRun<'_, BusReport>> = runs
+    let labelled: Vec<LabelledRun<'_, BusFigures>> = runs
         .iter()
         .map(|r| LabelledRun {
             kind: r.kind,
@@ -289,7 +289,7 @@ fn write_run_outputs(
 fn print_bus_figures(
     out: &mut impl Write,
     kind: DamperKind,
-    bus: &BusReport,
+    bus: &BusFigures,
 ) -> Result<(), StudyError> {
     let stats = &bus.stats;
     writeln!(
@@ -323,7 +323,7 @@ fn show(value: Option<u32>) -> String {
 }
 
 /// The host's wake-up lateness in real time, nothing in lockstep.
-fn wakeup(bus: &BusReport) -> String {
+fn wakeup(bus: &BusFigures) -> String {
     let h = &bus.stats.wakeup_lateness;
     if h.count() == 0 {
         return String::new();

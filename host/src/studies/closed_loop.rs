@@ -34,12 +34,12 @@ pub enum ClosedLoopError {
 
 /// Bus statistics of one run.
 #[derive(Debug, Clone, Serialize)]
-pub struct BusReport {
+pub struct BusFigures {
     /// Interface name (or "loopback").
     pub interface: String,
     /// "lockstep" or "real-time".
     pub mode: &'static str,
-    /// The link's counts and histograms, at the top level of the report.
+    /// The link's counts and histograms, at the top level of these figures.
     #[serde(flatten)]
     pub stats: ExchangeStats,
     /// Latency p50 [us].
@@ -94,7 +94,7 @@ pub struct ClosedLoopRun<T> {
     /// Trace and metrics.
     pub run: HalfCarRun,
     /// Bus figures.
-    pub report: BusReport,
+    pub bus: BusFigures,
     /// The transport, for the next run.
     pub transport: T,
     /// Why the run stopped before its end.
@@ -139,7 +139,7 @@ pub fn run_on_bus<T: Transport>(
             node_steps.push(n.wrapping_sub(steps_before[i]));
         }
     }
-    let report = BusReport {
+    let bus = BusFigures {
         interface: interface.to_string(),
         mode: mode_name(pacing),
         latency_p50_us: stats.latency_percentile_us(50.0),
@@ -157,7 +157,7 @@ pub fn run_on_bus<T: Transport>(
     };
     Ok(ClosedLoopRun {
         run,
-        report,
+        bus,
         transport,
         error,
     })

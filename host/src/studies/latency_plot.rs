@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use crate::config::DamperKind;
 use crate::model::road::Scenario;
 use crate::output::plot::{draw_histograms, HistogramPanel};
-use crate::studies::closed_loop::BusReport;
+use crate::studies::closed_loop::BusFigures;
 
 use super::StudyError;
 
@@ -18,7 +18,7 @@ pub fn write_latency_histograms(
     dir: &Path,
     scenario: Scenario,
     kind: DamperKind,
-    bus: &BusReport,
+    bus: &BusFigures,
 ) -> Result<(), StudyError> {
     let late = bus
         .late_threshold_us

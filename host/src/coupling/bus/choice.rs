@@ -160,3 +160,52 @@ fn write_loopback_log(
         source,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn loopback_names_the_test_double_and_anything_else_an_interface() {
+        assert_eq!(BusChoice::parse("loopback"), Ok(BusChoice::Loopback));
+        assert_eq!(
+            BusChoice::parse("vcan1"),
+            Ok(BusChoice::SocketCan("vcan1".into()))
+        );
+        assert_eq!(BusChoice::Loopback.interface(), "loopback");
+        assert_eq!(BusChoice::SocketCan("can0".into()).interface(), "can0");
+    }
+
+    #[test]
+    fn the_loopback_log_stamps_each_front_motion_one_exchange_period_later() {
+        let dir = tempfile::tempdir().unwrap();
+        let log = dir.path().join("traffic.log");
+        let mut bus = BusChoice::Loopback
+            .open(&[NodeId::FRONT], Some(&log))
+            .unwrap();
+        let motion = BusFrame::new_standard(FrameId::Motion(NodeId::FRONT).raw(), &[0; 8]).unwrap();
+        let other = BusFrame::new_standard(0x7ff, &[1]).unwrap();
+        for frame in [motion, other, motion] {
+            bus.send(&frame).unwrap();
+        }
+        bus.close(0.5).unwrap();
+        let text = std::fs::read_to_string(&log).unwrap();
+        let stamps: Vec<f64> = text
+            .lines()
+            .filter_map(candump::parse_line)
+            .map(|(t, interface, _)| {
+                assert_eq!(interface, "loopback");
+                t
+            })
+            .collect();
+        assert_eq!(stamps.first(), Some(&0.5), "{text}");
+        assert_eq!(stamps.last(), Some(&1.0), "{text}");
+        assert!(stamps.windows(2).all(|w| w[0] <= w[1]), "{text}");
+    }
+
+    #[test]
+    fn without_a_log_the_loopback_writes_nothing_when_closed() {
+        let bus = BusChoice::Loopback.open(&[NodeId::FRONT], None).unwrap();
+        assert!(bus.close(0.001).is_ok());
+    }
+}
