@@ -8,13 +8,13 @@ use std::io::BufWriter;
 use std::time::Duration;
 
 use damper_firmware::node::NodeConfig;
+use damper_host::config::{Config, DamperKind};
 use damper_host::coupling::bus::loopback::LoopbackBus;
 use damper_host::coupling::bus::Pacing;
-use damper_host::studies::closed_loop::{run_on_bus, Experiment, NODES};
-use damper_host::config::{Config, DamperKind};
+use damper_host::model::road::Scenario;
 use damper_host::model::{HalfCar, Plant};
 use damper_host::output::trace::{Trace, WriterPriority};
-use damper_host::model::road::Scenario;
+use damper_host::studies::closed_loop::{run_on_bus, Experiment, NODES};
 
 /// Allocations on this thread during one closed-loop run of `duration_s` on the loopback.
 fn allocations_of_a_run(pacing: Pacing, duration_s: f64) -> u64 {
@@ -35,7 +35,10 @@ fn allocations_of_a_run(pacing: Pacing, duration_s: f64) -> u64 {
     });
     let run = run.unwrap();
     assert!(run.error.is_none(), "{:?}", run.error);
-    assert_eq!(run.bus.stats.exchanges, (duration_s * 1000.0).round() as u64);
+    assert_eq!(
+        run.bus.stats.exchanges,
+        (duration_s * 1000.0).round() as u64
+    );
     info.count_total
 }
 
