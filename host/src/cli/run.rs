@@ -5,11 +5,12 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::time::Duration;
 
-use damper_firmware::DamperGeometry;
 use damper_host::coupling::bus::response_time::DEFAULT_NODE_CLOCK_HZ;
 use damper_host::coupling::bus::BusChoice;
 use damper_host::model::road::Scenario;
-use damper_host::studies::bus_runs::{plan_pacing, run_on_nodes, BusRunSpec, Timing};
+use damper_host::studies::bus_runs::{
+    check_geometry, plan_pacing, run_on_nodes, BusRunSpec, Timing,
+};
 use damper_host::studies::simulate::DEFAULT_DURATION_S;
 use damper_realtime::RealTimeOptions;
 
@@ -73,11 +74,7 @@ pub struct Args {
 pub fn run(args: &Args) -> Result<(), CommandError> {
     let mut out = std::io::stdout().lock();
     let mut config = args.model.load_with_relief(args.dampers.relief_flag())?;
-    if config.damper != DamperGeometry::PAPER {
-        return Err("config: damper geometry must be the paper's when running against nodes \
-                    (the node firmware carries it; only relief and valve settings travel on the bus)"
-            .into());
-    }
+    check_geometry(&config)?;
     let spec = BusRunSpec {
         bus: args.bus.clone(),
         scenario: args.scenario,

@@ -6,6 +6,7 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::time::Duration;
 
+use damper_firmware::DamperGeometry;
 use damper_realtime::AppliedRealTime;
 
 use super::closed_loop::{mode_name, run_on_bus, BusFigures, Experiment, NODES};
@@ -62,9 +63,15 @@ pub struct BusRunSpec {
     pub ignore_budget: bool,
 }
 
-/// Why `run` refuses a real-time rate.
+/// Why `run` refuses to start.
 #[derive(Debug, thiserror::Error)]
 pub enum ScheduleError {
+    /// The configuration's damper geometry differs from the one the nodes carry.
+    #[error(
+        "config: damper geometry must be the paper's when running against nodes (the node \
+         firmware carries it; only relief and valve settings travel on the bus)"
+    )]
+    GeometryNotPaper,
     /// The frame set needs more of the bus than there is.
     #[error(
         "--rate {rate_hz}: the frame set needs {:.1} % of a {bitrate_bit_s} bit/s bus; lower the \
@@ -96,6 +103,16 @@ pub enum ScheduleError {
         /// Highest safe rate, or "none".
         highest_safe: String,
     },
+}
+
+/// Refuses a configuration whose damper geometry is not the paper's: the node firmware
+/// carries the geometry; only relief and valve settings travel on the bus.
+pub fn check_geometry(config: &Config) -> Result<(), StudyError> {
+    if config.damper == DamperGeometry::PAPER {
+        Ok(())
+    } else {
+        Err(ScheduleError::GeometryNotPaper.into())
+    }
 }
 
 /// The pacing of `spec`, after its schedulability checks (printed to `out`). In real time the

@@ -55,7 +55,8 @@ pub enum StudyError {
     /// A node could not be set up.
     #[error("{0}")]
     Param(#[from] ParamError),
-    /// The bus cannot carry the exchanges at the rate asked for.
+    /// `run` refuses to start: the nodes carry another geometry, or the bus cannot carry the
+    /// exchanges at the rate asked for.
     #[error("{0}")]
     Schedule(#[from] bus_runs::ScheduleError),
     /// The frame set could not be analysed.
