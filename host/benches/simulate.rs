@@ -8,7 +8,7 @@ use criterion::{criterion_main, Criterion};
 use damper_firmware::{DamperCore, MotionSample, Strut};
 use damper_host::config::{Config, DamperKind};
 use damper_host::model::road::Scenario;
-use damper_host::studies::simulate::simulate_half_car;
+use damper_host::studies::half_car_run::simulate_half_car;
 
 fn half_round_run(c: &mut Criterion) {
     let config = Config::default();

@@ -4,7 +4,7 @@
 
 use damper_host::config::{Config, DamperKind, ReliefSetting};
 use damper_host::model::road::Scenario;
-use damper_host::studies::simulate::simulate_half_car;
+use damper_host::studies::half_car_run::simulate_half_car;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let file = Config::default();

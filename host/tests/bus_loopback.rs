@@ -10,7 +10,7 @@ use damper_host::coupling::bus::param_client::ParamClient;
 use damper_host::coupling::bus::{BusLink, Pacing};
 use damper_host::model::road::Scenario;
 use damper_host::output::metrics::Metrics;
-use damper_host::studies::simulate::{run_half_car, simulate_half_car, HalfCarRun};
+use damper_host::studies::half_car_run::{run_half_car, simulate_half_car, HalfCarRun};
 use damper_protocol::frame::force::Force;
 use damper_protocol::frame::motion::Motion;
 use damper_protocol::{FrameId, NodeId};

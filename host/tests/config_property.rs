@@ -3,7 +3,7 @@
 
 use damper_host::config::{Config, DamperKind};
 use damper_host::model::road::Scenario;
-use damper_host::studies::simulate::simulate_half_car;
+use damper_host::studies::half_car_run::simulate_half_car;
 use proptest::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use toml::Value;

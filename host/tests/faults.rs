@@ -14,7 +14,7 @@ use damper_host::coupling::LinkError;
 use damper_host::model::road::Scenario;
 use damper_host::output::metrics::PeakTracker;
 use damper_host::studies::closed_loop::NODES;
-use damper_host::studies::simulate::half_car;
+use damper_host::studies::half_car_run::half_car;
 use damper_protocol::frame::force::Force;
 use damper_protocol::frame::heartbeat::Heartbeat;
 use damper_protocol::frame::motion::Motion;
@@ -259,7 +259,7 @@ fn a_silent_node_is_held_then_the_run_aborts_with_its_name() {
         max_held_steps: 5,
     };
     let link = BusLink::new(injector, NODES, struts, [19960.0, 17550.0], pacing).unwrap();
-    let partial = damper_host::studies::simulate::run_half_car_partial(
+    let partial = damper_host::studies::half_car_run::run_half_car_partial(
         &config,
         Scenario::HalfRound,
         link,
@@ -300,7 +300,7 @@ fn same_seed_same_faults() {
             pacing,
         )
         .unwrap();
-        let partial = damper_host::studies::simulate::run_half_car_partial(
+        let partial = damper_host::studies::half_car_run::run_half_car_partial(
             &config,
             Scenario::SineBump,
             link,

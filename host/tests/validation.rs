@@ -10,7 +10,7 @@ use damper_host::coupling::{
 use damper_host::model::road::{Obstacle, RoadInput, Scenario};
 use damper_host::model::{gas_column_energy_j, HalfCar, OneDof, OneDofParams, Plant};
 use damper_host::output::metrics::Metrics;
-use damper_host::studies::simulate::{run_half_car, simulate_half_car};
+use damper_host::studies::half_car_run::{run_half_car, simulate_half_car};
 use damper_host::studies::transmissibility::{
     linear_transmissibility, log_frequencies, one_dof_point, SteadyState, SweepDamper,
 };

@@ -11,7 +11,7 @@ use damper_host::model::road::Scenario;
 use damper_host::studies::bus_runs::{
     check_geometry, plan_pacing, run_on_nodes, BusRunSpec, Timing,
 };
-use damper_host::studies::simulate::DEFAULT_DURATION_S;
+use damper_host::studies::half_car_run::DEFAULT_DURATION_S;
 use damper_realtime::RealTimeOptions;
 
 use super::parse::{parse_duration, parse_positive};

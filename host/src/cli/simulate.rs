@@ -4,7 +4,8 @@ use std::path::PathBuf;
 
 use damper_host::cancel::CancelToken;
 use damper_host::model::road::Scenario;
-use damper_host::studies::simulate::{simulate, SimulateSpec, DEFAULT_DURATION_S};
+use damper_host::studies::half_car_run::DEFAULT_DURATION_S;
+use damper_host::studies::simulate::{simulate, SimulateSpec};
 
 use super::parse::parse_duration;
 use super::{CommandError, DamperArgs, ModelArgs, OutputArgs};

@@ -16,7 +16,7 @@ use crate::output::metrics::Metrics;
 use crate::output::output_dir::write_json;
 use crate::output::trace::Trace;
 use crate::studies::closed_loop::NODES;
-use crate::studies::simulate::simulate_half_car_partial;
+use crate::studies::half_car_run::simulate_half_car_partial;
 use crate::studies::transmissibility::{half_car_point, log_frequencies, SteadyState, SweepDamper};
 use damper_firmware::node::NodeConfig;
 use damper_firmware::Strut;

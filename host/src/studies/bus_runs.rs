@@ -11,8 +11,8 @@ use damper_realtime::AppliedRealTime;
 
 use super::closed_loop::{mode_name, run_on_bus, BusFigures, Experiment, NODES};
 use super::half_car_outputs::{streaming_trace, write_outputs, LabelledRun, RunContext};
+use super::half_car_run::HalfCarRun;
 use super::latency_plot::write_latency_histograms;
-use super::simulate::HalfCarRun;
 use super::StudyError;
 use crate::config::{Config, DamperKind};
 use crate::coupling::bus::budget::Budget;

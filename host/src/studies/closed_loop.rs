@@ -16,7 +16,7 @@ use crate::coupling::bus::param_client::{ParamClient, ParamError};
 use crate::coupling::bus::{BusLink, ExchangeStats, Pacing, Transport};
 use crate::model::road::Scenario;
 use crate::output::trace::Trace;
-use crate::studies::simulate::{run_half_car_traced, HalfCarRun};
+use crate::studies::half_car_run::{run_half_car_traced, HalfCarRun};
 
 /// The two nodes of the half-car: front strut 0, rear strut 1.
 pub const NODES: [NodeId; 2] = [NodeId::FRONT, NodeId::REAR];

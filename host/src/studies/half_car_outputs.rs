@@ -5,7 +5,7 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 
-use super::simulate::HalfCarRun;
+use super::half_car_run::HalfCarRun;
 use crate::config::{Config, DamperKind};
 use crate::model::road::Scenario;
 use crate::model::{HalfCar, Plant};

@@ -8,6 +8,7 @@ pub mod bus_runs;
 pub mod closed_loop;
 pub mod dyno;
 pub mod half_car_outputs;
+pub mod half_car_run;
 pub mod latency_plot;
 pub mod live_tuning;
 pub mod simulate;
@@ -48,7 +49,7 @@ pub enum StudyError {
     Bus(#[from] OpenBusError),
     /// A half-car run could not be made.
     #[error("{0}")]
-    Run(#[from] simulate::RunError),
+    Run(#[from] half_car_run::RunError),
     /// A closed-loop run could not set up its nodes.
     #[error("{0}")]
     ClosedLoop(#[from] closed_loop::ClosedLoopError),

@@ -12,7 +12,7 @@ use crate::model::road::Scenario;
 use crate::model::{HalfCar, Plant};
 use crate::output::metrics::Metrics;
 use crate::output::trace::Trace;
-use crate::studies::simulate::simulate_half_car_partial;
+use crate::studies::half_car_run::simulate_half_car_partial;
 use crate::studies::transmissibility::{half_car_point, PointOutcome, SteadyState, SweepDamper};
 
 /// Frequencies at or above this count as "high frequency" for transmissibility [Hz].
