@@ -16,8 +16,9 @@
 //!   by which a `--tf` or `--p12-0` flag is laid over it ([`Config::with_relief`](config::Config::with_relief)).
 //! - [`output`]: the time series ([`Trace`](output::trace::Trace)), metrics and ride comfort,
 //!   printed tables, plots, the output directory with its manifest, the HTML report.
-//! - [`studies`]: the runs behind the commands (simulate, the closed loop on a bus,
-//!   transmissibility, tune, dyno, bench, timing, live tuning); each takes a typed spec.
+//! - [`studies`]: the runs behind the commands: half-car runs ([`studies::half_car_run`]) and
+//!   the studies built on them (simulate, the closed loop on a bus, transmissibility, tune,
+//!   dyno, bench, timing, live tuning); each study takes a typed spec.
 //! - [`cancel`]: the process-wide stop flag that SIGINT, SIGTERM and SIGHUP trip.
 //!
 //! The binary's `cli` module holds one thin file per command: arguments to a spec, the spec to
