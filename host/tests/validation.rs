@@ -10,7 +10,7 @@ use damper_host::coupling::{
 use damper_host::model::road::{Obstacle, RoadInput, Scenario};
 use damper_host::model::{gas_column_energy_j, HalfCar, OneDof, OneDofParams, Plant};
 use damper_host::output::metrics::Metrics;
-use damper_host::studies::simulate::{run_half_car, simulate_half_car};
+use damper_host::studies::half_car_run::{run_half_car, simulate_half_car};
 use damper_host::studies::transmissibility::{
     linear_transmissibility, log_frequencies, one_dof_point, SteadyState, SweepDamper,
 };
@@ -388,7 +388,7 @@ fn the_slope_makes_the_sampled_coupling_more_accurate_than_a_held_force() {
 
 #[test]
 fn half_car_plant_is_the_corrected_equations() {
-    // One spring deflection at a time, the accelerations follow DESIGN 3.3 by hand.
+    // One spring deflection at a time, the accelerations follow docs/design.md §3.3 by hand.
     let p = Config::default().half_car;
     let plant = HalfCar::new(
         p,

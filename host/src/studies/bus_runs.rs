@@ -6,12 +6,13 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::time::Duration;
 
+use damper_firmware::DamperGeometry;
 use damper_realtime::AppliedRealTime;
 
-use super::closed_loop::{mode_name, run_on_bus, BusReport, Experiment, NODES};
+use super::closed_loop::{mode_name, run_on_bus, BusFigures, Experiment, NODES};
 use super::half_car_outputs::{streaming_trace, write_outputs, LabelledRun, RunContext};
+use super::half_car_run::HalfCarRun;
 use super::latency_plot::write_latency_histograms;
-use super::simulate::HalfCarRun;
 use super::StudyError;
 use crate::config::{Config, DamperKind};
 use crate::coupling::bus::budget::Budget;
@@ -62,9 +63,15 @@ pub struct BusRunSpec {
     pub ignore_budget: bool,
 }
 
-/// Why `run` refuses a real-time rate.
+/// Why `run` refuses to start.
 #[derive(Debug, thiserror::Error)]
 pub enum ScheduleError {
+    /// The configuration's damper geometry differs from the one the nodes carry.
+    #[error(
+        "config: damper geometry must be the paper's when running against nodes (the node \
+         firmware carries it; only relief and valve settings travel on the bus)"
+    )]
+    GeometryNotPaper,
     /// The frame set needs more of the bus than there is.
     #[error(
         "--rate {rate_hz}: the frame set needs {:.1} % of a {bitrate_bit_s} bit/s bus; lower the \
@@ -96,6 +103,16 @@ pub enum ScheduleError {
         /// Highest safe rate, or "none".
         highest_safe: String,
     },
+}
+
+/// Refuses a configuration whose damper geometry is not the paper's: the node firmware
+/// carries the geometry; only relief and valve settings travel on the bus.
+pub fn check_geometry(config: &Config) -> Result<(), StudyError> {
+    if config.damper == DamperGeometry::PAPER {
+        Ok(())
+    } else {
+        Err(ScheduleError::GeometryNotPaper.into())
+    }
 }
 
 /// The pacing of `spec`, after its schedulability checks (printed to `out`). In real time the
@@ -171,7 +188,7 @@ fn check_schedule(spec: &BusRunSpec, rate_hz: f64, out: &mut impl Write) -> Resu
 struct BusRun {
     kind: DamperKind,
     run: HalfCarRun,
-    bus: BusReport,
+    bus: BusFigures,
     csv: PathBuf,
     /// Whether the run ended with an error (the next damper is then not run).
     failed: bool,
@@ -240,12 +257,12 @@ fn run_one(
     };
     let interface = spec.bus.interface();
     let mut result = run_on_bus(config, experiment, pacing, bus, interface, trace)?;
-    result.report.realtime = Some(applied.clone());
+    result.bus.realtime = Some(applied.clone());
     Ok(BusRun {
         kind,
         failed: result.error.is_some(),
         run: result.run,
-        bus: result.report,
+        bus: result.bus,
         csv,
     })
 }
@@ -259,7 +276,7 @@ fn write_run_outputs(
     out: &mut impl Write,
     runs: &[BusRun],
 ) -> Result<(), StudyError> {
-    let labelled: Vec<LabelledRun<'_, BusReport>> = runs
+    let labelled: Vec<LabelledRun<'_, BusFigures>> = runs
         .iter()
         .map(|r| LabelledRun {
             kind: r.kind,
@@ -290,7 +307,7 @@ fn write_run_outputs(
 fn print_bus_figures(
     out: &mut impl Write,
     kind: DamperKind,
-    bus: &BusReport,
+    bus: &BusFigures,
 ) -> Result<(), StudyError> {
     let stats = &bus.stats;
     writeln!(
@@ -324,7 +341,7 @@ fn show(value: Option<u32>) -> String {
 }
 
 /// The host's wake-up lateness in real time, nothing in lockstep.
-fn wakeup(bus: &BusReport) -> String {
+fn wakeup(bus: &BusFigures) -> String {
     let h = &bus.stats.wakeup_lateness;
     if h.count() == 0 {
         return String::new();
