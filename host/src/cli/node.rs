@@ -6,7 +6,7 @@ use damper_host::config::DamperKind;
 use damper_host::studies::live_tuning::{
     print_parameters, print_status, set_parameters, NodeTarget,
 };
-use damper_protocol::frame::param::{DamperMode, ParamId, ParamValue};
+use damper_protocol::frame::param::{ParamId, ParamValue};
 use damper_protocol::NodeId;
 
 use super::parse::{parse_fraction, parse_positive_f32, parse_time_constant};
@@ -108,13 +108,7 @@ impl Changes {
     /// The parameters to set, in the order mode, tf, (P12)_0, valve tau, reseat.
     fn params(&self) -> Vec<(ParamId, ParamValue)> {
         let float = |value: f64| ParamValue::Float(value as f32);
-        let mode_code = |kind: DamperKind| {
-            let mode = match kind {
-                DamperKind::Constant => DamperMode::ConstantOrifice,
-                DamperKind::Sequential => DamperMode::Sequential,
-            };
-            f64::from(mode.code())
-        };
+        let mode_code = |kind: DamperKind| f64::from(kind.mode().code());
         [
             (ParamId::Mode, self.mode.map(mode_code)),
             (ParamId::TuningFactor, self.tf),
