@@ -266,10 +266,48 @@ fn remove_previous_run(dir: &Path, entries: &[(OsString, bool)]) -> Result<(), W
     Ok(())
 }
 
-/// Reads a run's manifest; the reason, naming the file, if it cannot be read.
-pub fn read_manifest(path: &Path) -> Result<Manifest, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let text =
-        std::str::from_utf8(&bytes).map_err(|e| format!("{}: not UTF-8 ({e})", path.display()))?;
-    serde_json::from_str(text).map_err(|e| format!("{}: not a manifest: {e}", path.display()))
+/// Why a run's manifest could not be read; each names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum ManifestError {
+    /// The file could not be read.
+    #[error("{}: {source}", path.display())]
+    Read {
+        /// The manifest's path.
+        path: PathBuf,
+        /// What the system said.
+        source: std::io::Error,
+    },
+    /// The file is not UTF-8 text.
+    #[error("{}: not UTF-8 ({source})", path.display())]
+    NotText {
+        /// The manifest's path.
+        path: PathBuf,
+        /// Where the text stops being UTF-8.
+        source: std::str::Utf8Error,
+    },
+    /// The text is not a manifest.
+    #[error("{}: not a manifest: {source}", path.display())]
+    NotAManifest {
+        /// The manifest's path.
+        path: PathBuf,
+        /// What the JSON parser said.
+        source: serde_json::Error,
+    },
+}
+
+/// Reads a run's manifest.
+pub fn read_manifest(path: &Path) -> Result<Manifest, ManifestError> {
+    let path_buf = || path.to_path_buf();
+    let bytes = std::fs::read(path).map_err(|source| ManifestError::Read {
+        path: path_buf(),
+        source,
+    })?;
+    let text = std::str::from_utf8(&bytes).map_err(|source| ManifestError::NotText {
+        path: path_buf(),
+        source,
+    })?;
+    serde_json::from_str(text).map_err(|source| ManifestError::NotAManifest {
+        path: path_buf(),
+        source,
+    })
 }

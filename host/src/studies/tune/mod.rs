@@ -146,13 +146,37 @@ pub struct HarmonicResponse {
     pub non_periodic: u32,
 }
 
+/// Why the harmonic response has no value: the first point that failed.
+#[derive(Debug, thiserror::Error)]
+pub enum HarmonicError {
+    /// The damper's configuration was refused.
+    #[error(transparent)]
+    Config(#[from] damper_firmware::ConfigError),
+    /// The response at this frequency grew without bound.
+    #[error("{frequency_hz:.2} Hz: {reason}")]
+    Unbounded {
+        /// The frequency [Hz].
+        frequency_hz: f64,
+        /// What happened.
+        reason: String,
+    },
+    /// The run was stopped at this frequency.
+    #[error("{frequency_hz:.2} Hz: {reason}")]
+    Interrupted {
+        /// The frequency [Hz].
+        frequency_hz: f64,
+        /// Why.
+        reason: Interruption,
+    },
+}
+
 /// The half-car's harmonic response, or the first unbounded (or interrupted) point.
 pub fn harmonic_response(
     config: &Config,
     kind: DamperKind,
     frequencies_hz: &[f64],
     cancel: &CancelToken,
-) -> Result<HarmonicResponse, String> {
+) -> Result<HarmonicResponse, HarmonicError> {
     let settings = SteadyState::default();
     let mut peak: f64 = 0.0;
     let mut high = Vec::new();
@@ -165,8 +189,7 @@ pub fn harmonic_response(
             Default::default(),
             &settings,
             cancel,
-        )
-        .map_err(|e| e.to_string())?;
+        )?;
         match point.outcome {
             PointOutcome::Periodic {
                 transmissibility, ..
@@ -177,8 +200,18 @@ pub fn harmonic_response(
                 }
             }
             PointOutcome::NotPeriodic { .. } => non_periodic += 1,
-            PointOutcome::Unbounded { reason } => return Err(format!("{f:.2} Hz: {reason}")),
-            PointOutcome::Interrupted { reason, .. } => return Err(format!("{f:.2} Hz: {reason}")),
+            PointOutcome::Unbounded { reason } => {
+                return Err(HarmonicError::Unbounded {
+                    frequency_hz: f,
+                    reason,
+                })
+            }
+            PointOutcome::Interrupted { reason, .. } => {
+                return Err(HarmonicError::Interrupted {
+                    frequency_hz: f,
+                    reason,
+                })
+            }
         }
     }
     let high_frequency = (!high.is_empty()).then(|| high.iter().sum::<f64>() / high.len() as f64);
@@ -214,7 +247,7 @@ pub fn evaluate_in_process(
                     non_periodic_points: response.non_periodic,
                     error: None,
                 },
-                Err(e) => failed(input, e),
+                Err(e) => failed(input, e.to_string()),
             },
         };
         if let Some(reason) = cancel.interruption() {
