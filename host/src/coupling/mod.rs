@@ -38,6 +38,7 @@ impl StrutForce {
     /// The linearised strut force at relative velocity `relative_velocity_m_s` [N]:
     /// `F_k + slope (dZ - dZ_k)`, with the orifice part clamped to the relief cap, so that
     /// the sampled force never passes it (the gas part is held over the step).
+    #[inline]
     pub fn at(&self, relative_velocity_m_s: f64) -> f64 {
         let delta = self.slope_n_s_per_m * (relative_velocity_m_s - self.linearised_at_m_s);
         let limit = self.orifice_force_limit_n;

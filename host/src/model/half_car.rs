@@ -134,6 +134,7 @@ pub const REAR: usize = 1;
 impl Plant<8, 2> for HalfCar {
     const STRUT_NAMES: [&'static str; 2] = ["front", "rear"];
 
+    #[inline]
     fn strut_motions(&self, _t_s: f64, x: &SVector<f64, 8>) -> [StrutMotion; 2] {
         let (lf, lr) = (
             self.params.cg_to_front_axle_m,
@@ -152,6 +153,7 @@ impl Plant<8, 2> for HalfCar {
         ]
     }
 
+    #[inline]
     fn derivative(
         &self,
         t_s: f64,
@@ -179,6 +181,7 @@ impl Plant<8, 2> for HalfCar {
         ])
     }
 
+    #[inline]
     fn body_motion(&self, x: &SVector<f64, 8>, dx: &SVector<f64, 8>) -> BodyMotion {
         BodyMotion {
             heave_m: x[state::HEAVE],

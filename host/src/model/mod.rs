@@ -31,6 +31,12 @@ pub struct BodyMotion {
 }
 
 /// A plant with `D` states and `S` struts.
+///
+/// The integrator calls `strut_motions`, `derivative` and `body_motion` several times per RK4
+/// sub-step, from another module (so, in a release build, often from another codegen unit,
+/// where a function without `#[inline]` cannot be inlined): implementations mark them, and the
+/// small functions they call per step (the road profile, the strut force law), `#[inline]`.
+/// Without it the 5 s half-car run took 7.2 ms instead of 5.0 ms (`damper-host bench`).
 pub trait Plant<const D: usize, const S: usize> {
     /// Names of the struts, for messages and column headers (e.g. "front", "rear").
     const STRUT_NAMES: [&'static str; S];

@@ -58,6 +58,7 @@ impl OneDof {
 impl Plant<2, 1> for OneDof {
     const STRUT_NAMES: [&'static str; 1] = ["strut"];
 
+    #[inline]
     fn strut_motions(&self, t_s: f64, x: &SVector<f64, 2>) -> [StrutMotion; 1] {
         let (y, dy) = self.base(t_s);
         [StrutMotion {
@@ -66,6 +67,7 @@ impl Plant<2, 1> for OneDof {
         }]
     }
 
+    #[inline]
     fn derivative(
         &self,
         _t_s: f64,
@@ -79,6 +81,7 @@ impl Plant<2, 1> for OneDof {
         SVector::<f64, 2>::new(x[1], -(spring + damper) / self.params.mass_kg)
     }
 
+    #[inline]
     fn body_motion(&self, x: &SVector<f64, 2>, dx: &SVector<f64, 2>) -> BodyMotion {
         BodyMotion {
             heave_m: x[0],

@@ -33,6 +33,7 @@ pub enum Obstacle {
 
 impl Obstacle {
     /// Road height [m] at distance `s_m` past the obstacle's start.
+    #[inline]
     pub fn height_m(&self, s_m: f64) -> f64 {
         match *self {
             Self::Flat => 0.0,
@@ -111,11 +112,13 @@ pub enum RoadInput {
 
 impl RoadInput {
     /// Road height under the front wheel [m] at time `t_s`.
+    #[inline]
     pub fn front_m(&self, t_s: f64) -> f64 {
         self.at_delay(t_s, 0.0)
     }
 
     /// Road height under the rear wheel [m] at time `t_s`.
+    #[inline]
     pub fn rear_m(&self, t_s: f64) -> f64 {
         match self {
             Self::Obstacle {
