@@ -191,7 +191,7 @@ for case in vm:
 on_time = [c["rate_hz"] for c in vm if c["rate_hz"] and c["bus"]["late_held"] == 0 and c["bus"]["deadline_misses"] == 0]
 if on_time:
     md.append("")
-    md.append(f"Highest rate tried with 0 late frames and 0 deadline misses in virtual time: {max(on_time)} Hz.")
+    md.append(f"Highest rate tried with 0 late frames and 0 deadline misses in virtual time, classic frames and ordinary scheduling: {max(on_time)} Hz.")
 with open(os.path.join(out, "bench.md"), "w") as f:
     f.write("\n".join(md) + "\n")
 print("\n".join(md))

@@ -98,6 +98,47 @@ impl Drop for NodeProcess {
     }
 }
 
+/// can-utils' `candump -L` on an interface, writing its log to a file while it runs.
+#[derive(Debug)]
+pub struct Capture {
+    child: Option<Child>,
+    log: PathBuf,
+}
+
+impl Capture {
+    /// Starts `candump -L interface` with its output in `log`.
+    pub fn start(interface: &str, log: &Path) -> Self {
+        let file = std::fs::File::create(log)
+            .unwrap_or_else(|e| panic!("cannot create {}: {e}", log.display()));
+        let child = Command::new("candump")
+            .args(["-L", interface])
+            .stdout(file)
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot start candump: {e}"));
+        std::thread::sleep(Duration::from_millis(200));
+        Self {
+            child: Some(child),
+            log: log.to_path_buf(),
+        }
+    }
+
+    /// Stops candump (SIGTERM: it flushes its log and exits) and returns the log.
+    pub fn stop(mut self) -> String {
+        if let Some(child) = self.child.take() {
+            terminate(child);
+        }
+        std::fs::read_to_string(&self.log).unwrap_or_else(|e| panic!("{}: {e}", self.log.display()))
+    }
+}
+
+impl Drop for Capture {
+    fn drop(&mut self) {
+        if let Some(child) = self.child.take() {
+            terminate(child);
+        }
+    }
+}
+
 /// Runs `damper-host` with `args`; panics with its output if it fails.
 pub fn host(args: &[&str]) -> Output {
     let output = Command::new(bin("damper-host"))

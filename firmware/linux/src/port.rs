@@ -2,13 +2,23 @@
 //! node sees frames of both formats and can refuse the one it does not speak. It sends every
 //! frame in the node's format: classic frames on a classic node, FD frames with bit-rate
 //! switching on an FD node (the interface then needs an MTU of 72: `ip link set vcan0 mtu 72`).
+//!
+//! The kernel's filters pass only the node's Motion and parameter-request ids, as the board's
+//! acceptance filters do: the other node's traffic and foreign ids never wake the process (at
+//! 5 kHz that was two wake-ups per exchange, 20,000 in a 2 s run, on the one CPU the loop has
+//! in the VM's timing checks).
 
 use std::os::fd::{AsFd, BorrowedFd};
 use std::time::Duration;
 
 use damper_protocol::fd::any::{AnyFrame, FrameFormat};
+use damper_protocol::{FrameId, NodeId};
 use socketcan::frame::FdFlags;
-use socketcan::{CanAnyFrame, CanDataFrame, CanFdSocket, EmbeddedFrame, ShouldRetry, Socket};
+use socketcan::id::{CAN_EFF_FLAG, CAN_RTR_FLAG, CAN_SFF_MASK};
+use socketcan::{
+    CanAnyFrame, CanDataFrame, CanFdSocket, CanFilter, EmbeddedFrame, ShouldRetry, Socket,
+    SocketOptions,
+};
 
 /// A SocketCAN FD socket speaking one frame format.
 #[derive(Debug)]
@@ -18,12 +28,15 @@ pub struct Port {
 }
 
 impl Port {
-    /// Opens `interface` for a node speaking `format`.
-    pub fn open(interface: &str, format: FrameFormat) -> std::io::Result<Self> {
-        Ok(Self {
-            socket: CanFdSocket::open(interface)?,
-            format,
-        })
+    /// Opens `interface` for node `node` speaking `format`, receiving only the node's ids.
+    pub fn open(interface: &str, node: NodeId, format: FrameFormat) -> std::io::Result<Self> {
+        let socket = CanFdSocket::open(interface)?;
+        // The whole 11-bit id, and the bits that tell extended ids and remote frames apart.
+        let exactly = CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG;
+        let filters = [FrameId::Motion(node), FrameId::ParamRequest(node)]
+            .map(|id| CanFilter::new(u32::from(id.raw()), exactly));
+        socket.set_filters(&filters)?;
+        Ok(Self { socket, format })
     }
 
     /// A read waits at most this long.

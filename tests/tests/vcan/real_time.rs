@@ -14,8 +14,11 @@
 
 use std::path::{Path, PathBuf};
 
-use damper_host::coupling::bus::candump;
+use damper_host::coupling::bus::budget::BusFormat;
 use damper_host::coupling::bus::response_time::{ExchangeSpec, ExchangeVerdict};
+use damper_host::coupling::bus::{candump, BusFrame};
+use damper_protocol::fd::force::ForceFd;
+use damper_protocol::fd::motion::MotionFd;
 use damper_protocol::frame::force::Force;
 use damper_protocol::frame::heartbeat::Heartbeat;
 use damper_protocol::frame::motion::Motion;
@@ -23,12 +26,14 @@ use damper_protocol::{FrameId, NodeId};
 use serde_json::Value;
 use system_tests::{host, metrics, NodeProcess};
 
+use super::fd::{carry_fd, FD_BUS};
 use super::{counter, lock, require};
 
 /// Share of the period after which a Force frame counts as late (the host's rule).
 const LATE_FRACTION: f64 = damper_host::coupling::bus::bus_link::LATE_AFTER_PERIOD_FRACTION;
 
-/// Length of each on-time run in virtual time: 5,000 exchanges at 1 kHz, 10,000 at 2 kHz.
+/// Length of each on-time run in virtual time: 5,000 exchanges at 1 kHz, 10,000 at 2 kHz,
+/// 25,000 at 5 kHz.
 const SECONDS: u32 = 5;
 
 /// Peak metrics compared with the lockstep run of the same scenario.
@@ -66,15 +71,18 @@ struct LoopRun {
     /// The nodes' summary lines.
     nodes: String,
     period_us: u32,
+    /// The bus it ran on (the lockstep reference: the loopback, marked with its frame set).
+    bus: Bus,
 }
 
 impl LoopRun {
-    fn bus(&self) -> &Value {
+    /// `bus` of the run's metrics.
+    fn bus_stats(&self) -> &Value {
         &self.run["bus"]
     }
 
     fn count(&self, key: &str) -> u64 {
-        self.bus()[key]
+        self.bus_stats()[key]
             .as_u64()
             .unwrap_or_else(|| panic!("bus.{key} in {}", self.dir.display()))
     }
@@ -84,32 +92,110 @@ impl LoopRun {
     }
 }
 
-/// Runs the half-car over `SCENARIO` with the sequential damper, nodes stepping at `rate_hz`,
-/// either in lockstep (`rate: None`, config period 1 / `rate_hz`) or in real time.
-fn closed_loop_at(work: &Path, name: &str, rate_hz: u32, real_time: bool, seconds: f64) -> LoopRun {
-    closed_loop_on(("vcan0", "vcan0"), work, name, rate_hz, real_time, seconds)
+/// Where a closed loop runs: the host's interface, the nodes' interface, and the frame set.
+#[derive(Debug, Clone, Copy)]
+struct Bus {
+    host: &'static str,
+    nodes: &'static str,
+    /// The CAN FD frame set (`run --fd`, `damper-node --fd`) on an interface with MTU 72.
+    fd: bool,
 }
 
-/// [`closed_loop_at`] with the host on `buses.0` and the nodes on `buses.1`.
-fn closed_loop_on(
-    buses: (&str, &str),
-    work: &Path,
-    name: &str,
+/// vcan0, classic frames.
+const VCAN: Bus = Bus {
+    host: "vcan0",
+    nodes: "vcan0",
+    fd: false,
+};
+
+/// vcan1 carrying FD frames (set up by [`carry_fd`]), the FD frame set.
+const VCAN_FD: Bus = Bus {
+    host: FD_BUS,
+    nodes: FD_BUS,
+    fd: true,
+};
+
+impl Bus {
+    /// The interfaces exist, and an FD bus carries FD frames.
+    fn prepare(self) {
+        require(self.host);
+        require(self.nodes);
+        if self.fd {
+            carry_fd(self.host);
+        }
+    }
+}
+
+/// One closed-loop run: where, at what rate, for how long, and how the processes are scheduled.
+#[derive(Debug, Clone, Copy)]
+struct LoopSpec {
+    bus: Bus,
+    /// The nodes' step rate (and the host's exchange rate in real time).
     rate_hz: u32,
+    /// Real time (`--rate`) or lockstep (config period 1 / `rate_hz`).
     real_time: bool,
     seconds: f64,
-) -> LoopRun {
+    /// The host's loop and the nodes under `SCHED_FIFO` with their memory locked: the nodes
+    /// at 60, above the host's 50, so that a node's answer preempts the host's loop; both
+    /// above the logger thread, the test harness and the kernel's ordinary threads.
+    fifo: bool,
+}
+
+impl LoopSpec {
+    /// Real time at `rate_hz` on vcan0, classic frames, ordinary scheduling.
+    fn real_time(rate_hz: u32, seconds: f64) -> Self {
+        Self {
+            bus: VCAN,
+            rate_hz,
+            real_time: true,
+            seconds,
+            fifo: false,
+        }
+    }
+
+    /// Lockstep with the nodes stepping at `rate_hz` on vcan0.
+    fn lockstep(rate_hz: u32, seconds: f64) -> Self {
+        Self {
+            real_time: false,
+            ..Self::real_time(rate_hz, seconds)
+        }
+    }
+
+    /// The same run on `bus`.
+    fn on(self, bus: Bus) -> Self {
+        Self { bus, ..self }
+    }
+
+    /// The same run under `SCHED_FIFO`.
+    fn under_fifo(self) -> Self {
+        Self { fifo: true, ..self }
+    }
+}
+
+/// Runs the half-car over `SCENARIO` with the sequential damper as `spec` says, with fresh
+/// node processes.
+fn closed_loop(work: &Path, name: &str, spec: LoopSpec) -> LoopRun {
+    let LoopSpec { bus, rate_hz, .. } = spec;
     let period_us = 1_000_000 / rate_hz;
     let dir = work.join(name);
     let config = period_config(&dir, period_us);
     let period_arg = period_us.to_string();
-    let node_args = ["--period-us", period_arg.as_str()];
-    let front = NodeProcess::start_with(0, buses.1, &node_args);
-    let rear = NodeProcess::start_with(1, buses.1, &node_args);
-    let (rate_arg, duration) = (rate_hz.to_string(), seconds.to_string());
+    let mut node_args = vec!["--period-us", period_arg.as_str()];
+    if bus.fd {
+        node_args.push("--fd");
+    }
+    if spec.fifo {
+        node_args.extend(["--sched-fifo", "60", "--mlockall"]);
+    }
+    let front = NodeProcess::start_with(0, bus.nodes, &node_args);
+    let rear = NodeProcess::start_with(1, bus.nodes, &node_args);
+    let (rate_arg, duration) = (rate_hz.to_string(), spec.seconds.to_string());
     let out = dir.join("out");
-    let mut args = run_args(buses.0, &duration, &out);
-    if real_time {
+    let mut args = run_args(bus.host, bus.fd, &duration, &out);
+    if spec.fifo {
+        args.extend(["--sched-fifo", "50", "--mlockall"]);
+    }
+    if spec.real_time {
         // Hold late forces for the whole run: the run completes and its counts say how it went.
         args.extend(["--rate", &rate_arg, "--max-held-steps", "1000000"]);
         args.push("--ignore-budget"); // vcan has no bit timing; the bound is checked below
@@ -139,13 +225,15 @@ fn closed_loop_on(
         run,
         nodes,
         period_us,
+        bus,
     }
 }
 
 /// The arguments of `damper-host run` common to every run here: the half-round with the
-/// sequential damper on `bus` for `duration` seconds, outputs in `out`.
-fn run_args<'a>(bus: &'a str, duration: &'a str, out: &'a Path) -> Vec<&'a str> {
-    vec![
+/// sequential damper on `bus` (the host's interface, or `loopback`) for `duration` seconds,
+/// outputs in `out`, with `--fd` when `fd`.
+fn run_args<'a>(bus: &'a str, fd: bool, duration: &'a str, out: &'a Path) -> Vec<&'a str> {
+    let mut args = vec![
         "run",
         "--bus",
         bus,
@@ -157,7 +245,11 @@ fn run_args<'a>(bus: &'a str, duration: &'a str, out: &'a Path) -> Vec<&'a str> 
         duration,
         "--out",
         out.to_str().unwrap(),
-    ]
+    ];
+    if fd {
+        args.push("--fd");
+    }
+    args
 }
 
 /// A directory `dir` with a config file setting the exchange period, and that file's path.
@@ -177,13 +269,14 @@ fn period_config(dir: &Path, period_us: u32) -> PathBuf {
 /// loopback test double, whose in-process nodes step at the run's period with the codec and
 /// the node runtime in the path (the suite's lockstep test holds it bit-identical to lockstep
 /// over vcan), without the VM time that two node processes and the kernel's CAN path take.
-fn lockstep_reference(work: &Path, rate_hz: u32, seconds: f64) -> LoopRun {
+/// With `fd`, the FD frame set over the FD loopback.
+fn lockstep_reference(work: &Path, rate_hz: u32, seconds: f64, fd: bool) -> LoopRun {
     let period_us = 1_000_000 / rate_hz;
     let dir = work.join("lockstep");
     let config = period_config(&dir, period_us);
     let out = dir.join("out");
     let duration = seconds.to_string();
-    let mut args = run_args("loopback", &duration, &out);
+    let mut args = run_args("loopback", fd, &duration, &out);
     args.extend(["--lockstep", "--config", config.to_str().unwrap()]);
     host(&args);
     let run = metrics(&out)["runs"][0].clone();
@@ -192,6 +285,11 @@ fn lockstep_reference(work: &Path, rate_hz: u32, seconds: f64) -> LoopRun {
         run,
         nodes: String::new(),
         period_us,
+        bus: Bus {
+            host: "loopback",
+            nodes: "loopback",
+            fd,
+        },
     }
 }
 
@@ -233,16 +331,14 @@ struct NodeTraffic {
 
 fn traffic(dir: &Path, node: NodeId) -> NodeTraffic {
     let log = std::fs::read_to_string(dir.join("traffic.log")).unwrap();
-    let frames: Vec<(f64, damper_host::coupling::bus::BusFrame)> = log
+    let frames: Vec<(f64, BusFrame)> = log
         .lines()
         .map(|line| {
             let (t, _, frame) = candump::parse_line(line).expect("candump line");
             (t, frame)
         })
         .collect();
-    let is_motion = |f: &damper_host::coupling::bus::BusFrame| {
-        FrameId::from_raw(f.raw_id()) == Some(FrameId::Motion(node))
-    };
+    let is_motion = |f: &BusFrame| FrameId::from_raw(f.raw_id()) == Some(FrameId::Motion(node));
     let first_motion = frames.iter().position(|(_, f)| is_motion(f));
     let last_motion = frames.iter().rposition(|(_, f)| is_motion(f));
     let mut t = NodeTraffic::default();
@@ -251,13 +347,11 @@ fn traffic(dir: &Path, node: NodeId) -> NodeTraffic {
         match FrameId::from_raw(frame.raw_id()) {
             Some(FrameId::Motion(n)) if n == node => {
                 t.motions += 1;
-                let motion = Motion::parse(n, frame.bytes()).expect("Motion in the log");
-                awaiting = Some((motion.counter.value(), *at));
+                awaiting = Some((motion_counter(n, frame), *at));
             }
             Some(FrameId::Force(n)) if n == node => {
-                let force = Force::parse(n, frame.bytes()).expect("Force in the log");
                 if let Some((counter, sent)) = awaiting.take() {
-                    if counter == force.counter.value() {
+                    if counter == force_counter(n, frame) {
                         t.answered_in_order += 1;
                         t.max_motion_to_force_us = t.max_motion_to_force_us.max((at - sent) * 1e6);
                     }
@@ -279,6 +373,30 @@ fn traffic(dir: &Path, node: NodeId) -> NodeTraffic {
         }
     }
     t
+}
+
+/// The alive counter of a Motion in the log, read as the frame set it was sent in.
+fn motion_counter(node: NodeId, frame: &BusFrame) -> u8 {
+    if frame.is_fd() {
+        MotionFd::parse(node, frame.bytes())
+            .expect("MotionFd in the log")
+            .counter
+    } else {
+        let motion = Motion::parse(node, frame.bytes()).expect("Motion in the log");
+        motion.counter.value()
+    }
+}
+
+/// The alive counter of a Force in the log, read as the frame set it was sent in.
+fn force_counter(node: NodeId, frame: &BusFrame) -> u8 {
+    if frame.is_fd() {
+        ForceFd::parse(node, frame.bytes())
+            .expect("ForceFd in the log")
+            .counter
+    } else {
+        let force = Force::parse(node, frame.bytes()).expect("Force in the log");
+        force.counter.value()
+    }
 }
 
 /// Everything a real-time run must show to count as on time, as a list of violations (empty:
@@ -305,13 +423,15 @@ fn timing_violations(run: &LoopRun, exchanges: u64, p99_bound_us: u32) -> Vec<St
         check(run.count(key) == 0, format!("{key} = {}", run.count(key)));
     }
     check(
-        run.bus()["node_steps"] == serde_json::json!([exchanges, exchanges]),
+        run.bus_stats()["node_steps"] == serde_json::json!([exchanges, exchanges]),
         format!(
             "node steps {} (read back over the bus)",
-            run.bus()["node_steps"]
+            run.bus_stats()["node_steps"]
         ),
     );
-    let p99 = run.bus()["latency_p99_us"].as_u64().unwrap_or(u64::MAX);
+    let p99 = run.bus_stats()["latency_p99_us"]
+        .as_u64()
+        .unwrap_or(u64::MAX);
     check(
         p99 <= u64::from(p99_bound_us),
         format!("latency p99 {p99} us above the bound {p99_bound_us} us"),
@@ -375,12 +495,23 @@ fn peaks_within(run: &LoopRun, reference: &LoopRun, tolerance: f64) -> Vec<Strin
 }
 
 /// The bound the p99 latency must stay under: the response-time analysis' worst-case
-/// Motion-to-Force latency of an exchange on a 1 Mbit/s classic CAN bus at this rate
-/// (`damper-host timing`), where that bus can carry the rate; else (vcan carries more than
-/// a classic bus can) the late threshold 0.8 T.
-fn p99_bound_us(rate_hz: u32) -> u32 {
+/// Motion-to-Force latency of an exchange at this rate on a 1 Mbit/s classic CAN bus, or for
+/// an FD bus on 1 Mbit/s arbitration and 5 Mbit/s data (`damper-host timing [--fd]`), where
+/// that bus can carry the rate; else (vcan carries more than such a bus can) the late
+/// threshold 0.8 T.
+fn p99_bound_us(bus: Bus, rate_hz: u32) -> u32 {
     let late_us = (1e6 / f64::from(rate_hz) * LATE_FRACTION) as u32;
-    let spec = ExchangeSpec::new(1_000_000, f64::from(rate_hz), 2);
+    let format = if bus.fd {
+        BusFormat::Fd {
+            data_bitrate: 5_000_000,
+        }
+    } else {
+        BusFormat::Classic
+    };
+    let spec = ExchangeSpec {
+        format,
+        ..ExchangeSpec::new(1_000_000, f64::from(rate_hz), 2)
+    };
     match spec.exchange_bound() {
         Ok(bound) if bound.verdict == ExchangeVerdict::OnTime => {
             u32::try_from(bound.worst_ns / 1000).map_or(late_us, |us| us.min(late_us))
@@ -390,7 +521,7 @@ fn p99_bound_us(rate_hz: u32) -> u32 {
 }
 
 fn print_figures(name: &str, run: &LoopRun) {
-    let b = run.bus();
+    let b = run.bus_stats();
     println!(
         "TIMING {name}: exchanges {} late {} deadline misses {} latency p50 {} p99 {} p99.9 {} max {} us; \
          wake-up lateness p50 {} p99 {} max {} us",
@@ -409,7 +540,7 @@ fn print_figures(name: &str, run: &LoopRun) {
 
 fn assert_on_time(name: &str, run: &LoopRun, reference: &LoopRun, rate_hz: u32, seconds: u64) {
     print_figures(name, run);
-    let bound_us = p99_bound_us(rate_hz);
+    let bound_us = p99_bound_us(run.bus, rate_hz);
     println!("TIMING {name}: p99 bound {bound_us} us");
     let mut bad = timing_violations(run, u64::from(rate_hz) * seconds, bound_us);
     bad.extend(peaks_within(run, reference, 0.005));
@@ -419,12 +550,20 @@ fn assert_on_time(name: &str, run: &LoopRun, reference: &LoopRun, rate_hz: u32, 
 #[test]
 fn real_time_1khz_in_virtual_time_is_on_time_twice_and_matches_lockstep() {
     let _bus = lock();
-    require("vcan0");
+    VCAN.prepare();
     require_virtual_time();
     let work = tempfile::tempdir().unwrap();
-    let reference = lockstep_reference(work.path(), 1000, f64::from(SECONDS));
-    let first = closed_loop_at(work.path(), "rt1", 1000, true, f64::from(SECONDS));
-    let second = closed_loop_at(work.path(), "rt2", 1000, true, f64::from(SECONDS));
+    let reference = lockstep_reference(work.path(), 1000, f64::from(SECONDS), false);
+    let first = closed_loop(
+        work.path(),
+        "rt1",
+        LoopSpec::real_time(1000, f64::from(SECONDS)),
+    );
+    let second = closed_loop(
+        work.path(),
+        "rt2",
+        LoopSpec::real_time(1000, f64::from(SECONDS)),
+    );
     assert_on_time(
         "1 kHz, first run",
         &first,
@@ -454,29 +593,67 @@ fn real_time_1khz_in_virtual_time_is_on_time_twice_and_matches_lockstep() {
 #[test]
 fn real_time_2khz_in_virtual_time_is_on_time_and_matches_lockstep() {
     let _bus = lock();
-    require("vcan0");
+    VCAN.prepare();
     require_virtual_time();
     let work = tempfile::tempdir().unwrap();
-    let reference = lockstep_reference(work.path(), 2000, f64::from(SECONDS));
-    let run = closed_loop_at(work.path(), "rt", 2000, true, f64::from(SECONDS));
+    let reference = lockstep_reference(work.path(), 2000, f64::from(SECONDS), false);
+    let run = closed_loop(
+        work.path(),
+        "rt",
+        LoopSpec::real_time(2000, f64::from(SECONDS)),
+    );
     assert_on_time("2 kHz", &run, &reference, 2000, u64::from(SECONDS));
 }
 
+/// The FD frame set at 5 kHz (200 us period, late after 160 us): on time in virtual time
+/// over vcan1 carrying FD frames, and the same peaks as the FD loopback in lockstep.
+#[test]
+fn real_time_5khz_over_fd_in_virtual_time_is_on_time_and_matches_lockstep() {
+    let _bus = lock();
+    VCAN_FD.prepare();
+    require_virtual_time();
+    let work = tempfile::tempdir().unwrap();
+    let seconds = f64::from(SECONDS);
+    let reference = lockstep_reference(work.path(), 5000, seconds, true);
+    let run = closed_loop(
+        work.path(),
+        "rt",
+        LoopSpec::real_time(5000, seconds).on(VCAN_FD).under_fifo(),
+    );
+    assert_on_time("5 kHz over FD", &run, &reference, 5000, SECONDS.into());
+}
+
 /// The negative case: at a rate the software cannot carry in virtual time, the same check
-/// fails, with counted late frames and the run flagged degraded.
+/// fails, with counted late frames and the run flagged degraded: classic frames under
+/// ordinary scheduling, and FD frames under `SCHED_FIFO` (the setting that carries 5 kHz).
 #[test]
 fn real_time_10khz_in_virtual_time_is_late_and_the_check_says_so() {
     let _bus = lock();
-    require("vcan0");
+    VCAN.prepare();
+    VCAN_FD.prepare();
     require_virtual_time();
     let work = tempfile::tempdir().unwrap();
-    let run = closed_loop_at(work.path(), "rt", 10_000, true, 0.5);
-    print_figures("10 kHz", &run);
-    let bad = timing_violations(&run, 5_000, p99_bound_us(10_000));
-    println!("TIMING 10 kHz violations: {}", bad.join("; "));
-    assert!(run.count("late_held") > 0, "late frames are counted");
-    assert_eq!(run.bus()["degraded"], true);
-    assert!(bad.iter().any(|v| v.starts_with("late_held")), "{bad:?}");
+    for (name, spec) in [
+        ("10 kHz", LoopSpec::real_time(10_000, 0.5)),
+        (
+            "10 kHz over FD, SCHED_FIFO",
+            LoopSpec::real_time(10_000, 0.5).on(VCAN_FD).under_fifo(),
+        ),
+    ] {
+        let run = closed_loop(work.path(), &name.replace([' ', ','], "-"), spec);
+        print_figures(name, &run);
+        let bad = timing_violations(&run, 5_000, p99_bound_us(spec.bus, 10_000));
+        println!("TIMING {name} violations: {}", bad.join("; "));
+        assert!(
+            run.count("late_held") > 0,
+            "{name}: late frames are counted"
+        );
+        assert_eq!(run.bus_stats()["degraded"], true, "{name}");
+        assert!(
+            bad.iter().any(|v| v.starts_with("late_held")),
+            "{name}: {bad:?}"
+        );
+    }
 }
 
 /// Closed-loop rates for `bench/run`, in virtual time: lockstep throughput, and real time at
@@ -486,27 +663,66 @@ fn real_time_10khz_in_virtual_time_is_late_and_the_check_says_so() {
 #[test]
 fn bench_closed_loop_rates() {
     let _bus = lock();
-    require("vcan0");
+    VCAN.prepare();
     require_virtual_time();
     let work = tempfile::tempdir().unwrap();
-    let lockstep = closed_loop_at(work.path(), "lockstep", 1000, false, 20.0);
+    let lockstep = closed_loop(work.path(), "lockstep", LoopSpec::lockstep(1000, 20.0));
     println!(
         "BENCH {}",
-        serde_json::json!({"case": "lockstep", "rate_hz": null, "bus": lockstep.bus()})
+        serde_json::json!({"case": "lockstep", "rate_hz": null, "bus": lockstep.bus_stats()})
     );
     for rate_hz in [1000, 2000, 3000, 4000, 5000, 10_000] {
-        let run = closed_loop_at(work.path(), &format!("rt{rate_hz}"), rate_hz, true, 5.0);
+        let run = closed_loop(
+            work.path(),
+            &format!("rt{rate_hz}"),
+            LoopSpec::real_time(rate_hz, 5.0),
+        );
         let case = format!("real time {} kHz", rate_hz / 1000);
         println!(
             "BENCH {}",
-            serde_json::json!({"case": case, "rate_hz": rate_hz, "bus": run.bus()})
+            serde_json::json!({"case": case, "rate_hz": rate_hz, "bus": run.bus_stats()})
+        );
+    }
+    // Under SCHED_FIFO, classic and FD: what the scheduling buys at the rates FD is for.
+    VCAN_FD.prepare();
+    for (case, spec) in [
+        (
+            "real time 5 kHz, SCHED_FIFO",
+            LoopSpec::real_time(5000, 2.0),
+        ),
+        (
+            "real time 5 kHz over FD, SCHED_FIFO",
+            LoopSpec::real_time(5000, 2.0).on(VCAN_FD),
+        ),
+        (
+            "real time 10 kHz over FD, SCHED_FIFO",
+            LoopSpec::real_time(10_000, 1.0).on(VCAN_FD),
+        ),
+    ] {
+        let run = closed_loop(
+            work.path(),
+            &case.replace([' ', ','], "-"),
+            spec.under_fifo(),
+        );
+        println!(
+            "BENCH {}",
+            serde_json::json!({"case": case, "rate_hz": null, "bus": run.bus_stats()})
         );
     }
     // Through QEMU's emulated SJA1000 controllers (host on can0, nodes on can1), for the
     // comparison with the response-time bound of a 1 Mbit/s bus.
-    let run = closed_loop_on(("can0", "can1"), work.path(), "sja1000", 1000, true, 5.0);
+    let sja1000 = Bus {
+        host: "can0",
+        nodes: "can1",
+        fd: false,
+    };
+    let run = closed_loop(
+        work.path(),
+        "sja1000",
+        LoopSpec::real_time(1000, 5.0).on(sja1000),
+    );
     println!(
         "BENCH {}",
-        serde_json::json!({"case": "SJA1000 can0/can1, real time 1 kHz", "rate_hz": null, "bus": run.bus()})
+        serde_json::json!({"case": "SJA1000 can0/can1, real time 1 kHz", "rate_hz": null, "bus": run.bus_stats()})
     );
 }

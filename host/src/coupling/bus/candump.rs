@@ -1,15 +1,18 @@
 //! Bus traffic in can-utils' candump log format, `(sec.usec) iface ID#DATA`, which
 //! `canplayer`, SavvyCAN, python-can and cantools read. CAN FD frames are written as candump
-//! writes them, `ID##<flags>DATA`, the flags one hex digit (1: bit-rate switch, as every FD
-//! frame of ours is sent; 2: error state indicator).
+//! writes them, `ID##<flags>DATA`, the flags one hex digit of `struct canfd_frame`'s flags
+//! (1: bit-rate switch, as every FD frame of ours is sent; 2: error state indicator; 4: FD
+//! format, which Linux 6.1 sets on every FD frame it delivers): `5`, as candump 2020.11 on
+//! Linux 6.1 writes our frames (the VM's FD test compares the two logs line by line).
 
 use std::fmt::Write as _;
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use super::BusFrame;
 
-/// The candump flags digit of our FD frames: bit-rate switching (`CANFD_BRS`).
-const FD_FLAGS_BRS: u8 = 1;
+/// The candump flags digit of our FD frames: FD format and bit-rate switching
+/// (`CANFD_FDF | CANFD_BRS`).
+const FD_FLAGS: u8 = 0x04 | 0x01;
 
 /// One log line (without the newline) for a frame seen at `at` on `interface`.
 pub fn log_line(at: SystemTime, interface: &str, frame: &BusFrame) -> String {
@@ -22,7 +25,7 @@ pub fn log_line(at: SystemTime, interface: &str, frame: &BusFrame) -> String {
         frame.raw_id()
     );
     if frame.is_fd() {
-        let _ = write!(line, "#{FD_FLAGS_BRS:X}");
+        let _ = write!(line, "#{FD_FLAGS:X}");
     }
     for byte in frame.bytes() {
         let _ = write!(line, "{byte:02X}");
@@ -89,7 +92,7 @@ mod tests {
         let line = log_line(at, "vcan0", &frame);
         assert_eq!(
             line,
-            "(1700000000.123456) vcan0 101##1000102030405060708090A0B"
+            "(1700000000.123456) vcan0 101##5000102030405060708090A0B"
         );
         assert_eq!(parse_line(&line).unwrap().2, frame);
         // An 8-byte FD frame stays FD; a classic line stays classic.

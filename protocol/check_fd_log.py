@@ -1,0 +1,147 @@
+"""python-can reads the candump log of a `damper-host run --fd` and cantools decodes every
+Motion and Force frame in it with protocol/damper_fd.dbc; the decoded frames are reconciled
+with what the run wrote independently of the log:
+
+- every frame is an FD frame with bit-rate switching, of the length its DBC message says;
+- every Motion's and Force's CRC-16 checks, computed here with the standard library's
+  `binascii.crc_hqx` (CRC-CCITT, start 0xFFFF: CRC-16/CCITT-FALSE), not with our codec;
+- each node's Motions and Forces number the run's exchanges (metrics.json), their counters
+  are the exchange numbers modulo 256, in order;
+- the i-th Motion's RelativeVelocity is the CSV's relative velocity at step i rounded to f32,
+  and the i-th Force gives the CSV's damper force at step i bit for bit, as the host applies a
+  Force (docs/design.md, the sampled coupling): F + slope (dZ - dZ sent), its orifice part
+  (F - gas force) clamped to the ForceCap.
+
+Then the same check must refuse three tampered copies of the outputs: one bit of a Force's
+payload flipped (its CRC), one Motion line removed (the count), one CSV force divided by 10 (the
+reconciliation).
+
+usage: python protocol/check_fd_log.py OUT_DIR   (the --out of a lockstep `run --fd` with one
+       damper, its CSV holding every step)
+"""
+
+import binascii
+import csv
+import json
+import pathlib
+import shutil
+import struct
+import sys
+import tempfile
+
+import can
+import cantools
+
+MOTION_BASE, FORCE_BASE = 0x100, 0x180
+NODES = {0: "front", 1: "rear"}
+
+
+def crc16(data_id, payload):
+    """The Profile 5 CRC: over the payload after the CRC's two bytes, then the Data ID."""
+    return binascii.crc_hqx(payload[2:] + data_id.to_bytes(2, "little"), 0xFFFF)
+
+
+def as_f32(value):
+    return struct.unpack("<f", struct.pack("<f", value))[0]
+
+
+def applied_force(force, velocity, sent_velocity):
+    """The force the host applies at `velocity` from a Force answering a Motion that carried
+    `sent_velocity` (`StrutForce::at`, in f64 as there)."""
+    delta = force["ForceSlope"] * (velocity - sent_velocity)
+    cap = force["ForceCap"]
+    orifice = min(max(force["DamperForce"] - force["GasForce"] + delta, -cap), cap)
+    return force["GasForce"] + orifice
+
+
+def read_frames(log):
+    """Every frame of the log, as python-can reads it."""
+    with can.CanutilsLogReader(log) as reader:
+        return list(reader)
+
+
+def check(out):
+    """Checks the outputs in `out`; returns what it read, or raises AssertionError."""
+    assert binascii.crc_hqx(b"123456789", 0xFFFF) == 0x29B1, "CRC-16/CCITT-FALSE check value"
+    dbc = cantools.database.load_file(pathlib.Path(__file__).with_name("damper_fd.dbc"))
+    frames = read_frames(out / "traffic.log")
+    assert frames, "no frames in the log"
+    for number, frame in enumerate(frames, 1):
+        assert frame.is_fd and frame.bitrate_switch, f"frame {number}: {frame} is not FD with BRS"
+    run = json.loads((out / "metrics.json").read_text())["runs"][0]
+    exchanges = run["bus"]["exchanges"]
+    csvs = list(out.glob("*.csv"))
+    assert len(csvs) == 1, f"one CSV expected in {out}, found {len(csvs)}"
+    with open(csvs[0], newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == exchanges, f"{len(rows)} CSV rows for {exchanges} exchanges (a row per step expected)"
+    for node, strut in NODES.items():
+        decoded = {}
+        for base, kind in [(MOTION_BASE, "Motion"), (FORCE_BASE, "Force")]:
+            ident = base + node
+            message = dbc.get_message_by_frame_id(ident)
+            mine = [f for f in frames if f.arbitration_id == ident]
+            for f in mine:
+                payload = bytes(f.data)
+                assert len(payload) == message.length, f"{message.name}: {len(payload)} bytes"
+                crc = int.from_bytes(payload[:2], "little")
+                assert crc == crc16(ident, payload), f"{message.name}: CRC {crc:#06x} does not check"
+            decoded[kind] = [message.decode(bytes(f.data), decode_choices=False) for f in mine]
+            assert len(mine) == exchanges, f"node {node}: {len(mine)} {kind} frames, {exchanges} exchanges"
+        for step, (motion, force) in enumerate(zip(decoded["Motion"], decoded["Force"])):
+            where = f"node {node}, exchange {step}"
+            assert motion["Counter"] == force["Counter"] == step % 256, f"{where}: counters"
+            row = rows[step]
+            velocity = float(row[f"{strut}_relative_velocity_m_s"])
+            sent = motion["RelativeVelocity"]
+            assert sent == as_f32(velocity), f"{where}: velocity {sent} against CSV {velocity}"
+            applied, recorded = applied_force(force, velocity, sent), float(row[f"{strut}_damper_force_n"])
+            assert applied == recorded, f"{where}: force {applied} from the log against CSV {recorded}"
+    return (f"python-can {can.__version__} read {len(frames)} FD frames (all with bit-rate switching); "
+            f"cantools {cantools.__version__} decoded {2 * len(NODES) * exchanges} Motion and Force "
+            f"frames, their CRCs checked, each the run's exchange, velocity and force")
+
+
+def edit_line(path, pick, change):
+    """Rewrites the first line of `path` that `pick` selects, as `change` returns it."""
+    lines = path.read_text().splitlines(keepends=True)
+    index = next(i for i, line in enumerate(lines) if pick(line))
+    lines[index:index + 1] = change(lines[index])
+    path.write_text("".join(lines))
+
+
+def flip_last_hex_digit(text):
+    """`text` with its last hexadecimal digit before the line end changed."""
+    body = text.rstrip("\n")
+    return [body[:-1] + ("0" if body[-1] != "0" else "1") + "\n"]
+
+
+def tampered_copies(out, work):
+    """Copies of `out` in `work` with one fault each, and the fault's name."""
+    csv_name = next(out.glob("*.csv")).name
+    faults = {
+        "a bit of a Force payload flipped": ("traffic.log", lambda l: " 180##" in l, flip_last_hex_digit),
+        "a Motion line removed": ("traffic.log", lambda l: " 101##" in l, lambda l: []),
+        "a CSV force divided by 10": (csv_name, lambda l: "e3," in l, lambda l: [l.replace("e3,", "e2,", 1)]),
+    }
+    for name, (file, pick, change) in faults.items():
+        copy = work / name.replace(" ", "-")
+        shutil.copytree(out, copy)
+        edit_line(copy / file, pick, change)
+        yield name, copy
+
+
+def main(out):
+    print(check(out))
+    with tempfile.TemporaryDirectory() as work:
+        for fault, copy in tampered_copies(out, pathlib.Path(work)):
+            try:
+                check(copy)
+            except AssertionError as refused:
+                print(f"refused, {fault}: {refused}")
+            else:
+                sys.exit(f"the check did not refuse the copy with {fault}")
+
+
+if __name__ == "__main__":
+    main(pathlib.Path(sys.argv[1]))
