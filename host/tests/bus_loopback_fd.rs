@@ -108,6 +108,7 @@ fn fd_loopback_runs_are_bit_identical_and_every_frame_is_fd() {
     assert_eq!(csv(&first), csv(&second));
     assert!(bus.traffic().iter().all(|f| f.is_fd()));
     // `run` makes its runs one after another on one bus: the nodes are resynced between them.
+    let out = tempfile::tempdir().unwrap();
     let twice = std::process::Command::new(env!("CARGO_BIN_EXE_damper-host"))
         .args([
             "run",
@@ -119,12 +120,18 @@ fn fd_loopback_runs_are_bit_identical_and_every_frame_is_fd() {
             "both",
         ])
         .args(["--duration", "0.5", "--out"])
-        .arg(tempfile::tempdir().unwrap().path())
+        .arg(out.path())
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&twice.stdout);
     assert!(twice.status.success(), "{stdout}");
     assert_eq!(stdout.matches("500 exchanges").count(), 2, "{stdout}");
+    // metrics.json says which frame set each run used.
+    let metrics: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.path().join("metrics.json")).unwrap()).unwrap();
+    for run in metrics["runs"].as_array().unwrap() {
+        assert_eq!(run["bus"]["frame_set"], "fd", "{}", run["bus"]);
+    }
     for (index, node) in NODES.iter().enumerate() {
         let motions = bus
             .traffic()

@@ -109,6 +109,28 @@ fn report_embeds_plots_and_metrics_in_one_page() {
 }
 
 #[test]
+fn metrics_say_which_frame_set_a_run_used() {
+    for (flags, frame_set) in [(&[][..], "classic"), (&["--fd"][..], "fd")] {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().to_str().unwrap();
+        let mut args = vec![
+            "run",
+            "--bus",
+            "loopback",
+            "--lockstep",
+            "--duration",
+            "0.1",
+        ];
+        args.extend(flags);
+        args.extend(["--out", out]);
+        assert!(damper_host(&args).status.success());
+        let metrics = std::fs::read_to_string(dir.path().join("metrics.json")).unwrap();
+        let metrics: serde_json::Value = serde_json::from_str(&metrics).unwrap();
+        assert_eq!(metrics["runs"][0]["bus"]["frame_set"], frame_set);
+    }
+}
+
+#[test]
 fn bad_input_gets_one_line_and_a_non_zero_exit() {
     assert_fails_with(
         &["simulate", "--tf=-1"],

@@ -329,12 +329,13 @@ fn print_bus_figures(
     let stats = &bus.stats;
     writeln!(
         out,
-        "{} over {} ({}): {} exchanges in {:.2} s ({:.0}/s), {} late (held){}, {} stale discarded, \
+        "{} over {} ({}, {}): {} exchanges in {:.2} s ({:.0}/s), {} late (held){}, {} stale discarded, \
          {} corrupt, {} deadline misses; latency p50 {} us, p99 {} us, p99.9 {} us, max {} us{}; \
          node steps {:?}",
         kind.name(),
         bus.interface,
         bus.mode,
+        bus.frame_set,
         stats.exchanges,
         bus.wall_time_s,
         bus.exchanges_per_s,

@@ -13,7 +13,7 @@ use crate::cancel::CancelToken;
 use crate::config::{Config, DamperKind};
 use crate::coupling::bus::bus_link::LATE_AFTER_PERIOD_FRACTION;
 use crate::coupling::bus::param_client::{ParamClient, ParamError};
-use crate::coupling::bus::{BusLink, ExchangeStats, Pacing, Transport};
+use crate::coupling::bus::{BusLink, ExchangeStats, FrameFormat, Pacing, Transport};
 use crate::model::road::Scenario;
 use crate::output::trace::Trace;
 use crate::studies::half_car_run::{run_half_car_traced, HalfCarRun};
@@ -39,6 +39,9 @@ pub struct BusFigures {
     pub interface: String,
     /// "lockstep" or "real-time".
     pub mode: &'static str,
+    /// The frame set on the bus: "classic" (CAN 2.0A, `protocol/damper.dbc`) or "fd" (CAN FD
+    /// with bit-rate switching, `protocol/damper_fd.dbc`).
+    pub frame_set: &'static str,
     /// The link's counts and histograms, at the top level of these figures.
     #[serde(flatten)]
     pub stats: ExchangeStats,
@@ -66,6 +69,14 @@ pub struct BusFigures {
     /// The real-time settings in force for the exchange loop (`null` where the caller
     /// applied none, e.g. `tune --bus`).
     pub realtime: Option<damper_realtime::AppliedRealTime>,
+}
+
+/// The name of a frame set in reports: "classic" or "fd".
+pub fn frame_set_name(format: FrameFormat) -> &'static str {
+    match format {
+        FrameFormat::Classic => "classic",
+        FrameFormat::Fd => "fd",
+    }
 }
 
 /// The name of a pacing in reports: "lockstep" or "real-time".
@@ -123,6 +134,7 @@ pub fn run_on_bus<T: Transport>(
     ];
     let (mut client, steps_before) =
         configure_nodes(config, pacing, &mut transport, &struts, springs)?;
+    let frame_set = frame_set_name(transport.format());
     let link = BusLink::new(transport, NODES, struts, pacing)?;
     let started = Instant::now();
     let cancel = CancelToken::process();
@@ -142,6 +154,7 @@ pub fn run_on_bus<T: Transport>(
     let bus = BusFigures {
         interface: interface.to_string(),
         mode: mode_name(pacing),
+        frame_set,
         latency_p50_us: stats.latency_percentile_us(50.0),
         latency_p99_us: stats.latency_percentile_us(99.0),
         latency_max_us: stats.latency_percentile_us(100.0),
