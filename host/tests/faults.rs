@@ -8,18 +8,20 @@ use damper_host::config::{Config, DamperKind};
 use damper_host::coupling::bus::fault::{FaultInjector, FaultRates};
 use damper_host::coupling::bus::loopback::LoopbackBus;
 use damper_host::coupling::bus::param_client::ParamClient;
-use damper_host::coupling::bus::{BusFrame, BusLink, Pacing, Received, Transport};
+use damper_host::coupling::bus::{BusFrame, BusLink, FrameFormat, Pacing, Received, Transport};
 use damper_host::coupling::integrator::Simulator;
 use damper_host::coupling::LinkError;
 use damper_host::model::road::Scenario;
 use damper_host::output::metrics::PeakTracker;
 use damper_host::studies::closed_loop::NODES;
 use damper_host::studies::half_car_run::half_car;
+use damper_protocol::fd::force::ForceFd;
+use damper_protocol::fd::motion::MotionFd;
 use damper_protocol::frame::force::Force;
 use damper_protocol::frame::heartbeat::Heartbeat;
 use damper_protocol::frame::motion::Motion;
 use damper_protocol::frame::param::ParamAck;
-use damper_protocol::{AliveCounter, FrameId};
+use damper_protocol::{FrameId, NodeId};
 use nalgebra::SVector;
 use std::time::Instant;
 
@@ -44,7 +46,7 @@ fn rss_pages() -> u64 {
 struct HostSideTap<T> {
     inner: T,
     /// Counter of the last Motion sent to each node, and whether its Force came in time.
-    awaiting: [Option<(AliveCounter, bool)>; 2],
+    awaiting: [Option<(u8, bool)>; 2],
     motions: u64,
     /// Force frames with the counter of their node's last Motion, the first, by the deadline.
     forces_in_time: u64,
@@ -72,8 +74,15 @@ impl<T> HostSideTap<T> {
 impl<T: Transport> Transport for HostSideTap<T> {
     fn send(&mut self, frame: &BusFrame) -> Result<(), LinkError> {
         if let Some(FrameId::Motion(node)) = FrameId::from_raw(frame.raw_id()) {
-            let motion = Motion::parse(node, frame.bytes()).expect("the host's own Motion");
-            self.awaiting[usize::from(node.value())] = Some((motion.counter, false));
+            let counter = if frame.is_fd() {
+                MotionFd::parse(node, frame.bytes()).ok().map(|m| m.counter)
+            } else {
+                Motion::parse(node, frame.bytes())
+                    .ok()
+                    .map(|m| m.counter.value())
+            };
+            let counter = counter.expect("the host's own Motion");
+            self.awaiting[usize::from(node.value())] = Some((counter, false));
             self.motions += 1;
         }
         self.inner.send(frame)
@@ -85,12 +94,12 @@ impl<T: Transport> Transport for HostSideTap<T> {
             return Ok(None);
         };
         match FrameId::from_raw(r.frame.raw_id()) {
-            Some(FrameId::Force(node)) => match Force::parse(node, r.frame.bytes()) {
-                Ok(force) => {
+            Some(FrameId::Force(node)) => match force_counter(node, &r.frame) {
+                Some(force_counter) => {
                     let slot = &mut self.awaiting[usize::from(node.value())];
                     match slot {
                         Some((counter, answered @ false))
-                            if *counter == force.counter && r.at <= deadline =>
+                            if *counter == force_counter && r.at <= deadline =>
                         {
                             *answered = true;
                             self.forces_in_time += 1;
@@ -98,7 +107,7 @@ impl<T: Transport> Transport for HostSideTap<T> {
                         _ => self.forces_stale += 1,
                     }
                 }
-                Err(_) => self.corrupt += 1,
+                None => self.corrupt += 1,
             },
             Some(FrameId::Heartbeat(node)) => match Heartbeat::parse(node, r.frame.bytes()) {
                 Ok(_) => self.heartbeats += 1,
@@ -110,6 +119,21 @@ impl<T: Transport> Transport for HostSideTap<T> {
             _ => {}
         }
         Ok(received)
+    }
+
+    fn format(&self) -> FrameFormat {
+        self.inner.format()
+    }
+}
+
+/// The counter of a Force in either frame set, if it parses (E2E, length, range checks).
+fn force_counter(node: NodeId, frame: &BusFrame) -> Option<u8> {
+    if frame.is_fd() {
+        ForceFd::parse(node, frame.bytes()).ok().map(|f| f.counter)
+    } else {
+        Force::parse(node, frame.bytes())
+            .ok()
+            .map(|f| f.counter.value())
     }
 }
 
@@ -133,10 +157,40 @@ fn soak_with_faults_reconciles_the_hosts_counts_with_the_bus_the_injector_and_th
     } else {
         1_000_000
     };
+    soak(FrameFormat::Classic, exchanges);
+}
+
+/// The same soak on the CAN FD frame set: its CRC-16, its lengths and its counters under the
+/// same faults (a cut FD frame is cut to a shorter FD length).
+#[test]
+fn soak_with_faults_over_fd_reconciles_as_the_classic_one_does() {
+    let exchanges: u64 = if cfg!(debug_assertions) {
+        20_000
+    } else {
+        200_000
+    };
+    soak(FrameFormat::Fd, exchanges);
+}
+
+/// The soaks one at a time: each checks the process's resident memory, which a soak on
+/// another thread would move.
+static ONE_SOAK_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// `exchanges` exchanges of the half-car on a random road through the fault injector, nodes
+/// and host speaking `format`; every count reconciled.
+fn soak(format: FrameFormat, exchanges: u64) {
+    let _alone = ONE_SOAK_AT_A_TIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
     let mut config = Config::default();
     config.road.random_length_m = 2000.0;
     let struts = config.half_car_struts(DamperKind::Sequential);
-    let mut bus = LoopbackBus::new(&NODES.map(NodeConfig::paper)).unwrap();
+    let nodes = NODES.map(|node| NodeConfig {
+        format,
+        ..NodeConfig::paper(node)
+    });
+    let mut bus = LoopbackBus::new(&nodes).unwrap();
+    assert_eq!(bus.format(), format);
     let mut client = ParamClient::new(Duration::from_millis(100));
     for (node, strut) in NODES.iter().zip(&struts) {
         client.configure_strut(&mut bus, *node, strut).unwrap();
@@ -167,7 +221,7 @@ fn soak_with_faults_reconciles_the_hosts_counts_with_the_bus_the_injector_and_th
     let faults = *injector.injected();
     let nodes = injector.inner().nodes();
     println!(
-        "{exchanges} exchanges; injected {faults:?}; host {stats:?}; on the bus: {} Motions, \
+        "{format:?}: {exchanges} exchanges; injected {faults:?}; host {stats:?}; on the bus: {} Motions, \
          {} Forces in time, {} stale, {} corrupt, {} heartbeats",
         tap.motions, tap.forces_in_time, tap.forces_stale, tap.corrupt, tap.heartbeats
     );

@@ -16,6 +16,9 @@ use super::{counter, lock, read, require};
 /// The interface the FD test runs on (vcan1: vcan0 stays as the other tests expect it).
 pub(super) const FD_BUS: &str = "vcan1";
 
+/// The nodes' side of the fault proxy in the FD test through it.
+const FD_NODE_SIDE: &str = "vcan2";
+
 fn ip(args: &[&str]) {
     let status = Command::new("ip").args(args).status().expect("ip");
     assert!(status.success(), "ip {}", args.join(" "));
@@ -174,4 +177,126 @@ fn an_fd_node_refuses_classic_motions_and_a_classic_node_fd_ones() {
         assert_eq!(counter(&summary, n, "wrong_format"), 1, "{summary}");
         assert_eq!(counter(&summary, n, "answered"), 0, "{summary}");
     }
+}
+
+/// `faultproxy` between two FD interfaces (host on vcan1, nodes on vcan2): the FD frames pass
+/// as FD frames, and every fault it injects is accounted for by the nodes' and the host's
+/// counters: each Motion it delivered answered or refused, each corruption caught (CRC-16,
+/// FD lengths), toward the nodes exactly, toward the host within what came outside the run.
+#[test]
+fn fd_through_the_fault_proxy_every_fault_is_accounted_for() {
+    let _bus = lock();
+    for interface in [FD_BUS, FD_NODE_SIDE] {
+        require(interface);
+        carry_fd(interface);
+    }
+    let work = tempfile::tempdir().unwrap();
+    let out = work.path().join("out");
+    let front = NodeProcess::start_with(0, FD_NODE_SIDE, &["--fd"]);
+    let rear = NodeProcess::start_with(1, FD_NODE_SIDE, &["--fd"]);
+    let rate = "0.005";
+    let mut proxy_args = vec![
+        "faultproxy",
+        "--host-side",
+        FD_BUS,
+        "--node-side",
+        FD_NODE_SIDE,
+    ];
+    proxy_args.extend(["--seed", "11", "--burst", "0.0005", "--burst-length", "3"]);
+    for fault in [
+        "--drop",
+        "--duplicate",
+        "--delay",
+        "--reorder",
+        "--bit-flip",
+    ] {
+        proxy_args.extend([fault, rate]);
+    }
+    proxy_args.extend(["--wrong-length", rate, "--foreign", rate]);
+    let proxy = Command::new(system_tests::bin("damper-host"))
+        .args(&proxy_args)
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let report = host(&[
+        "run",
+        "--fd",
+        "--bus",
+        FD_BUS,
+        "--lockstep",
+        "--timeout-ms",
+        "5",
+        "--max-held-steps",
+        "50",
+        "--scenario",
+        "ramp",
+        "--damper",
+        "sequential",
+        "--duration",
+        "5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let _ = Command::new("kill")
+        .args(["-TERM", &proxy.id().to_string()])
+        .status();
+    let proxy_out = proxy.wait_with_output().unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&proxy_out.stdout).trim())
+            .expect("proxy summary");
+    std::thread::sleep(std::time::Duration::from_millis(200));
+    let nodes = format!("{}\n{}", front.stop(), rear.stop());
+    println!(
+        "{}proxy: {summary}\n{nodes}",
+        String::from_utf8_lossy(&report.stdout)
+    );
+
+    let faults = &summary["injected"];
+    let n = |v: &serde_json::Value| v.as_u64().unwrap_or_else(|| panic!("not a count: {v}"));
+    let stats = &system_tests::metrics(&out)["runs"][0]["bus"];
+    assert_eq!(stats["frame_set"], "fd");
+    assert_eq!(n(&stats["exchanges"]), 5000);
+    for fault in [
+        "dropped",
+        "duplicated",
+        "bit_flips",
+        "wrong_length",
+        "corrupted_to_host",
+    ] {
+        assert!(n(&faults[fault]) > 0, "no {fault} injected: {faults}");
+    }
+    let log = String::from_utf8(read(&out.join("traffic.log"))).unwrap();
+    let frames: Vec<_> = log.lines().filter_map(candump::parse_line).collect();
+    assert_eq!(frames.len(), log.lines().count(), "every log line parses");
+    // Every frame FD but the proxy's foreign ones (classic, id 0x050; those toward the host).
+    let classic: Vec<u16> = frames
+        .iter()
+        .filter(|(_, _, f)| !f.is_fd())
+        .map(|(_, _, f)| f.raw_id())
+        .collect();
+    assert!(
+        classic.iter().all(|id| *id == 0x050),
+        "classic frames in the log: {classic:x?}"
+    );
+    assert!(classic.len() as u64 <= n(&faults["foreign"]));
+    let sum = |name| counter(&nodes, 0, name) + counter(&nodes, 1, name);
+    let handled = sum("answered") + sum("corrupt") + sum("repeated") + sum("wrong_sequence");
+    assert_eq!(
+        handled,
+        n(&faults["delivered_to_nodes"]),
+        "Motions delivered to the nodes"
+    );
+    assert_eq!(
+        sum("corrupt"),
+        n(&faults["corrupted_to_nodes"]),
+        "corruptions caught by the nodes"
+    );
+    assert_eq!(sum("wrong_format"), 0);
+    assert!(n(&stats["forces_used"]) <= sum("answered"));
+    let (caught, injected) = (n(&stats["corrupt"]), n(&faults["corrupted_to_host"]));
+    assert!(
+        caught <= injected && injected - caught <= 2,
+        "the host caught {caught} of {injected} corruptions"
+    );
 }

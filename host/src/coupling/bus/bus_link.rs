@@ -559,6 +559,10 @@ mod tests {
         fn receive_until(&mut self, _deadline: Instant) -> Result<Option<Received>, LinkError> {
             Ok(self.queue.pop())
         }
+
+        fn format(&self) -> FrameFormat {
+            FrameFormat::Classic
+        }
     }
 
     fn link(delay: Duration) -> BusLink<AnswersStampedLate, 1> {
@@ -621,6 +625,10 @@ mod tests {
 
         fn receive_until(&mut self, deadline: Instant) -> Result<Option<Received>, LinkError> {
             self.bus.receive_until(deadline)
+        }
+
+        fn format(&self) -> FrameFormat {
+            self.bus.format()
         }
     }
 

@@ -11,6 +11,8 @@ use rand_chacha::ChaCha8Rng;
 use rand_core::{RngCore, SeedableRng};
 use serde::{Deserialize, Serialize};
 
+use damper_protocol::fd::frame::{dlc_of_len, len_of_dlc};
+
 use super::{BusFrame, FrameFormat, Received, Transport};
 use crate::coupling::LinkError;
 
@@ -218,13 +220,16 @@ impl Mangler {
             let mut bytes = frame.bytes().to_vec();
             let bit = self.below(bytes.len() as u64 * 8) as usize;
             bytes[bit / 8] ^= 1 << (bit % 8);
-            frame = BusFrame::new_standard(frame.raw_id(), &bytes).unwrap_or(frame);
+            frame = BusFrame::new_of(frame.format(), frame.raw_id(), &bytes).unwrap_or(frame);
             self.counts.bit_flips += 1;
             corrupted = true;
         }
         if self.chance(rates.wrong_length) && !frame.bytes().is_empty() {
-            let len = self.below(frame.bytes().len() as u64) as usize;
-            frame = BusFrame::new_standard(frame.raw_id(), &frame.bytes()[..len]).unwrap_or(frame);
+            // A shorter length the frame's format can code (an FD frame: a lower DLC's).
+            let dlc = dlc_of_len(frame.bytes().len()).unwrap_or(0);
+            let len = len_of_dlc(self.below(u64::from(dlc)) as u8).unwrap_or(0);
+            let cut = &frame.bytes()[..len];
+            frame = BusFrame::new_of(frame.format(), frame.raw_id(), cut).unwrap_or(frame);
             self.counts.wrong_length += 1;
             corrupted = true;
         }
@@ -235,7 +240,7 @@ impl Mangler {
                 .filter(|id| *id != frame.raw_id())
                 .collect();
             let id = choices[self.below(choices.len() as u64) as usize];
-            frame = BusFrame::new_standard(id, frame.bytes()).unwrap_or(frame);
+            frame = BusFrame::new_of(frame.format(), id, frame.bytes()).unwrap_or(frame);
             self.counts.wrong_id += 1;
         }
         (frame, corrupted)

@@ -32,10 +32,9 @@ pub trait Transport {
     /// The next received frame, waiting no later than `deadline`; `None` if none came.
     fn receive_until(&mut self, deadline: Instant) -> Result<Option<Received>, LinkError>;
 
-    /// The frame set the bus speaks (its nodes' format): classic unless said otherwise.
-    fn format(&self) -> FrameFormat {
-        FrameFormat::Classic
-    }
+    /// The frame set the bus speaks (its nodes' format). No default: a wrapper that forgot
+    /// to pass its inner transport's on would send classic Motions to FD nodes.
+    fn format(&self) -> FrameFormat;
 }
 
 /// A received frame and when it arrived.

@@ -1,15 +1,17 @@
 //! A proxy between two CAN interfaces that injects faults into the cyclic traffic passing
-//! through it (reproducibly, by seed): the `faultproxy` command's forwarding loop.
+//! through it (reproducibly, by seed): the `faultproxy` command's forwarding loop. Its sockets
+//! are CAN FD raw sockets: classic and FD frames pass, each forwarded as what it is (an FD
+//! frame with bit-rate switching), so it sits in a classic or an FD closed loop alike.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
-use socketcan::{CanFrame, CanSocket, Socket};
+use socketcan::{CanAnyFrame, CanFdSocket, Socket};
 
 use super::fault::{FaultRates, InjectedFaults, Mangler};
-use super::socket::{open_interface, to_bus_frame, to_can_frame};
+use super::socket::{any_to_bus_frame, open_interface, to_can_fd_frame, to_can_frame};
 use super::BusFrame;
 use crate::cancel::CancelToken;
 use crate::coupling::LinkError;
@@ -65,8 +67,8 @@ fn is_cyclic(frame: &BusFrame) -> bool {
 /// Both interfaces of a proxy, open.
 #[derive(Debug)]
 pub struct ProxySockets {
-    host: Arc<CanSocket>,
-    nodes: Arc<CanSocket>,
+    host: Arc<CanFdSocket>,
+    nodes: Arc<CanFdSocket>,
 }
 
 /// Opens both interfaces of `spec`.
@@ -130,8 +132,8 @@ impl Proxy {
     /// traffic.
     fn forward(
         &self,
-        from: Arc<CanSocket>,
-        to: Arc<CanSocket>,
+        from: Arc<CanFdSocket>,
+        to: Arc<CanFdSocket>,
         toward_nodes: bool,
     ) -> std::thread::JoinHandle<Result<(), String>> {
         let mangler = Arc::clone(&self.mangler);
@@ -139,24 +141,29 @@ impl Proxy {
         let deadline = self.deadline;
         std::thread::spawn(move || -> Result<(), String> {
             let send = |frame: &BusFrame| -> Result<(), String> {
-                let data = to_can_frame(frame).map_err(|e| e.to_string())?;
-                to.write_frame_insist(&data)
-                    .map_err(|e| format!("forward: {e}"))
+                let written = if frame.is_fd() {
+                    to.write_frame_insist(&to_can_fd_frame(frame).map_err(|e| e.to_string())?)
+                } else {
+                    to.write_frame_insist(&to_can_frame(frame).map_err(|e| e.to_string())?)
+                };
+                written.map_err(|e| format!("forward: {e}"))
             };
             let cancel = CancelToken::process();
             while !cancel.is_cancelled() && deadline.is_none_or(|d| Instant::now() < d) {
                 let out = match from.read_frame() {
-                    Ok(CanFrame::Data(data)) => match to_bus_frame(&data) {
-                        Some(frame) if is_cyclic(&frame) => mangler
-                            .lock()
-                            .map_err(|_| "poisoned")?
-                            .mangle(frame, toward_nodes),
-                        Some(frame) => {
-                            passed.fetch_add(1, Ordering::SeqCst);
-                            vec![frame]
+                    Ok(any @ (CanAnyFrame::Normal(_) | CanAnyFrame::Fd(_))) => {
+                        match any_to_bus_frame(&any) {
+                            Some(frame) if is_cyclic(&frame) => mangler
+                                .lock()
+                                .map_err(|_| "poisoned")?
+                                .mangle(frame, toward_nodes),
+                            Some(frame) => {
+                                passed.fetch_add(1, Ordering::SeqCst);
+                                vec![frame]
+                            }
+                            None => Vec::new(),
                         }
-                        None => Vec::new(),
-                    },
+                    }
                     Ok(_) => Vec::new(),
                     Err(e)
                         if matches!(

@@ -17,7 +17,7 @@ use std::time::{Duration, Instant, SystemTime};
 
 use crossbeam_channel::{Receiver, RecvTimeoutError, SendTimeoutError, Sender};
 use socketcan::frame::FdFlags;
-use socketcan::{CanAnyFrame, CanDataFrame, CanFdSocket, CanSocket, EmbeddedFrame, Socket};
+use socketcan::{CanAnyFrame, CanDataFrame, CanFdSocket, EmbeddedFrame, Socket};
 
 use super::{candump, BusFrame, FrameFormat, Received, Transport};
 use crate::coupling::LinkError;
@@ -52,13 +52,6 @@ pub struct SocketTransport {
     stop: Arc<AtomicBool>,
     threads: Vec<JoinHandle<()>>,
     errors: Receiver<String>,
-}
-
-fn open(interface: &str) -> Result<CanSocket, LinkError> {
-    CanSocket::open(interface).map_err(|source| LinkError::Open {
-        interface: interface.to_string(),
-        source,
-    })
 }
 
 fn open_fd(interface: &str) -> Result<CanFdSocket, LinkError> {
@@ -255,9 +248,10 @@ pub fn to_can_fd_frame(frame: &BusFrame) -> Result<socketcan::CanFdFrame, LinkEr
         .ok_or(LinkError::NotACanFrame("frame too long"))
 }
 
-/// Opens a SocketCAN interface with a clear error if it is missing.
-pub fn open_interface(interface: &str) -> Result<CanSocket, LinkError> {
-    open(interface)
+/// Opens a SocketCAN interface with a CAN FD raw socket (classic and FD frames), with a clear
+/// error if it is missing.
+pub fn open_interface(interface: &str) -> Result<CanFdSocket, LinkError> {
+    open_fd(interface)
 }
 
 impl Transport for SocketTransport {
