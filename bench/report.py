@@ -175,7 +175,7 @@ md.append("```")
 md.extend(response_times)
 md.append("```")
 md.append("")
-md.append("Closed loop over vcan0 in the VM, in **virtual time** (QEMU `-icount shift=0,sleep=off`: "
+md.append("Closed loop over vcan0 (the FD rows: vcan1 at MTU 72) in the VM, in **virtual time** (QEMU `-icount shift=0,sleep=off`: "
           "1 guest instruction = 1 ns, idle time skipped; a 1 GHz in-order CPU's time, not a real PC's, "
           "and not moved by this machine's load). Late: Force frames not in by 0.8 T (held).\n")
 md.append("| case | exchanges | late Force frames | deadline misses | latency p50 / p99 / p99.9 / max [us] | wake-up lateness p99 / max [us] |")
