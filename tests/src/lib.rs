@@ -98,6 +98,48 @@ impl Drop for NodeProcess {
     }
 }
 
+/// `damper-host faultproxy` forwarding between two interfaces while it runs.
+#[derive(Debug)]
+pub struct FaultProxy {
+    child: Option<Child>,
+}
+
+impl FaultProxy {
+    /// Starts the proxy between `host_side` and `node_side` with `faults`, its seed and fault
+    /// options (e.g. `["--seed", "7", "--drop", "0.001"]`).
+    pub fn start(host_side: &str, node_side: &str, faults: &[&str]) -> Self {
+        let child = Command::new(bin("damper-host"))
+            .args([
+                "faultproxy",
+                "--host-side",
+                host_side,
+                "--node-side",
+                node_side,
+            ])
+            .args(faults)
+            .stdout(Stdio::piped())
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot start damper-host faultproxy: {e}"));
+        // It opens its two sockets within milliseconds; give a slow VM some margin.
+        std::thread::sleep(Duration::from_millis(300));
+        Self { child: Some(child) }
+    }
+
+    /// Stops the proxy (SIGTERM) and returns the JSON summary it prints: what it injected.
+    pub fn stop(mut self) -> serde_json::Value {
+        let out = self.child.take().map(terminate).unwrap_or_default();
+        serde_json::from_str(out.trim()).unwrap_or_else(|e| panic!("proxy summary {out:?}: {e}"))
+    }
+}
+
+impl Drop for FaultProxy {
+    fn drop(&mut self) {
+        if let Some(child) = self.child.take() {
+            terminate(child);
+        }
+    }
+}
+
 /// can-utils' `candump -L` on an interface, writing its log to a file while it runs.
 #[derive(Debug)]
 pub struct Capture {

@@ -16,7 +16,7 @@ use damper_host::coupling::bus::{BusFrame, Transport};
 use damper_protocol::frame::force::Force;
 use damper_protocol::frame::motion::Motion;
 use damper_protocol::{AliveCounter, FrameId, NodeId};
-use system_tests::{host, interface_exists, metrics, NodeProcess};
+use system_tests::{host, interface_exists, metrics, FaultProxy, NodeProcess};
 
 #[path = "vcan/exchange_period.rs"]
 mod exchange_period;
@@ -398,6 +398,22 @@ fn logged_exchanges(log: &str, node: NodeId) -> LoggedExchanges {
     seen
 }
 
+/// The options of a `run` through injected faults, up to its duration: lockstep, a node may
+/// be silent 5 ms before its force is held, for at most 50 steps in a row; the ramp, the
+/// sequential damper.
+const THROUGH_FAULTS: [&str; 10] = [
+    "--lockstep",
+    "--timeout-ms",
+    "5",
+    "--max-held-steps",
+    "50",
+    "--scenario",
+    "ramp",
+    "--damper",
+    "sequential",
+    "--duration",
+];
+
 #[test]
 fn soak_through_the_fault_proxy_reconciles_host_log_proxy_and_nodes() {
     let _bus = lock();
@@ -407,13 +423,10 @@ fn soak_through_the_fault_proxy_reconciles_host_log_proxy_and_nodes() {
     let dir = work.path().join("soak");
     let front = NodeProcess::start(0, "vcan1");
     let rear = NodeProcess::start(1, "vcan1");
-    let proxy = std::process::Command::new(system_tests::bin("damper-host"))
-        .args([
-            "faultproxy",
-            "--host-side",
-            "vcan0",
-            "--node-side",
-            "vcan1",
+    let proxy = FaultProxy::start(
+        "vcan0",
+        "vcan1",
+        &[
             "--seed",
             "7",
             "--drop",
@@ -434,32 +447,14 @@ fn soak_through_the_fault_proxy_reconciles_host_log_proxy_and_nodes() {
             "0.0001",
             "--burst-length",
             "3",
-        ])
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(Duration::from_millis(300));
+        ],
+    );
     let started = std::time::Instant::now();
     let duration = (soak_exchanges() as f64 / 1000.0).to_string();
     let mut run = std::process::Command::new(system_tests::bin("damper-host"))
-        .args([
-            "run",
-            "--bus",
-            "vcan0",
-            "--lockstep",
-            "--timeout-ms",
-            "5",
-            "--max-held-steps",
-            "50",
-            "--scenario",
-            "ramp",
-            "--damper",
-            "sequential",
-            "--duration",
-            &duration,
-            "--out",
-            dir.to_str().unwrap(),
-        ])
+        .args(["run", "--bus", "vcan0"])
+        .args(THROUGH_FAULTS)
+        .args([&duration, "--out", dir.to_str().unwrap()])
         .stdout(std::process::Stdio::piped())
         .spawn()
         .unwrap();
@@ -482,13 +477,7 @@ fn soak_through_the_fault_proxy_reconciles_host_log_proxy_and_nodes() {
     );
     let host_wall_s = started.elapsed().as_secs_f64();
     println!("{}", String::from_utf8_lossy(&output.stdout));
-    let _ = Command::new("kill")
-        .args(["-TERM", &proxy.id().to_string()])
-        .status();
-    let proxy_out = proxy.wait_with_output().unwrap();
-    let proxy_summary: serde_json::Value =
-        serde_json::from_str(String::from_utf8_lossy(&proxy_out.stdout).trim())
-            .expect("proxy summary");
+    let proxy_summary = proxy.stop();
     std::thread::sleep(Duration::from_millis(200));
     let nodes = format!("{}\n{}", front.stop(), rear.stop());
     println!("proxy: {proxy_summary}\n{nodes}");

@@ -9,9 +9,9 @@ use damper_host::coupling::bus::candump;
 use damper_protocol::fd::force::ForceFd;
 use damper_protocol::fd::motion::MotionFd;
 use damper_protocol::{FrameId, NodeId};
-use system_tests::{host, Capture, NodeProcess};
+use system_tests::{host, Capture, FaultProxy, NodeProcess};
 
-use super::{counter, lock, read, require};
+use super::{counter, lock, read, require, THROUGH_FAULTS};
 
 /// The interface the FD test runs on (vcan1: vcan0 stays as the other tests expect it).
 pub(super) const FD_BUS: &str = "vcan1";
@@ -183,8 +183,12 @@ fn an_fd_node_refuses_classic_motions_and_a_classic_node_fd_ones() {
 /// as FD frames, and every fault it injects is accounted for by the nodes' and the host's
 /// counters: each Motion it delivered answered or refused, each corruption caught (CRC-16,
 /// FD lengths), toward the nodes exactly, toward the host within what came outside the run.
+/// Named a soak so that it runs with the fault soak in the one-vCPU VM: its 5 ms lockstep
+/// timeout holds there, in virtual time; with two vCPUs one vCPU's turn can hold the other's
+/// timer interrupts longer (seen in CI: node wake-ups late by milliseconds, the run aborted
+/// after 50 held steps in a row).
 #[test]
-fn fd_through_the_fault_proxy_every_fault_is_accounted_for() {
+fn soak_over_fd_through_the_fault_proxy_every_fault_is_accounted_for() {
     let _bus = lock();
     for interface in [FD_BUS, FD_NODE_SIDE] {
         require(interface);
@@ -195,56 +199,24 @@ fn fd_through_the_fault_proxy_every_fault_is_accounted_for() {
     let front = NodeProcess::start_with(0, FD_NODE_SIDE, &["--fd"]);
     let rear = NodeProcess::start_with(1, FD_NODE_SIDE, &["--fd"]);
     let rate = "0.005";
-    let mut proxy_args = vec![
-        "faultproxy",
-        "--host-side",
-        FD_BUS,
-        "--node-side",
-        FD_NODE_SIDE,
-    ];
-    proxy_args.extend(["--seed", "11", "--burst", "0.0005", "--burst-length", "3"]);
+    let mut faults = vec!["--seed", "11", "--burst", "0.0005", "--burst-length", "3"];
     for fault in [
         "--drop",
         "--duplicate",
         "--delay",
         "--reorder",
         "--bit-flip",
+        "--wrong-length",
+        "--foreign",
     ] {
-        proxy_args.extend([fault, rate]);
+        faults.extend([fault, rate]);
     }
-    proxy_args.extend(["--wrong-length", rate, "--foreign", rate]);
-    let proxy = Command::new(system_tests::bin("damper-host"))
-        .args(&proxy_args)
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(300));
-    let report = host(&[
-        "run",
-        "--fd",
-        "--bus",
-        FD_BUS,
-        "--lockstep",
-        "--timeout-ms",
-        "5",
-        "--max-held-steps",
-        "50",
-        "--scenario",
-        "ramp",
-        "--damper",
-        "sequential",
-        "--duration",
-        "5",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    let _ = Command::new("kill")
-        .args(["-TERM", &proxy.id().to_string()])
-        .status();
-    let proxy_out = proxy.wait_with_output().unwrap();
-    let summary: serde_json::Value =
-        serde_json::from_str(String::from_utf8_lossy(&proxy_out.stdout).trim())
-            .expect("proxy summary");
+    let proxy = FaultProxy::start(FD_BUS, FD_NODE_SIDE, &faults);
+    let mut args = vec!["run", "--fd", "--bus", FD_BUS];
+    args.extend(THROUGH_FAULTS);
+    args.extend(["5", "--out", out.to_str().unwrap()]);
+    let report = host(&args);
+    let summary = proxy.stop();
     std::thread::sleep(std::time::Duration::from_millis(200));
     let nodes = format!("{}\n{}", front.stop(), rear.stop());
     println!(
