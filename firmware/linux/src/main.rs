@@ -87,12 +87,8 @@ fn run(args: &Args) -> Result<(), String> {
     // After the signal handler's thread is started (it keeps the ordinary policy and CPUs),
     // before anything else: the memory allocated from here on is locked too.
     let applied = damper_realtime::apply(&args.realtime).map_err(|e| e.to_string())?;
-    let socket = Port::open(&args.bus, node_id, config.format).map_err(|e| {
-        format!(
-            "cannot open CAN interface {}: {e} (does it exist and is it up?)",
-            args.bus
-        )
-    })?;
+    let socket = Port::open(&args.bus, node_id, config.format)
+        .map_err(|e| format!("cannot open CAN interface {}: {e}", args.bus))?;
     let mut node = Node::new(
         config,
         socket,

@@ -30,7 +30,12 @@ pub struct Port {
 impl Port {
     /// Opens `interface` for node `node` speaking `format`, receiving only the node's ids.
     pub fn open(interface: &str, node: NodeId, format: FrameFormat) -> std::io::Result<Self> {
-        let socket = CanFdSocket::open(interface)?;
+        let socket = CanFdSocket::open(interface).map_err(|e| {
+            std::io::Error::new(e.kind(), format!("{e} (does it exist and is it up?)"))
+        })?;
+        if format == FrameFormat::Fd {
+            require_fd_mtu(interface)?;
+        }
         // The whole 11-bit id, and the bits that tell extended ids and remote frames apart.
         let exactly = CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG;
         let filters = [FrameId::Motion(node), FrameId::ParamRequest(node)]
@@ -48,6 +53,24 @@ impl Port {
 impl AsFd for Port {
     fn as_fd(&self) -> BorrowedFd<'_> {
         self.socket.as_fd()
+    }
+}
+
+/// The MTU of a SocketCAN interface that carries CAN FD frames (`CANFD_MTU`; classic: 16).
+const CANFD_MTU: u32 = 72;
+
+/// Refuses an FD node on an interface whose MTU (as sysfs says it) is not the FD one: its
+/// first FD frame would fail with EINVAL. Where sysfs does not say, the sends will.
+fn require_fd_mtu(interface: &str) -> std::io::Result<()> {
+    let mtu = std::fs::read_to_string(format!("/sys/class/net/{interface}/mtu"))
+        .ok()
+        .and_then(|text| text.trim().parse::<u32>().ok());
+    match mtu {
+        Some(mtu) if mtu != CANFD_MTU => Err(std::io::Error::other(format!(
+            "it carries classic CAN frames only (MTU {mtu}); an FD node needs MTU 72: ip link set \
+             {interface} down && ip link set {interface} mtu 72 && ip link set {interface} up"
+        ))),
+        _ => Ok(()),
     }
 }
 

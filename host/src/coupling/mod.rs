@@ -92,6 +92,18 @@ pub enum LinkError {
         /// What the kernel said.
         source: std::io::Error,
     },
+    /// An FD run on an interface that carries classic frames only.
+    #[error(
+        "damper link: {interface} carries classic CAN frames only (MTU {mtu}); the FD frame set \
+         needs MTU 72: ip link set {interface} down && ip link set {interface} mtu 72 && ip link \
+         set {interface} up"
+    )]
+    NotFd {
+        /// The interface.
+        interface: String,
+        /// Its MTU (16 for classic CAN, 72 for CAN FD).
+        mtu: u32,
+    },
     /// An open interface could not be set up (its read timeout).
     #[error("damper link: {interface}: {source}")]
     Setup {

@@ -24,11 +24,16 @@ fn ip(args: &[&str]) {
     assert!(status.success(), "ip {}", args.join(" "));
 }
 
-/// Lets `interface` carry FD frames (a vcan's MTU can change only while it is down).
-pub(super) fn carry_fd(interface: &str) {
+/// Sets the MTU of `interface` (a vcan's MTU can change only while it is down).
+fn set_mtu(interface: &str, mtu: &str) {
     ip(&["link", "set", interface, "down"]);
-    ip(&["link", "set", interface, "mtu", "72"]);
+    ip(&["link", "set", interface, "mtu", mtu]);
     ip(&["link", "set", interface, "up"]);
+}
+
+/// Lets `interface` carry FD frames (MTU 72).
+pub(super) fn carry_fd(interface: &str) {
+    set_mtu(interface, "72");
 }
 
 fn run_fd(bus: &str, out: &Path) -> String {
@@ -271,4 +276,55 @@ fn soak_over_fd_through_the_fault_proxy_every_fault_is_accounted_for() {
         caught <= injected && injected - caught <= 2,
         "the host caught {caught} of {injected} corruptions"
     );
+}
+
+/// The FD frame set on an interface that carries classic frames only (MTU 16) is refused at
+/// start, by the host and by a node, each in one line that says how to set the MTU: not left
+/// to fail at the first frame.
+#[test]
+fn the_fd_set_on_a_classic_only_interface_is_refused_in_one_line() {
+    let _bus = lock();
+    require(FD_NODE_SIDE);
+    set_mtu(FD_NODE_SIDE, "16");
+    let work = tempfile::tempdir().unwrap();
+    let host = Command::new(system_tests::bin("damper-host"))
+        .args([
+            "run",
+            "--fd",
+            "--bus",
+            FD_NODE_SIDE,
+            "--lockstep",
+            "--duration",
+            "0.1",
+        ])
+        .arg("--out")
+        .arg(work.path())
+        .output()
+        .unwrap();
+    let mut node = Command::new(system_tests::bin("damper-node"))
+        .args(["--node", "0", "--fd", "--bus", FD_NODE_SIDE])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // It must stop by itself; one still running after 5 s is killed (and fails below).
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(5);
+    while node.try_wait().unwrap().is_none() && std::time::Instant::now() < deadline {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let _ = node.kill();
+    let node = node.wait_with_output().unwrap();
+    carry_fd(FD_NODE_SIDE);
+    for (who, output) in [("damper-host", &host), ("damper-node", &node)] {
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        println!("{who}: {stderr}");
+        assert_eq!(output.status.code(), Some(1), "{who}: {stderr}");
+        assert!(
+            stderr.contains("classic CAN frames only (MTU 16)")
+                && stderr.contains(&format!("ip link set {FD_NODE_SIDE} mtu 72")),
+            "{who}: {stderr}"
+        );
+        let lines = stderr.lines().filter(|l| l.contains("error")).count();
+        assert_eq!(lines, 1, "{who}: {stderr}");
+    }
 }

@@ -22,6 +22,24 @@ use socketcan::{CanAnyFrame, CanDataFrame, CanFdSocket, EmbeddedFrame, Socket};
 use super::{candump, BusFrame, FrameFormat, Received, Transport};
 use crate::coupling::LinkError;
 
+/// The MTU of a SocketCAN interface that carries CAN FD frames (`CANFD_MTU`; classic: 16).
+const CANFD_MTU: u32 = 72;
+
+/// Refuses the FD frame set on an interface whose MTU (as sysfs says it) is not the FD one:
+/// its first FD frame would fail with EINVAL. Where sysfs does not say, the sends will.
+fn require_fd_mtu(interface: &str) -> Result<(), LinkError> {
+    let mtu = std::fs::read_to_string(format!("/sys/class/net/{interface}/mtu"))
+        .ok()
+        .and_then(|text| text.trim().parse::<u32>().ok());
+    match mtu {
+        Some(mtu) if mtu != CANFD_MTU => Err(LinkError::NotFd {
+            interface: interface.to_string(),
+            mtu,
+        }),
+        _ => Ok(()),
+    }
+}
+
 /// errno of a send or receive on an interface that is down.
 const ENETDOWN: i32 = 100;
 
@@ -75,6 +93,9 @@ impl SocketTransport {
         log: Option<&Path>,
     ) -> Result<Self, LinkError> {
         let tx = open_fd(interface)?;
+        if format == FrameFormat::Fd {
+            require_fd_mtu(interface)?;
+        }
         let rx = open_fd(interface)?;
         rx.set_read_timeout(RECEIVE_POLL)
             .map_err(|source| LinkError::Setup {
