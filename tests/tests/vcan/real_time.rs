@@ -347,11 +347,11 @@ fn traffic(dir: &Path, node: NodeId) -> NodeTraffic {
         match FrameId::from_raw(frame.raw_id()) {
             Some(FrameId::Motion(n)) if n == node => {
                 t.motions += 1;
-                awaiting = Some((motion_counter(n, frame), *at));
+                awaiting = Some((logged_counter(FrameId::Motion(n), frame), *at));
             }
             Some(FrameId::Force(n)) if n == node => {
                 if let Some((counter, sent)) = awaiting.take() {
-                    if counter == force_counter(n, frame) {
+                    if counter == logged_counter(FrameId::Force(n), frame) {
                         t.answered_in_order += 1;
                         t.max_motion_to_force_us = t.max_motion_to_force_us.max((at - sent) * 1e6);
                     }
@@ -375,28 +375,18 @@ fn traffic(dir: &Path, node: NodeId) -> NodeTraffic {
     t
 }
 
-/// The alive counter of a Motion in the log, read as the frame set it was sent in.
-fn motion_counter(node: NodeId, frame: &BusFrame) -> u8 {
-    if frame.is_fd() {
-        MotionFd::parse(node, frame.bytes())
-            .expect("MotionFd in the log")
-            .counter
-    } else {
-        let motion = Motion::parse(node, frame.bytes()).expect("Motion in the log");
-        motion.counter.value()
-    }
-}
-
-/// The alive counter of a Force in the log, read as the frame set it was sent in.
-fn force_counter(node: NodeId, frame: &BusFrame) -> u8 {
-    if frame.is_fd() {
-        ForceFd::parse(node, frame.bytes())
-            .expect("ForceFd in the log")
-            .counter
-    } else {
-        let force = Force::parse(node, frame.bytes()).expect("Force in the log");
-        force.counter.value()
-    }
+/// The alive counter of a Motion or Force in the log, read as the frame set it was sent in
+/// (parsed here, not by the host's link, so that the log is checked on its own).
+fn logged_counter(id: FrameId, frame: &BusFrame) -> u8 {
+    let bytes = frame.bytes();
+    let counter = match (id, frame.is_fd()) {
+        (FrameId::Motion(n), true) => MotionFd::parse(n, bytes).map(|m| m.counter).ok(),
+        (FrameId::Motion(n), false) => Motion::parse(n, bytes).map(|m| m.counter.value()).ok(),
+        (FrameId::Force(n), true) => ForceFd::parse(n, bytes).map(|f| f.counter).ok(),
+        (FrameId::Force(n), false) => Force::parse(n, bytes).map(|f| f.counter.value()).ok(),
+        _ => None,
+    };
+    counter.unwrap_or_else(|| panic!("{id:?} in the log does not parse: {frame:?}"))
 }
 
 /// Everything a real-time run must show to count as on time, as a list of violations (empty:
