@@ -7,9 +7,10 @@ use std::path::{Path, PathBuf};
 use damper_firmware::{DamperGeometry, DamperMode, ReliefTuning, StrutConfig, ValveDynamics};
 use serde::{Deserialize, Serialize};
 
+use crate::cancel::CancelToken;
 use crate::coupling::continuous::{ContinuousSettings, Tolerances};
 use crate::coupling::integrator::StepSizes;
-use crate::model::iso8608::{RandomRoad, RoadClass};
+use crate::model::iso8608::{RandomRoad, RoadClass, LOWEST_FREQUENCY, MIN_ROAD_LENGTH_M};
 use crate::model::road::{Obstacle, RoadInput, Scenario};
 use crate::model::{HalfCarParams, OneDofParams};
 
@@ -140,8 +141,11 @@ impl Default for NumericsParams {
     }
 }
 
-/// The range of `numerics.relative_tolerance`.
-pub const RELATIVE_TOLERANCE_RANGE: std::ops::RangeInclusive<f64> = 1e-12..=1e-2;
+/// The range of `numerics.relative_tolerance`. Looser than 1e-4 is refused: measured against
+/// rtol 1e-9 (the six paper cases and a 20 s class C road), at 3e-4 a peak damper force is
+/// 0.75 % off and at 1e-3 a peak heave 2.6 %, against at most 0.08 % (body peaks) and 0.15 %
+/// (damper forces) at 1e-4 (docs/design.md §4.6).
+pub const RELATIVE_TOLERANCE_RANGE: std::ops::RangeInclusive<f64> = 1e-12..=1e-4;
 
 /// Everything a run needs; every section and key is optional in the file.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -432,11 +436,14 @@ impl Config {
         check.positive("road", "ramp_length_m", road.ramp_length_m)?;
         check.positive("road", "speed_m_s", road.speed_m_s)?;
         check.positive("road", "harmonic_amplitude_m", road.harmonic_amplitude_m)?;
-        check.positive("road", "random_length_m", road.random_length_m)?;
-        if road.random_length_m > 100_000.0 {
+        let length_m = road.random_length_m;
+        if !(MIN_ROAD_LENGTH_M..=100_000.0).contains(&length_m) {
             return Err(check.invalid(
                 "road.random_length_m".into(),
-                format!("must be at most 100000 m, got {}", road.random_length_m),
+                format!(
+                    "must be {MIN_ROAD_LENGTH_M:.1} m (one wavelength of the standard's lowest \
+                     frequency, {LOWEST_FREQUENCY} cycles/m) to 100000 m, got {length_m}"
+                ),
             ));
         }
         if !(road.initial_distance_m.is_finite() && road.initial_distance_m >= 0.0) {
@@ -681,8 +688,10 @@ impl Config {
         ]
     }
 
-    /// The road input of a scenario.
-    pub fn road_input(&self, scenario: Scenario) -> RoadInput {
+    /// The road input of a scenario. A random road's generation stops if `cancel` is
+    /// cancelled, leaving a flat road ([`RandomRoad::shared`]): the run it is for stops at its
+    /// first step on the same token.
+    pub fn road_input(&self, scenario: Scenario, cancel: &CancelToken) -> RoadInput {
         let r = &self.road;
         let obstacle = match scenario {
             Scenario::HalfRound => Obstacle::HalfRound {
@@ -703,6 +712,7 @@ impl Config {
                     r.random_length_m,
                     RANDOM_ROAD_STEP_M,
                     r.random_length_m,
+                    cancel,
                 );
                 return RoadInput::Random {
                     road,

@@ -164,6 +164,35 @@ fn a_missing_doubled_or_foreign_shard_is_refused() {
 }
 
 #[test]
+fn a_record_no_run_writes_is_refused_naming_its_file_and_line() {
+    let c = Campaign::new(CAMPAIGN);
+    let shards = c.shards("s", 2);
+    let out = c.path("merged");
+    let results = shards[1].join("runs.jsonl");
+    let original = std::fs::read_to_string(&results).unwrap();
+    let tampered = |change: &dyn Fn(&mut serde_json::Value)| {
+        let mut lines: Vec<String> = original.lines().map(str::to_string).collect();
+        let mut record: serde_json::Value = serde_json::from_str(&lines[2]).unwrap();
+        change(&mut record);
+        lines[2] = record.to_string();
+        std::fs::write(&results, lines.join("\n") + "\n").unwrap();
+        let index = record["index"].as_u64().unwrap();
+        (format!("{}:3: run {index}: ", results.display()), record)
+    };
+    let (place, _) = tampered(&|r| r["metrics"]["wk_rms_heave_accel_m_s2"] = (-1e300).into());
+    fails_with(
+        &strs(&c.merge_args(&shards, &out)),
+        &format!("{place}wk_rms_heave_accel_m_s2 is -1e300, not a value a run gives"),
+    );
+    let (place, _) = tampered(&|r| r["metrics"] = serde_json::Value::Null);
+    fails_with(
+        &strs(&c.merge_args(&shards, &out)),
+        &format!("{place}neither metrics nor an error"),
+    );
+    assert!(!out.join("metrics.json").exists());
+}
+
+#[test]
 fn a_shard_cut_short_resumes_and_merges_identically() {
     let c = Campaign::new(CAMPAIGN);
     let whole = c.whole("whole");

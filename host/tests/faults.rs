@@ -4,6 +4,7 @@
 use std::time::Duration;
 
 use damper_firmware::node::NodeConfig;
+use damper_host::cancel::CancelToken;
 use damper_host::config::{Config, DamperKind};
 use damper_host::coupling::bus::fault::{FaultInjector, FaultRates};
 use damper_host::coupling::bus::loopback::LoopbackBus;
@@ -203,7 +204,7 @@ fn soak(format: FrameFormat, exchanges: u64) {
     };
     let tap = HostSideTap::new(injector);
     let link = BusLink::new(tap, NODES, struts, pacing).unwrap();
-    let plant = half_car(&config, Scenario::Random);
+    let plant = half_car(&config, Scenario::Random, &CancelToken::new());
     let mut sim = Simulator::new(&plant, link, SVector::zeros(), config.steps());
     let mut peaks = PeakTracker::<2>::default();
     let period = config.numerics.exchange_period_s;

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use damper_host::cancel::CancelToken;
 use damper_host::config::DamperKind;
 use damper_host::studies::transmissibility::sweep::{sweep, Start, SweepSpec};
-use damper_host::studies::transmissibility::Model;
+use damper_host::studies::transmissibility::{Model, SteadyState};
 
 use super::parse::{parse_dampers, parse_positive, parse_tuning_factor};
 use super::{CommandError, CouplingArgs, ModelArgs, OutputArgs};
@@ -50,6 +50,19 @@ pub struct Args {
 pub fn run(args: &Args, cancel: &CancelToken) -> Result<(), CommandError> {
     if args.from >= args.to && args.points > 1 {
         return Err(format!("--from ({}) must be below --to ({})", args.from, args.to).into());
+    }
+    let steady = SteadyState::default();
+    let lowest_hz = steady.lowest_frequency_hz();
+    for (flag, hz) in [("--from", args.from), ("--to", args.to)] {
+        if hz < lowest_hz {
+            return Err(format!(
+                "{flag} {hz} Hz: below {lowest_hz} Hz, where the {} periods a point needs take \
+                 more than its {} s cap",
+                steady.min_periods(),
+                steady.max_time_s
+            )
+            .into());
+        }
     }
     let config = args.coupling.apply(args.model_args.load()?);
     let spec = SweepSpec {

@@ -47,9 +47,10 @@ pub enum RunError {
     Trace(csv::Error),
 }
 
-/// The half-car plant of a scenario.
-pub fn half_car(config: &Config, scenario: Scenario) -> HalfCar {
-    HalfCar::new(config.half_car, config.road_input(scenario))
+/// The half-car plant of a scenario (a random road's generation stops on `cancel`: see
+/// [`Config::road_input`]).
+pub fn half_car(config: &Config, scenario: Scenario, cancel: &CancelToken) -> HalfCar {
+    HalfCar::new(config.half_car, config.road_input(scenario, cancel))
 }
 
 /// A run that may have stopped early: what it recorded up to then, and why it stopped.
@@ -94,7 +95,7 @@ pub fn run_half_car_traced<L: DamperLink<2>>(
     trace: Trace<2>,
     cancel: &CancelToken,
 ) -> PartialRun<L> {
-    let plant = half_car(config, scenario);
+    let plant = half_car(config, scenario, cancel);
     let mut observers = (PeakTracker::<2>::default(), trace);
     let mut sim = Simulator::new(&plant, link, SVector::zeros(), config.steps());
     let last_step = (duration_s / config.numerics.exchange_period_s - 1e-9)
@@ -209,7 +210,7 @@ pub fn continuous_half_car(
     trace: Option<Trace<2>>,
     cancel: &CancelToken,
 ) -> Result<(PartialRun<()>, SolverStats), RunError> {
-    let plant = half_car(config, scenario);
+    let plant = half_car(config, scenario, cancel);
     let period_s = config.numerics.exchange_period_s;
     let mut observers = (
         SegmentMetrics::<HalfCar, 8, 2>::new(period_s),
@@ -242,7 +243,7 @@ pub fn continuous_half_car_peaks(
     duration_s: f64,
     cancel: &CancelToken,
 ) -> Result<(Peaks<2>, SolverStats), RunError> {
-    let plant = half_car(config, scenario);
+    let plant = half_car(config, scenario, cancel);
     let mut peaks = SegmentPeaks::<HalfCar, 8, 2>::default();
     match integrate_half_car(config, &plant, kind, duration_s, &mut peaks, cancel)? {
         (stats, None) => Ok((peaks.peaks(), stats)),

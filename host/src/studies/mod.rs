@@ -74,6 +74,9 @@ pub enum StudyError {
     /// The thread pool of a timed sweep could not be built.
     #[error("{0}")]
     ThreadPool(#[from] rayon::ThreadPoolBuildError),
+    /// A run would drive past the end of its random road.
+    #[error("--duration {0}")]
+    RoadTooShort(#[from] crate::model::iso8608::RoadTooShort),
     /// A road input reaches the front wheel only after the run ends: nothing to measure.
     #[error(
         "--duration {duration_s}: the {input} input reaches the front wheel only at \

@@ -1,5 +1,7 @@
 //! The campaign file: TOML naming the grid, checked value by value against the model.
 
+use std::collections::HashSet;
+use std::hash::Hash;
 use std::path::Path;
 
 use clap::ValueEnum;
@@ -7,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use super::CampaignError;
 use crate::config::{Config, ReliefSetting};
-use crate::model::iso8608::RoadClass;
+use crate::model::iso8608::{check_road_covers, RoadClass};
 use crate::studies::tune::Criterion;
 
 /// Most runs one campaign may expand to.
@@ -77,8 +79,8 @@ impl Campaign {
             .unwrap_or(vec![base.relief.valve_time_constant_s]);
         let campaign = Self {
             settings,
-            road_classes: check.distinct("road_classes", raw.road_classes)?,
-            seeds: check.distinct("seeds", raw.seeds)?,
+            road_classes: check.distinct("road_classes", raw.road_classes, |&c| Some(c))?,
+            seeds: check.distinct("seeds", raw.seeds, |&seed| Some(seed))?,
             speeds_m_s: check.numbers("speeds_m_s", speeds_m_s, |c, v| c.road.speed_m_s = v)?,
             sprung_masses_kg: check.numbers("sprung_masses_kg", masses, |c, v| {
                 c.half_car.sprung_mass_kg = v
@@ -89,8 +91,9 @@ impl Campaign {
             durations_s: check.numbers("durations_s", raw.durations_s, |_, _| {})?,
             criterion: check.criterion(raw.criterion.as_deref())?,
         };
-        check.durations(&campaign)?;
+        // The size first: it bounds the durations x speeds pairs the next check walks.
         check.size(&campaign)?;
+        check.durations(&campaign)?;
         Ok(campaign)
     }
 
@@ -109,6 +112,12 @@ impl Campaign {
         .try_fold(1usize, |n, &len| n.checked_mul(len))
         .unwrap_or(usize::MAX)
     }
+}
+
+/// What makes two numbers of a list the same value: their bits, with -0 as 0 (they compare
+/// equal); NaN has none (it equals nothing, and is refused as not finite).
+fn number_key(value: f64) -> Option<u64> {
+    (!value.is_nan()).then(|| (value + 0.0).to_bits())
 }
 
 /// " (line N)" for a parser error's span.
@@ -135,18 +144,22 @@ impl Check<'_> {
         }
     }
 
-    /// A list must not be empty nor name a value twice.
-    fn distinct<T: PartialEq + std::fmt::Debug>(
+    /// A list must not be empty nor name a value twice. Values are compared by `key` (equal
+    /// keys, equal values; a value without a key equals nothing), in one pass over a hash set:
+    /// a list of 400,000 seeds is checked in milliseconds.
+    fn distinct<T: std::fmt::Debug, K: Hash + Eq>(
         &self,
-        key: &str,
+        list: &str,
         values: Vec<T>,
+        key: impl Fn(&T) -> Option<K>,
     ) -> Result<Vec<T>, CampaignError> {
         if values.is_empty() {
-            return Err(self.invalid(key, "must not be empty"));
+            return Err(self.invalid(list, "must not be empty"));
         }
+        let mut seen = HashSet::with_capacity(values.len());
         for (i, v) in values.iter().enumerate() {
-            if values[..i].contains(v) {
-                return Err(self.invalid(format!("{key}[{i}]"), format!("repeats {v:?}")));
+            if key(v).is_some_and(|k| !seen.insert(k)) {
+                return Err(self.invalid(format!("{list}[{i}]"), format!("repeats {v:?}")));
             }
         }
         Ok(values)
@@ -160,7 +173,7 @@ impl Check<'_> {
         values: Vec<f64>,
         apply: impl Fn(&mut Config, f64),
     ) -> Result<Vec<f64>, CampaignError> {
-        let values = self.distinct(key, values)?;
+        let values = self.distinct(key, values, |&v| number_key(v))?;
         let zero_allowed = key == "valve_time_constants_s";
         for (i, &v) in values.iter().enumerate() {
             let in_range = if zero_allowed { v >= 0.0 } else { v > 0.0 };
@@ -244,15 +257,8 @@ impl Check<'_> {
                     );
                     return Err(self.invalid(key, reason));
                 }
-                let travelled_m = speed_m_s * duration_s;
-                if travelled_m > road.random_length_m {
-                    let reason = format!(
-                        "= {duration_s} s at {speed_m_s} m/s covers {travelled_m} m, more than \
-                         the generated road (road.random_length_m = {} m): lengthen it in --config",
-                        road.random_length_m
-                    );
-                    return Err(self.invalid(key, reason));
-                }
+                check_road_covers(road.random_length_m, speed_m_s, duration_s)
+                    .map_err(|e| self.invalid(&key, format!("= {e}")))?;
             }
         }
         Ok(())
@@ -334,6 +340,25 @@ durations_s = [2.0]
     fn a_repeated_value_is_refused() {
         let e = error(&GOOD.replace("[1, 2]", "[1, 1]"));
         assert_eq!(e, "campaign c.toml: seeds[1] repeats 1");
+    }
+
+    #[test]
+    fn the_first_repeat_of_a_long_list_is_named_by_its_index() {
+        let seeds: Vec<String> = (0..50_000).chain([17, 3]).map(|s| s.to_string()).collect();
+        let e = error(&GOOD.replace("[1, 2]", &format!("[{}]", seeds.join(", "))));
+        assert_eq!(e, "campaign c.toml: seeds[50000] repeats 17");
+        let classes = error(&GOOD.replace(r#"["B", "C"]"#, r#"["B", "C", "D", "C"]"#));
+        assert_eq!(classes, "campaign c.toml: road_classes[3] repeats C");
+    }
+
+    #[test]
+    fn minus_zero_repeats_zero_and_nan_repeats_nothing() {
+        let e = error(&format!(
+            "{GOOD}valve_time_constants_s = [0.0, 0.001, -0.0]\n"
+        ));
+        assert_eq!(e, "campaign c.toml: valve_time_constants_s[2] repeats -0.0");
+        let e = error(&format!("{GOOD}sprung_masses_kg = [nan, nan]\n"));
+        assert!(e.contains("sprung_masses_kg[0] must be finite"), "{e}");
     }
 
     #[test]

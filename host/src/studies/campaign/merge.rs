@@ -43,7 +43,8 @@ pub fn check_origin(
     Ok(())
 }
 
-/// Checks that `record`, on `line` of `file`, is run `record.index` of `runs`.
+/// Checks that `record`, on `line` of `file`, is run `record.index` of `runs`, with what a
+/// run can write ([`RunRecord::implausibility`]).
 pub fn check_record(
     file: &ResultFile,
     line: usize,
@@ -51,7 +52,14 @@ pub fn check_record(
     runs: &[RunInputs],
 ) -> Result<(), CampaignError> {
     match runs.get(record.index) {
-        Some(inputs) if *inputs == record.inputs => Ok(()),
+        Some(inputs) if *inputs == record.inputs => match record.implausibility() {
+            None => Ok(()),
+            Some(reason) => Err(CampaignError::BadRecord {
+                path: file.path.clone(),
+                line,
+                reason: format!("run {}: {reason}", record.index),
+            }),
+        },
         found => Err(CampaignError::BadRecord {
             path: file.path.clone(),
             line,

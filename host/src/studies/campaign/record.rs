@@ -111,6 +111,35 @@ pub struct RunRecord {
     pub error: Option<String>,
 }
 
+impl RunRecord {
+    /// Why no run could have written this record, if none could: a run gives either metrics
+    /// or a non-empty error, never both nor neither, and metrics that are magnitudes (>= 0,
+    /// finite; the damper forces within the node's f32).
+    pub fn implausibility(&self) -> Option<String> {
+        let metrics = match (&self.metrics, &self.error) {
+            (Some(metrics), None) => metrics,
+            (None, Some(error)) if !error.trim().is_empty() => return None,
+            (None, Some(_)) => return Some("an empty error".into()),
+            (Some(_), Some(_)) => return Some("both metrics and an error".into()),
+            (None, None) => return Some("neither metrics nor an error".into()),
+        };
+        METRIC_NAMES
+            .iter()
+            .zip(metrics.values())
+            .find_map(|(name, value)| {
+                let value = value?;
+                let ceiling = if name.starts_with("peak_damper_force") {
+                    f64::from(f32::MAX)
+                } else {
+                    f64::MAX
+                };
+                (!(0.0..=ceiling).contains(&value)).then(|| {
+                    format!("{name} is {value:e}, not a value a run gives (finite and >= 0)")
+                })
+            })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -147,5 +176,63 @@ mod tests {
         assert_eq!(back, record);
         let bits = |r: &RunRecord| r.metrics.unwrap().values().map(|v| v.map(f64::to_bits));
         assert_eq!(bits(&back), bits(&record));
+    }
+
+    #[test]
+    fn only_records_a_run_can_write_are_plausible() {
+        let good = RunRecord {
+            index: 0,
+            inputs: RunInputs {
+                setting: ReliefSetting::TuningFactor(1.0),
+                road_class: RoadClass::C,
+                seed: 1,
+                speed_m_s: 11.11,
+                sprung_mass_kg: 240.0,
+                valve_time_constant_s: 0.0,
+                duration_s: 2.0,
+            },
+            metrics: Some(RunMetrics {
+                peak_heave_m: Some(0.02),
+                peak_pitch_rad: Some(0.01),
+                peak_heave_accel_m_s2: Some(3.0),
+                rms_heave_accel_m_s2: None,
+                wk_rms_heave_accel_m_s2: Some(1.2),
+                peak_damper_force_front_n: Some(0.0),
+                peak_damper_force_rear_n: Some(900.0),
+            }),
+            error: None,
+        };
+        assert_eq!(good.implausibility(), None);
+        let failed = RunRecord {
+            metrics: None,
+            error: Some("bottomed out".into()),
+            ..good.clone()
+        };
+        assert_eq!(failed.implausibility(), None);
+        let with = |change: &dyn Fn(&mut RunRecord)| {
+            let mut record = good.clone();
+            change(&mut record);
+            record.implausibility().unwrap_or_default()
+        };
+        let metric = |change: &dyn Fn(&mut RunMetrics)| {
+            with(&|r: &mut RunRecord| change(r.metrics.as_mut().unwrap()))
+        };
+        assert_eq!(
+            metric(&|m| m.wk_rms_heave_accel_m_s2 = Some(-1e300)),
+            "wk_rms_heave_accel_m_s2 is -1e300, not a value a run gives (finite and >= 0)"
+        );
+        assert!(metric(&|m| m.peak_damper_force_rear_n = Some(1e39)).contains("rear_n is 1e39"));
+        assert_eq!(with(&|r| r.metrics = None), "neither metrics nor an error");
+        assert_eq!(
+            with(&|r| r.error = Some("x".into())),
+            "both metrics and an error"
+        );
+        assert_eq!(
+            with(&|r| {
+                r.metrics = None;
+                r.error = Some(" ".into());
+            }),
+            "an empty error"
+        );
     }
 }

@@ -67,6 +67,19 @@ pub struct SteadyState {
     pub unbounded_ratio: f64,
 }
 
+impl SteadyState {
+    /// Fewest periods a point runs: the first, one to compare it with, and the stable ones.
+    pub fn min_periods(&self) -> u32 {
+        self.stable_periods + 2
+    }
+
+    /// Lowest frequency [Hz] whose [`Self::min_periods`] fit in [`Self::max_time_s`]; below
+    /// it a point would run past the time cap.
+    pub fn lowest_frequency_hz(&self) -> f64 {
+        f64::from(self.min_periods()) / self.max_time_s
+    }
+}
+
 impl Default for SteadyState {
     fn default() -> Self {
         Self {
@@ -291,7 +304,7 @@ fn run_point<const D: usize>(
     let max_periods = settings
         .max_periods
         .min((settings.max_time_s * frequency_hz).ceil() as u32)
-        .max(settings.stable_periods + 2);
+        .max(settings.min_periods());
     for period in 1..=max_periods {
         let range = match march.period(cancel) {
             Ok(range) => range,

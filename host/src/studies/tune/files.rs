@@ -5,7 +5,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use super::{Criterion, InputResult, SettingResult, TuneInput};
-use crate::config::ReliefSetting;
+use crate::config::{Coupling, ReliefSetting};
 use crate::output::output_dir::WriteError;
 use crate::output::plot::{Panel, Series};
 use crate::output::tables::number_cell;
@@ -19,6 +19,8 @@ pub(super) struct TuneFile<'a> {
     /// `settings` are the ones finished, and nothing is recommended.
     pub stopped_early: Option<String>,
     pub settings_planned: usize,
+    /// How the road inputs of the baseline and of every setting were coupled.
+    pub road_coupling: Coupling,
     pub baseline_constant_orifice: Option<&'a SettingResult>,
     pub settings: &'a [SettingResult],
 }

@@ -13,8 +13,10 @@ use super::{
     TuneInput,
 };
 use crate::cancel::{CancelToken, Interruption};
-use crate::config::{Config, DamperKind, ReliefSetting};
+use crate::config::{Config, Coupling, DamperKind, ReliefSetting};
 use crate::coupling::bus::{BusChoice, OpenBus, Pacing};
+use crate::model::iso8608::check_road_covers;
+use crate::model::road::Scenario;
 use crate::model::{HalfCar, Plant};
 use crate::output::output_dir::{write_json, OutputDir};
 use crate::output::plot::draw_panels;
@@ -54,9 +56,14 @@ pub fn tuning_factor_range(from: f64, to: f64, points: u32) -> Vec<ReliefSetting
         .collect()
 }
 
-/// Refuses a duration that ends before a road input reaches the front wheel: every metric
-/// would be zero and the recommendation arbitrary.
+/// Refuses a duration that ends before a road input reaches the front wheel (every metric
+/// would be zero and the recommendation arbitrary) or, with the random road, after the car
+/// has driven off its end.
 pub fn check_inputs_reached(spec: &TuneSpec, config: &Config) -> Result<(), StudyError> {
+    if spec.inputs.contains(&TuneInput::Road(Scenario::Random)) {
+        let road = &config.road;
+        check_road_covers(road.random_length_m, road.speed_m_s, spec.duration_s)?;
+    }
     let reached_at_s = config.road.initial_distance_m / config.road.speed_m_s;
     let road = spec.inputs.iter().find(|i| matches!(i, TuneInput::Road(_)));
     match road {
@@ -94,6 +101,11 @@ pub fn tune(
         best,
     );
     writeln!(out, "{table}")?;
+    let coupling = road_coupling(spec, config).name();
+    writeln!(
+        out,
+        "road inputs, the baseline's and every setting's: {coupling} coupling"
+    )?;
     print_verdict(spec, out, stopped_early, best, &results)?;
     for r in results.iter().chain(baseline.as_ref()) {
         for input in r.inputs.iter().filter(|i| i.error.is_some()) {
@@ -111,11 +123,22 @@ pub fn tune(
         recommended: best.map(|i| results[i].setting),
         stopped_early: stopped_early.map(|reason| reason.to_string()),
         settings_planned: spec.settings.len(),
+        road_coupling: road_coupling(spec, config),
         baseline_constant_orifice: baseline.as_ref(),
         settings: &results,
     };
     write_files(spec, output, out, &file)?;
     Ok(stopped_early.is_some() || best.is_some())
+}
+
+/// How the road inputs couple the plant to the dampers, the baseline's and every setting's:
+/// sampled on a bus (one exchange per period is what a bus does), else the configuration's
+/// design-study coupling.
+pub fn road_coupling(spec: &TuneSpec, config: &Config) -> Coupling {
+    match spec.bus {
+        Some(_) => Coupling::Sampled,
+        None => config.design_study_coupling(),
+    }
 }
 
 /// The constant-orifice baseline and the finished settings.
@@ -130,7 +153,10 @@ fn evaluate_all(
         ProgressStyle::with_template("{bar:40} {pos}/{len} settings {elapsed_precise}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let in_process = |setting, kind| {
+    // The baseline's road inputs run in-process, under the coupling the settings' run under.
+    let mut baseline_config = *config;
+    baseline_config.numerics.coupling = Some(road_coupling(spec, config));
+    let in_process = |config: &Config, setting, kind| {
         let (inputs, duration_s) = (&spec.inputs, spec.duration_s);
         evaluate_in_process(
             config,
@@ -143,14 +169,14 @@ fn evaluate_all(
         )
     };
     let file_setting = ReliefSetting::TuningFactor(config.relief.tuning_factor);
-    let baseline = in_process(file_setting, DamperKind::Constant).ok();
+    let baseline = in_process(&baseline_config, file_setting, DamperKind::Constant).ok();
     progress.inc(1);
     let evaluated: Vec<Result<SettingResult, Interruption>> = match &spec.bus {
         None => spec
             .settings
             .par_iter()
             .map(|&setting| {
-                let r = in_process(setting, DamperKind::Sequential);
+                let r = in_process(config, setting, DamperKind::Sequential);
                 progress.inc(1);
                 r
             })
