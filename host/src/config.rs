@@ -442,7 +442,7 @@ impl Config {
                 "road.random_length_m".into(),
                 format!(
                     "must be {MIN_ROAD_LENGTH_M:.1} m (one wavelength of the standard's lowest \
-                     frequency, {LOWEST_FREQUENCY} cycles/m) to 100000 m, got {length_m}"
+                     frequency, {LOWEST_FREQUENCY} cycles/m) to 100000 m, got {length_m:?}"
                 ),
             ));
         }
