@@ -5,6 +5,7 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use damper_firmware::{DamperGeometry, DamperMode, ReliefTuning, StrutConfig, ValveDynamics};
+use damper_protocol::NodeId;
 use serde::{Deserialize, Serialize};
 
 use crate::coupling::continuous::{ContinuousSettings, Tolerances};
@@ -245,6 +246,14 @@ pub enum ReliefSetting {
 }
 
 impl ReliefSetting {
+    /// The setting in a few words for a label: `tf = 1` or `P12_0 = 3.0000e5 Pa`.
+    pub fn describe(&self) -> String {
+        match *self {
+            Self::TuningFactor(tf) => format!("tf = {tf}"),
+            Self::ReliefPressure(pa) => format!("P12_0 = {pa:.4e} Pa"),
+        }
+    }
+
     /// The set value (tf, or (P12)_0 in Pa), for plots.
     pub fn value(&self) -> f64 {
         match *self {
@@ -645,7 +654,33 @@ impl Config {
         config
     }
 
-    /// The relief pressure [Pa] of a strut carrying a spring of this stiffness.
+    /// What decides the relief pressure of this configuration: its fixed
+    /// `relief.relief_pressure_pa` if set, else its tuning factor.
+    pub fn relief_setting(&self) -> ReliefSetting {
+        match self.relief.relief_pressure_pa {
+            Some(pa) => ReliefSetting::ReliefPressure(pa),
+            None => ReliefSetting::TuningFactor(self.relief.tuning_factor),
+        }
+    }
+
+    /// The spring [N/m] of the axle a node serves (node 0 the front, node 1 the rear).
+    pub fn axle_spring_n_per_m(&self, node: NodeId) -> f64 {
+        if node == NodeId::REAR {
+            self.half_car.rear_spring_n_per_m
+        } else {
+            self.half_car.front_spring_n_per_m
+        }
+    }
+
+    /// The relief pressures [Pa] of the half-car's front and rear struts.
+    pub fn half_car_relief_pressures_pa(&self) -> [f64; 2] {
+        [NodeId::FRONT, NodeId::REAR]
+            .map(|node| self.relief_pressure_pa(self.axle_spring_n_per_m(node)))
+    }
+
+    /// The relief pressure [Pa] of a strut carrying a spring of this stiffness: the one
+    /// derivation of (P12)_0 from tf and the `relief.design_*` keys that every command uses
+    /// (`node set --tf` sends the node the pressure it gives).
     pub fn relief_pressure_pa(&self, spring_n_per_m: f64) -> f64 {
         self.relief.relief_pressure_pa.unwrap_or_else(|| {
             let tuning = ReliefTuning {
@@ -675,10 +710,8 @@ impl Config {
 
     /// Front and rear strut configurations of the half-car.
     pub fn half_car_struts(&self, kind: DamperKind) -> [StrutConfig; 2] {
-        [
-            self.strut_config(kind, self.half_car.front_spring_n_per_m),
-            self.strut_config(kind, self.half_car.rear_spring_n_per_m),
-        ]
+        [NodeId::FRONT, NodeId::REAR]
+            .map(|node| self.strut_config(kind, self.axle_spring_n_per_m(node)))
     }
 
     /// The road input of a scenario.

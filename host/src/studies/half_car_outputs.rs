@@ -23,6 +23,8 @@ struct MetricsFile<'a, E: Serialize> {
     scenario: Scenario,
     duration_s: f64,
     tuning_factor: f64,
+    /// The sequential damper's relief pressure (P12)_0 [Pa], front and rear.
+    relief_pressure_pa: [f64; 2],
     exchange_period_s: f64,
     substeps_per_exchange: u32,
     coupling: &'a str,
@@ -136,6 +138,7 @@ pub fn write_outputs<E: Serialize>(
             scenario,
             duration_s,
             tuning_factor: config.relief.tuning_factor,
+            relief_pressure_pa: config.half_car_relief_pressures_pa(),
             exchange_period_s: config.numerics.exchange_period_s,
             substeps_per_exchange: config.numerics.substeps_per_exchange,
             coupling,
@@ -184,10 +187,10 @@ fn print_table<E>(
         .collect();
     writeln!(
         out,
-        "half-car, {} input, {} s, tf = {}, {}, {}",
+        "half-car, {} input, {} s, {}, {}, {}",
         context.scenario.name(),
         context.duration_s,
-        config.relief.tuning_factor,
+        config.relief_setting().describe(),
         config.numerics_summary(config.coupling_or(Coupling::Sampled)),
         context.coupling
     )?;

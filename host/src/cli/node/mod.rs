@@ -41,14 +41,15 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
     match &args.action {
         Action::Set { target, changes } => {
             // Every value is checked (by the argument parsers) before the bus is opened.
-            let changes = changes.params();
-            if changes.is_empty() {
+            let target = target.resolve()?;
+            let settings = changes.settings(target.node)?;
+            if settings.is_empty() {
                 return Err(
                     "node set: give at least one of --tf, --p12-0, --mode, --valve-tau, --reseat"
                         .into(),
                 );
             }
-            Ok(set_parameters(&target.resolve()?, &changes, &mut out)?)
+            Ok(set_parameters(&target, &settings, &mut out)?)
         }
         Action::Get { target } => Ok(print_parameters(&target.resolve()?, &mut out)?),
         Action::Status { target } => Ok(print_status(&target.resolve()?, &mut out)?),

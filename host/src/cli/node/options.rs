@@ -3,12 +3,11 @@
 use std::time::Duration;
 
 use damper_host::config::DamperKind;
-use damper_host::studies::live_tuning::NodeTarget;
-use damper_protocol::frame::param::{ParamId, ParamValue};
+use damper_host::studies::live_tuning::{NodeChanges, NodeSetting, NodeTarget};
 use damper_protocol::NodeId;
 
 use crate::cli::parse::{parse_fraction, parse_positive_f32, parse_time_constant};
-use crate::cli::CommandError;
+use crate::cli::{CommandError, ModelArgs};
 
 /// Which node, on which bus.
 #[derive(Debug, clap::Args)]
@@ -27,8 +26,10 @@ pub struct Target {
 /// The parameters `node set` changes.
 #[derive(Debug, clap::Args)]
 pub struct Changes {
-    /// Tuning factor tf (sets the relief pressure from the node's axle spring).
-    #[arg(long, value_parser = parse_positive_f32)]
+    /// Tuning factor tf: the host derives the relief pressure from it for the node's axle
+    /// spring, with the `relief.design_*` keys of `--config` (as every other command does),
+    /// and sends the pressure.
+    #[arg(long, value_parser = parse_positive_f32, conflicts_with = "p12_0")]
     tf: Option<f64>,
     /// Relief pressure (P12)_0 [Pa].
     #[arg(long = "p12-0", value_parser = parse_positive_f32)]
@@ -42,6 +43,8 @@ pub struct Changes {
     /// Reseat pressure as a fraction of the cracking pressure, (0, 1].
     #[arg(long, value_parser = parse_fraction)]
     reseat: Option<f64>,
+    #[command(flatten)]
+    model: ModelArgs,
 }
 
 impl Target {
@@ -55,19 +58,17 @@ impl Target {
 }
 
 impl Changes {
-    /// The parameters to set, in the order mode, tf, (P12)_0, valve tau, reseat.
-    pub fn params(&self) -> Vec<(ParamId, ParamValue)> {
-        let float = |value: f64| ParamValue::Float(value as f32);
-        let mode_code = |kind: DamperKind| f64::from(kind.mode().code());
-        [
-            (ParamId::Mode, self.mode.map(mode_code)),
-            (ParamId::TuningFactor, self.tf),
-            (ParamId::ReliefPressurePa, self.p12_0),
-            (ParamId::ValveTimeConstantS, self.valve_tau),
-            (ParamId::ValveReseatRatio, self.reseat),
-        ]
-        .into_iter()
-        .filter_map(|(param, value)| value.map(|v| (param, float(v))))
-        .collect()
+    /// The parameters to write to `node`, a tf turned into its relief pressure by the
+    /// configuration of `--config`.
+    pub fn settings(&self, node: NodeId) -> Result<Vec<NodeSetting>, CommandError> {
+        let config = self.model.load()?;
+        let changes = NodeChanges {
+            mode: self.mode,
+            tuning_factor: self.tf,
+            relief_pressure_pa: self.p12_0,
+            valve_time_constant_s: self.valve_tau,
+            valve_reseat_ratio: self.reseat,
+        };
+        Ok(changes.settings(&config, node)?)
     }
 }

@@ -92,10 +92,7 @@ pub fn summarize(
             let c = config.with_relief(setting);
             SettingSummary {
                 setting,
-                relief_pressure_pa: [
-                    c.relief_pressure_pa(c.half_car.front_spring_n_per_m),
-                    c.relief_pressure_pa(c.half_car.rear_spring_n_per_m),
-                ],
+                relief_pressure_pa: c.half_car_relief_pressures_pa(),
                 runs,
                 failed_runs,
                 score: all.value(),

@@ -61,7 +61,12 @@ struct SweepPoint {
 struct SweepSeries {
     label: String,
     damper: DamperKind,
+    /// The tuning factor that set the relief pressure (`null` for the constant damper, or
+    /// when the configuration's fixed `relief_pressure_pa` did).
     tuning_factor: Option<f64>,
+    /// The relief pressure [Pa] of each strut of the model (1-DOF: one; half-car: front,
+    /// rear); empty for the constant damper.
+    relief_pressure_pa: Vec<f64>,
     points: Vec<SweepPoint>,
 }
 
@@ -99,9 +104,9 @@ pub fn sweep(
     );
     let series: Vec<SweepSeries> = jobs
         .par_iter()
-        .map(|(label, kind, tf)| {
-            let config = match tf {
-                Some(tf) => config.with_relief(ReliefSetting::TuningFactor(*tf)),
+        .map(|(label, kind, relief)| {
+            let config = match relief {
+                Some(setting) => config.with_relief(*setting),
                 None => *config,
             };
             let sweep = Sweep {
@@ -115,7 +120,14 @@ pub fn sweep(
             Ok(SweepSeries {
                 label: label.clone(),
                 damper: *kind,
-                tuning_factor: *tf,
+                tuning_factor: match relief {
+                    Some(ReliefSetting::TuningFactor(tf)) => Some(*tf),
+                    _ => None,
+                },
+                relief_pressure_pa: match relief {
+                    Some(_) => relief_pressures_pa(spec.model, &config),
+                    None => Vec::new(),
+                },
                 points,
             })
         })
@@ -134,25 +146,39 @@ pub fn sweep(
     print_summary(out, &series)
 }
 
-/// The series to sweep: their labels, dampers and tuning factors.
-fn jobs(spec: &SweepSpec, config: &Config) -> Vec<(String, DamperKind, Option<f64>)> {
-    let tfs = if spec.tuning_factors.is_empty() {
-        vec![config.relief.tuning_factor]
+/// The series to sweep: their labels, dampers and relief settings. Without `--tf` the
+/// sequential damper runs at the configuration's own setting (its fixed relief pressure, if
+/// it has one, else its tf).
+fn jobs(spec: &SweepSpec, config: &Config) -> Vec<(String, DamperKind, Option<ReliefSetting>)> {
+    let settings: Vec<ReliefSetting> = if spec.tuning_factors.is_empty() {
+        vec![config.relief_setting()]
     } else {
-        spec.tuning_factors.clone()
+        spec.tuning_factors
+            .iter()
+            .map(|&tf| ReliefSetting::TuningFactor(tf))
+            .collect()
     };
     let mut jobs = Vec::new();
     for &kind in &spec.dampers {
         match kind {
             DamperKind::Constant => jobs.push(("constant".into(), kind, None)),
             DamperKind::Sequential => {
-                for &tf in &tfs {
-                    jobs.push((format!("sequential tf={tf}"), kind, Some(tf)));
+                for &setting in &settings {
+                    let label = format!("sequential {}", setting.describe().replace(" = ", "="));
+                    jobs.push((label, kind, Some(setting)));
                 }
             }
         }
     }
     jobs
+}
+
+/// The relief pressures [Pa] of the struts of `model` under `config`.
+fn relief_pressures_pa(model: Model, config: &Config) -> Vec<f64> {
+    match model {
+        Model::OneDof => vec![config.relief_pressure_pa(config.one_dof.spring_n_per_m)],
+        Model::HalfCar => config.half_car_relief_pressures_pa().to_vec(),
+    }
 }
 
 /// transmissibility.csv, metrics.json and transmissibility.png.

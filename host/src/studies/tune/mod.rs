@@ -313,10 +313,7 @@ pub fn setting_result(
 ) -> SettingResult {
     SettingResult {
         setting,
-        relief_pressure_pa: [
-            config.relief_pressure_pa(config.half_car.front_spring_n_per_m),
-            config.relief_pressure_pa(config.half_car.rear_spring_n_per_m),
-        ],
+        relief_pressure_pa: config.half_car_relief_pressures_pa(),
         inputs,
     }
 }
