@@ -155,7 +155,7 @@ md.append("| figure | value |")
 md.append("| --- | --- |")
 md.append(f"| strut force evaluation (host) | {host['strut_evaluation_ns']:.1f} ns |")
 md.append(f"| loopback exchange, 2 nodes (host) | {host['loopback_exchange_ns']:.0f} ns |")
-md.append(f"| node exchange on the Cortex-M4 | {instructions} instructions ({instructions * 1000 / 168e6 * 100:.2f} % of 168 MHz at 1 kHz, "
+md.append(f"| node exchange on the Cortex-M4 | {instructions} instructions per exchange ({instructions * 1000 / 168e6 * 100:.2f} % of 168 MHz at 1 kHz, "
           f"{instructions * 5000 / 168e6 * 100:.2f} % at 5 kHz, {instructions * 10000 / 168e6 * 100:.2f} % at 10 kHz) |")
 md.append(f"| damper step on the Cortex-M4 | {step_instructions} instructions |")
 md.append(f"| transmissibility sweep, half-car, 60 points, sequential damper (continuous coupling) | "

@@ -242,7 +242,7 @@ fn timing_reports_the_exchange_bound_and_run_refuses_a_rate_past_it() {
         "{text}"
     );
     assert!(
-        text.contains("highest rate with the exchange bound within 0.8 T: 1185 Hz"),
+        text.contains("worst 675 us: met; highest rate within it 1185 Hz"),
         "{text}"
     );
     assert_fails_with(
@@ -265,6 +265,53 @@ fn timing_reports_the_exchange_bound_and_run_refuses_a_rate_past_it() {
 }
 
 #[test]
+fn timing_names_each_bound_with_its_verdict_and_its_highest_rate() {
+    let output = damper_host(&["timing", "--rate", "1000", "--nodes", "2"]);
+    let text = stdout(&output);
+    assert!(output.status.success(), "{text}");
+    let line = |start: &str| line_starting(&text, start);
+    let load = line("bus-load limit (");
+    assert!(
+        load.ends_with("load 54.3 %: met; highest rate within it 1847 Hz"),
+        "{load}"
+    );
+    let response = line("response-time limit (");
+    assert!(
+        response.contains("within 0.8 T = 800 us): worst 675 us: met")
+            && response.ends_with("highest rate within it 1185 Hz"),
+        "{response}"
+    );
+    assert!(
+        text.contains("highest rate within the bus-load limit 1847 Hz"),
+        "{text}"
+    );
+    // The per-frame table says what its last column checks, and its Force rows point at the
+    // exchange bound instead of contradicting the verdict with a bare "NO".
+    assert!(text.contains("D [ms]  R<=D"), "{text}");
+    assert!(
+        text.contains("whether the frame's response time R is within its deadline D"),
+        "{text}"
+    );
+    let force = line("Force 0 ");
+    assert!(force.ends_with("no*"), "{force}");
+    assert!(!text.contains(" NO"), "{text}");
+    assert!(line("* a Force's R double-counts").contains("exchange bound"));
+    // Past the response-time limit only that verdict fails, by name.
+    let late = damper_host(&["timing", "--rate", "1500", "--nodes", "2"]);
+    let text = stdout(&late);
+    assert!(!late.status.success());
+    assert!(line_starting(&text, "bus-load limit (").contains(": met;"));
+    assert!(line_starting(&text, "response-time limit (").contains(": NOT MET;"));
+}
+
+/// The line of `text` that starts with `start`.
+fn line_starting<'a>(text: &'a str, start: &str) -> &'a str {
+    text.lines()
+        .find(|l| l.starts_with(start))
+        .unwrap_or_else(|| panic!("no line starting {start:?}: {text}"))
+}
+
+#[test]
 fn timing_fd_prints_the_fd_budget_and_its_highest_safe_rates() {
     let output = damper_host(&["timing", "--fd", "--data-bitrate", "5000000"]);
     let text = stdout(&output);
@@ -275,12 +322,12 @@ fn timing_fd_prints_the_fd_budget_and_its_highest_safe_rates() {
         "Force 24 bytes: 34 + 278 = 312 bits, 89.6 us",
         "step: 4 frames = 308.4 us of a 1000 us period",
         "node 0 275.4 us, node 1 365 us; late after 800 us (0.8 T): on time",
-        "highest rate with the exchange bound within 0.8 T: 2191 Hz",
+        "worst 365 us: met; highest rate within it 2191 Hz",
     ] {
         assert!(text.contains(needle), "{needle}: {text}");
     }
     let four = stdout(&damper_host(&["timing", "--fd", "--nodes", "4"]));
-    assert!(four.contains("within 0.8 T: 1188 Hz"), "{four}");
+    assert!(four.contains("highest rate within it 1188 Hz"), "{four}");
     assert_fails_with(&["timing", "--data-bitrate", "2000000"], "--fd");
     assert_fails_with(
         &[

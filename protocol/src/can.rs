@@ -1,6 +1,9 @@
-//! The one CAN frame type of the project: a classic data frame with an 11-bit identifier and
-//! up to 8 data bytes, implementing [`embedded_can::Frame`]. The host's transports, the
-//! firmware's test buses and the fuzz tests all carry it; a board carries its driver's frame.
+//! The classic CAN frame: a data frame with an 11-bit identifier and up to 8 data bytes,
+//! implementing [`embedded_can::Frame`]. It is one of the two frame types of the bus, beside
+//! the FD frame ([`crate::fd::frame::CanFdFrame`]); [`crate::fd::any::AnyFrame`] holds either,
+//! and is what the host's transports, the loopback's node ports and `damper-node` carry. The
+//! firmware's classic test buses and the fuzz tests carry this one; a board carries its
+//! driver's frame.
 
 use embedded_can::{Frame, Id, StandardId};
 

@@ -1,6 +1,6 @@
-//! The bus contract between the plant (host) and the damper nodes: classic CAN 2.0A, 11-bit
-//! ids, 8-byte payloads, little-endian signals. `protocol/damper.dbc` describes the same
-//! frames for other tools; a test checks that the two agree.
+//! The bus contract between the plant (host) and the damper nodes: classic CAN 2.0A (8-byte
+//! payloads) or CAN FD ([`fd`]), 11-bit ids, little-endian signals. `protocol/damper.dbc`
+//! describes the same frames for other tools; a test checks that the two agree.
 //!
 //! A tour of the layers, bottom-up:
 //! - [`scaling`]: physical values to fixed-point integers and back, saturating, NaN-safe.
@@ -11,8 +11,9 @@
 //!   `emit` (to bytes), in the style of smoltcp's `wire` module.
 //! - [`fd`]: the CAN FD frame set beside the classic one (f32 signals, E2E in the manner of
 //!   AUTOSAR Profile 5, `protocol/damper_fd.dbc`).
-//! - [`can`]: the CAN frame that carries a payload, as an `embedded_can::Frame`: the one
-//!   frame type of the host, the firmware's test buses and the fuzz tests.
+//! - [`can`]: the classic CAN frame that carries a payload, as an `embedded_can::Frame`;
+//!   beside it the FD frame ([`fd::frame`]) and [`fd::any::AnyFrame`], either of the two,
+//!   which the host's transports and the nodes' ports carry.
 //!
 //! Every payload starts with the same two bytes: byte 0 is the CRC, byte 1 holds the alive
 //! counter in its low nibble and four frame-specific flags in its high nibble (covered by the

@@ -2,9 +2,8 @@
 //! worst-case response time of every frame and the Motion-to-Force bound of one exchange.
 
 use damper_host::coupling::bus::budget::BusFormat;
-use damper_host::coupling::bus::response_time::{
-    DEFAULT_NODE_CLOCK_HZ, NODE_INSTRUCTIONS_PER_EXCHANGE,
-};
+use damper_host::coupling::bus::node_cost::NodeCost;
+use damper_host::coupling::bus::response_time::DEFAULT_NODE_CLOCK_HZ;
 use damper_host::studies::timing::{timing, TimingSpec};
 
 use super::parse::parse_positive;
@@ -31,9 +30,11 @@ pub struct Args {
     /// Node core clock [Hz] (default: the STM32F405's 168 MHz).
     #[arg(long, default_value_t = DEFAULT_NODE_CLOCK_HZ, value_parser = parse_positive)]
     node_clock_hz: f64,
-    /// Node instructions per exchange (default: 834, measured under QEMU by firmware/qemu).
-    #[arg(long, default_value_t = NODE_INSTRUCTIONS_PER_EXCHANGE, value_parser = clap::value_parser!(u32).range(1..))]
-    node_instructions: u32,
+    /// Node cycles (instructions) per exchange [default: the measured figure of
+    /// firmware/exchange-cost.json: the emulated board's cycles once measured, else the QEMU
+    /// instruction count of firmware/qemu/run].
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    node_instructions: Option<u32>,
 }
 
 /// Prints the analysis; exits non-zero if the frame set does not fit or the exchange bound
@@ -52,7 +53,9 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
         rate_hz: args.rate,
         nodes: args.nodes,
         node_clock_hz: args.node_clock_hz,
-        node_instructions: args.node_instructions,
+        node_cost: args
+            .node_instructions
+            .map_or(NodeCost::MEASURED, NodeCost::given),
     };
     Ok(timing(&spec, &mut std::io::stdout().lock())?)
 }

@@ -5,6 +5,7 @@
 use std::io::Write;
 
 use crate::coupling::bus::budget::{Budget, BusFormat};
+use crate::coupling::bus::node_cost::NodeCost;
 use crate::coupling::bus::response_time::{
     format_us, highest_safe_rate_hz, ExchangeSpec, ExchangeVerdict, FrameResponse, TimingAnalysis,
     Unbounded, Verdict,
@@ -25,8 +26,8 @@ pub struct TimingSpec {
     pub nodes: u32,
     /// Node core clock [Hz].
     pub node_clock_hz: f64,
-    /// Node instructions per exchange.
-    pub node_instructions: u32,
+    /// Node cycles per exchange, and where the figure comes from.
+    pub node_cost: NodeCost,
 }
 
 /// Why the frame set is not schedulable.
@@ -83,16 +84,28 @@ fn us(ns: u64) -> String {
     format!("{:.1}", ns as f64 / 1000.0)
 }
 
+/// The mark of a per-frame row whose R > D for a Force frame: that R double-counts, and the
+/// exchange bound decides instead.
+const FORCE_NOTE_MARK: &str = "*";
+
 fn table_row(frame: &FrameResponse) -> String {
     let m = &frame.message;
+    let mark = if m.name.starts_with("Force") {
+        FORCE_NOTE_MARK
+    } else {
+        ""
+    };
     let (response, ok) = match frame.verdict {
         Verdict::Meets => (frame.response_ns.map_or("-".into(), us), "yes".to_string()),
-        Verdict::MissesDeadline => (frame.response_ns.map_or("-".into(), us), "NO".to_string()),
+        Verdict::MissesDeadline => (
+            frame.response_ns.map_or("-".into(), us),
+            format!("no{mark}"),
+        ),
         Verdict::Unbounded(Unbounded::Overloaded { utilisation }) => (
             "unbounded".into(),
-            format!("NO (load {:.0} %)", utilisation * 100.0),
+            format!("no{mark} (load {:.0} %)", utilisation * 100.0),
         ),
-        Verdict::Unbounded(_) => ("unbounded".into(), "NO".to_string()),
+        Verdict::Unbounded(_) => ("unbounded".into(), format!("no{mark}")),
     };
     format!(
         "{:<15} 0x{:03X} {:>7} {:>8} {:>7} {:>7} {:>10} {:>8}  {}",
@@ -108,8 +121,9 @@ fn table_row(frame: &FrameResponse) -> String {
     )
 }
 
-/// Prints the budget, the per-frame table and the exchange bound; exits non-zero if the frame
-/// set does not fit or the exchange bound exceeds 0.8 T.
+/// Prints the budget, the per-frame table, the exchange bound and one verdict per bound (the
+/// bus-load limit, the response-time limit), each with the highest rate within it; exits
+/// non-zero if either is not met.
 pub fn timing(spec: &TimingSpec, out: &mut impl Write) -> Result<(), StudyError> {
     if let BusFormat::Fd { data_bitrate } = spec.format {
         if data_bitrate < spec.bitrate_bit_s {
@@ -124,18 +138,14 @@ pub fn timing(spec: &TimingSpec, out: &mut impl Write) -> Result<(), StudyError>
     let exchange = ExchangeSpec {
         format: spec.format,
         node_clock_hz: spec.node_clock_hz,
-        node_instructions: spec.node_instructions,
+        node_cycles_per_exchange: spec.node_cost.cycles_per_exchange,
         ..ExchangeSpec::new(spec.bitrate_bit_s, spec.rate_hz, spec.nodes)
     };
     let analysis = exchange.analyse()?;
     writeln!(out, "budget: {}", budget.report())?;
     print_frames(out, spec, &analysis)?;
     let highest = highest_safe_rate_hz(&exchange);
-    writeln!(
-        out,
-        "highest rate with the exchange bound within 0.8 T: {}",
-        highest.map_or("none".to_string(), |r| format!("{r} Hz"))
-    )?;
+    print_verdicts(out, &budget, &analysis, highest)?;
     verdict(spec, &budget, &analysis, highest)
 }
 
@@ -148,19 +158,26 @@ fn print_frames(
     writeln!(
         out,
         "response times (Davis, Burns, Bril, Lukkien 2007; times from the exchange start; node \
-         {} instructions at {:.0} MHz = {}):",
-        spec.node_instructions,
+         {} at {:.0} MHz = {}); the last column says whether the frame's response time R is \
+         within its deadline D:",
+        spec.node_cost.describe(),
         spec.node_clock_hz / 1e6,
         format_us(analysis.exchange.node_execution_ns)
     )?;
     writeln!(
         out,
-        "{:<15} {:<5} {:>7} {:>8} {:>7} {:>7} {:>10} {:>8}  ok",
+        "{:<15} {:<5} {:>7} {:>8} {:>7} {:>7} {:>10} {:>8}  R<=D",
         "frame", "id", "C [us]", "T [ms]", "J [us]", "B [us]", "R [us]", "D [ms]"
     )?;
     for frame in &analysis.frames {
         writeln!(out, "{}", table_row(frame))?;
     }
+    writeln!(
+        out,
+        "{FORCE_NOTE_MARK} a Force's R double-counts (its jitter holds the Motions' interference, \
+         which the analysis then charges again): the response-time limit below is decided by \
+         the exchange bound"
+    )?;
     let per_frame: Vec<String> = analysis
         .per_frame_bounds_ns()
         .iter()
@@ -173,6 +190,36 @@ fn print_frames(
         per_frame.join(", ")
     )?;
     writeln!(out, "{}", analysis.exchange.summary())?;
+    Ok(())
+}
+
+/// One line per bound: what it limits, the figure against it, met or not, and the highest
+/// rate within it.
+fn print_verdicts(
+    out: &mut impl Write,
+    budget: &Budget,
+    analysis: &TimingAnalysis,
+    highest_on_time: Option<u32>,
+) -> Result<(), StudyError> {
+    let met = |ok: bool| if ok { "met" } else { "NOT MET" };
+    writeln!(
+        out,
+        "bus-load limit (each exchange's frames and the heartbeats within the bus time, load \
+         <= 100 %): load {:.1} %: {}; highest rate within it {:.0} Hz",
+        budget.utilisation * 100.0,
+        met(budget.fits()),
+        budget.max_rate_hz()
+    )?;
+    let exchange = &analysis.exchange;
+    writeln!(
+        out,
+        "response-time limit (exchange bound, Motion queued to Force received, within 0.8 T = \
+         {}): worst {}: {}; highest rate within it {}",
+        format_us(exchange.late_after_ns),
+        format_us(exchange.worst_ns),
+        met(exchange.verdict == ExchangeVerdict::OnTime),
+        highest_on_time.map_or("none".to_string(), |r| format!("{r} Hz"))
+    )?;
     Ok(())
 }
 

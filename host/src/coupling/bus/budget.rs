@@ -207,7 +207,7 @@ impl Budget {
         let BusFormat::Fd { data_bitrate } = self.format else {
             return format!(
                 "frame: {} bits worst case ({:.0} us at {} bit/s); step: {} frames = {:.0} us of a {:.0} us period; \
-                 bus load {:.1} % incl. heartbeats; highest rate {:.0} Hz: {}",
+                 bus load {:.1} % incl. heartbeats; highest rate within the bus-load limit {:.0} Hz: {}",
                 frame_bits(8),
                 f64::from(frame_bits(8)) / f64::from(self.bitrate) * 1e6,
                 self.bitrate,
@@ -233,7 +233,7 @@ impl Budget {
         format!(
             "CAN FD, arbitration {} bit/s, data {data_bitrate} bit/s; worst-case frames (nominal + data-phase bits): \
              {}, {}, {}; step: {} frames = {:.1} us of a {:.0} us period; bus load {:.1} % incl. heartbeats; \
-             highest rate {:.0} Hz: {}",
+             highest rate within the bus-load limit {:.0} Hz: {}",
             self.bitrate,
             frame("Motion", self.format.motion_bytes()),
             frame("Force", self.format.force_bytes()),

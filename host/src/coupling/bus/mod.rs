@@ -11,6 +11,7 @@ pub mod fault;
 pub mod frame;
 pub mod latency;
 pub mod loopback;
+pub mod node_cost;
 pub mod param_client;
 pub mod proxy;
 pub mod response_time;

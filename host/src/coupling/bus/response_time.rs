@@ -43,7 +43,8 @@
 //! node and waits for its acknowledge, and does so while configuring, not while exchanging;
 //! modelling them as at most one of each per node every 10 ms is generous. Being lower priority
 //! than Motion and Force they only block those. The node execution time is
-//! [`NODE_INSTRUCTIONS_PER_EXCHANGE`] instructions at the node clock.
+//! [`NodeCost::MEASURED`] cycles at the node clock (the
+//! measured figure of `firmware/exchange-cost.json`).
 //!
 //! # The exchange bound (precedence-aware)
 //!
@@ -88,11 +89,7 @@ use damper_protocol::{FrameId, NodeId};
 
 use super::budget::{frame_bits, frame_time_ns, BusFormat, HEARTBEAT_RATE_HZ};
 use super::bus_link::LATE_AFTER_PERIOD_FRACTION;
-
-/// Instructions one exchange takes on the node (decode Motion, E2E check, integrate, force and
-/// slope, encode Force): measured by `firmware/qemu/run` on a Cortex-M4 (README, "On-target
-/// checks").
-pub const NODE_INSTRUCTIONS_PER_EXCHANGE: u32 = 834;
+use super::node_cost::NodeCost;
 
 /// Default node clock [Hz]: the STM32F405's 168 MHz.
 pub const DEFAULT_NODE_CLOCK_HZ: f64 = 168e6;
@@ -374,8 +371,8 @@ pub struct ExchangeSpec {
     pub nodes: u32,
     /// Node core clock [Hz].
     pub node_clock_hz: f64,
-    /// Node instructions per exchange.
-    pub node_instructions: u32,
+    /// Node clock cycles per exchange (by default [`NodeCost::MEASURED`]).
+    pub node_cycles_per_exchange: u32,
 }
 
 /// Outcome of the exchange bound.
@@ -514,7 +511,7 @@ impl ExchangeSpec {
             rate_hz,
             nodes,
             node_clock_hz: DEFAULT_NODE_CLOCK_HZ,
-            node_instructions: NODE_INSTRUCTIONS_PER_EXCHANGE,
+            node_cycles_per_exchange: NodeCost::MEASURED.cycles_per_exchange,
         }
     }
 
@@ -538,7 +535,7 @@ impl ExchangeSpec {
 
     /// Node execution time per exchange, rounded up [ns].
     pub fn node_execution_ns(&self) -> u64 {
-        let ns = (f64::from(self.node_instructions) * 1e9 / self.node_clock_hz).ceil();
+        let ns = (f64::from(self.node_cycles_per_exchange) * 1e9 / self.node_clock_hz).ceil();
         if (0.0..1e18).contains(&ns) {
             ns as u64
         } else {
@@ -1050,15 +1047,25 @@ mod tests {
             analyse(&[zero], 1_000),
             Err(SetError::ZeroTime(_))
         ));
-        assert!(ExchangeSpec::new(1_000_000, 0.0, 2).analyse().is_err());
-        assert!(ExchangeSpec::new(1_000_000, 1e12, 2).analyse().is_err());
-        assert!(ExchangeSpec::new(1_000_000, 1000.0, 0).analyse().is_err());
-        assert!(ExchangeSpec::new(1_000_000, 1000.0, 65).analyse().is_err());
+        assert!(spec_834(1_000_000, 0.0, 2).analyse().is_err());
+        assert!(spec_834(1_000_000, 1e12, 2).analyse().is_err());
+        assert!(spec_834(1_000_000, 1000.0, 0).analyse().is_err());
+        assert!(spec_834(1_000_000, 1000.0, 65).analyse().is_err());
         let bad_clock = ExchangeSpec {
             node_clock_hz: f64::NAN,
-            ..ExchangeSpec::new(1_000_000, 1000.0, 2)
+            ..spec_834(1_000_000, 1000.0, 2)
         };
         assert!(bad_clock.analyse().is_err());
+    }
+
+    /// The project's frame set with the node taking 834 cycles an exchange (4.965 us at
+    /// 168 MHz): a fixed figure, so that the expected times below do not move with each new
+    /// measurement of the node.
+    fn spec_834(bitrate: u32, rate_hz: f64, nodes: u32) -> ExchangeSpec {
+        ExchangeSpec {
+            node_cycles_per_exchange: 834,
+            ..ExchangeSpec::new(bitrate, rate_hz, nodes)
+        }
     }
 
     fn response(analysis: &TimingAnalysis, id: u16) -> &FrameResponse {
@@ -1066,14 +1073,20 @@ mod tests {
     }
 
     #[test]
-    fn node_execution_is_834_instructions_at_168_mhz() {
+    fn node_execution_is_the_measured_cost_at_168_mhz() {
         let spec = ExchangeSpec::new(1_000_000, 1000.0, 2);
-        assert_eq!(spec.node_execution_ns(), 4_965);
+        let cycles = u64::from(NodeCost::MEASURED.cycles_per_exchange);
+        assert_eq!(spec.node_execution_ns(), (cycles * 1000).div_ceil(168));
+        let given = ExchangeSpec {
+            node_cycles_per_exchange: 834,
+            ..spec
+        };
+        assert_eq!(given.node_execution_ns(), 4_965);
     }
 
     #[test]
     fn two_nodes_at_1_khz_1_mbit_bound_675_us_on_time_while_per_frame_sums_exceed_0_8_t() {
-        let analysis = ExchangeSpec::new(1_000_000, 1000.0, 2).analyse().unwrap();
+        let analysis = spec_834(1_000_000, 1000.0, 2).analyse().unwrap();
         let ids: Vec<u16> = analysis.frames.iter().map(|f| f.message.id).collect();
         assert_eq!(
             ids,
@@ -1107,7 +1120,7 @@ mod tests {
 
     #[test]
     fn two_nodes_at_2_khz_1_mbit_are_infeasible() {
-        let analysis = ExchangeSpec::new(1_000_000, 2000.0, 2).analyse().unwrap();
+        let analysis = spec_834(1_000_000, 2000.0, 2).analyse().unwrap();
         assert_eq!(analysis.exchange.worst_ns, 675 * US);
         assert_eq!(analysis.exchange.period_ns, 500 * US);
         assert_eq!(analysis.exchange.verdict, ExchangeVerdict::Infeasible);
@@ -1122,12 +1135,12 @@ mod tests {
     #[test]
     fn at_500_kbit_two_nodes_fit_neither_1_khz_nor_2_khz() {
         for rate in [1000.0, 2000.0] {
-            let analysis = ExchangeSpec::new(500_000, rate, 2).analyse().unwrap();
+            let analysis = spec_834(500_000, rate, 2).analyse().unwrap();
             assert_eq!(analysis.exchange.blocking_ns, 270 * US);
             assert_eq!(analysis.exchange.worst_ns, 1_350 * US);
             assert_eq!(analysis.exchange.verdict, ExchangeVerdict::Infeasible);
         }
-        let analysis = ExchangeSpec::new(500_000, 1000.0, 2).analyse().unwrap();
+        let analysis = spec_834(500_000, 1000.0, 2).analyse().unwrap();
         assert_eq!(response(&analysis, 0x100).response_ns, Some(540 * US));
         assert_eq!(response(&analysis, 0x101).response_ns, Some(810 * US));
         assert!(matches!(
@@ -1138,23 +1151,21 @@ mod tests {
 
     #[test]
     fn highest_safe_rates() {
-        let rate = |bitrate, nodes| highest_safe_rate_hz(&ExchangeSpec::new(bitrate, 1.0, nodes));
+        let rate = |bitrate, nodes| highest_safe_rate_hz(&spec_834(bitrate, 1.0, nodes));
         // 0.8 / 675 us, 0.8 / 1215 us, 0.8 / 1350 us.
         assert_eq!(rate(1_000_000, 2), Some(1185));
         assert_eq!(rate(1_000_000, 4), Some(658));
         assert_eq!(rate(500_000, 2), Some(592));
         let hopeless = ExchangeSpec {
             node_clock_hz: 1e-3,
-            ..ExchangeSpec::new(1_000_000, 1.0, 2)
+            ..spec_834(1_000_000, 1.0, 2)
         };
         assert_eq!(highest_safe_rate_hz(&hopeless), None);
     }
 
     #[test]
     fn a_single_node_can_be_blocked_again_while_it_computes() {
-        let exchange = ExchangeSpec::new(1_000_000, 1000.0, 1)
-            .exchange_bound()
-            .unwrap();
+        let exchange = spec_834(1_000_000, 1000.0, 1).exchange_bound().unwrap();
         assert!(exchange.nodes[0].blocked_again);
         assert_eq!(
             exchange.worst_ns,
@@ -1213,24 +1224,24 @@ mod tests {
     fn configurations() -> Vec<ExchangeSpec> {
         let slow_node = ExchangeSpec {
             node_clock_hz: 1e6,
-            ..ExchangeSpec::new(1_000_000, 500.0, 2)
+            ..spec_834(1_000_000, 500.0, 2)
         };
         let mid_node = ExchangeSpec {
             node_clock_hz: 1.2e6,
-            ..ExchangeSpec::new(500_000, 300.0, 3)
+            ..spec_834(500_000, 300.0, 3)
         };
         let fd = |data_bitrate: u32, rate_hz: f64, nodes: u32| ExchangeSpec {
             format: BusFormat::Fd { data_bitrate },
-            ..ExchangeSpec::new(1_000_000, rate_hz, nodes)
+            ..spec_834(1_000_000, rate_hz, nodes)
         };
         vec![
-            ExchangeSpec::new(1_000_000, 1000.0, 2),
-            ExchangeSpec::new(1_000_000, 1000.0, 1),
+            spec_834(1_000_000, 1000.0, 2),
+            spec_834(1_000_000, 1000.0, 1),
             fd(5_000_000, 2000.0, 2),
             fd(5_000_000, 1000.0, 4),
             fd(2_000_000, 1000.0, 2),
-            ExchangeSpec::new(1_000_000, 600.0, 4),
-            ExchangeSpec::new(500_000, 500.0, 2),
+            spec_834(1_000_000, 600.0, 4),
+            spec_834(500_000, 500.0, 2),
             slow_node,
             mid_node,
         ]
@@ -1325,7 +1336,7 @@ mod tests {
             format: BusFormat::Fd {
                 data_bitrate: 5_000_000,
             },
-            ..ExchangeSpec::new(1_000_000, rate_hz, nodes)
+            ..spec_834(1_000_000, rate_hz, nodes)
         }
     }
 
@@ -1354,7 +1365,7 @@ mod tests {
         assert_eq!(highest_safe_rate_hz(&fd(4, 1000.0)), Some(1188));
         // Classic CAN for comparison: 1,185 and 658 Hz.
         assert_eq!(
-            highest_safe_rate_hz(&ExchangeSpec::new(1_000_000, 1000.0, 2)),
+            highest_safe_rate_hz(&spec_834(1_000_000, 1000.0, 2)),
             Some(1185)
         );
     }
@@ -1363,7 +1374,7 @@ mod tests {
     fn a_zero_data_bitrate_is_an_error() {
         let spec = ExchangeSpec {
             format: BusFormat::Fd { data_bitrate: 0 },
-            ..ExchangeSpec::new(1_000_000, 1000.0, 2)
+            ..spec_834(1_000_000, 1000.0, 2)
         };
         assert!(matches!(spec.exchange_bound(), Err(SetError::ZeroTime(_))));
     }
