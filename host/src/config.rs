@@ -1,7 +1,6 @@
 //! Vehicle, damper, road and step-size parameters, read from a TOML file whose defaults are
 //! the paper's tables. Validation names the file, the key and the reason.
 
-use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use damper_firmware::{DamperGeometry, DamperMode, ReliefTuning, StrutConfig, ValveDynamics};
@@ -9,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::coupling::continuous::{ContinuousSettings, Tolerances};
 use crate::coupling::integrator::StepSizes;
+use crate::files::input::{read_input_text, InputKind, Links};
 use crate::model::iso8608::{RandomRoad, RoadClass};
 use crate::model::road::{Obstacle, RoadInput, Scenario};
 use crate::model::{HalfCarParams, OneDofParams};
@@ -195,6 +195,13 @@ pub enum ConfigFileError {
 /// Largest parameter file read [bytes].
 pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
 
+/// A parameter file, as [`read_input_text`] opens it (a link to one is followed).
+const PARAMETER_FILE: InputKind = InputKind {
+    what: "a parameter file",
+    max_bytes: MAX_CONFIG_BYTES,
+    links: Links::Follow,
+};
+
 /// Longest message of a parse error (the parser quotes the offending line) [chars].
 const MAX_MESSAGE_CHARS: usize = 300;
 
@@ -334,18 +341,7 @@ impl Config {
             path: path.to_path_buf(),
             source,
         };
-        let mut text = String::new();
-        std::fs::File::open(path)
-            .and_then(|file| file.take(MAX_CONFIG_BYTES + 1).read_to_string(&mut text))
-            .map_err(read_error)?;
-        if text.len() as u64 > MAX_CONFIG_BYTES {
-            return Err(ConfigFileError::Parse {
-                path: path.to_path_buf(),
-                message: format!(
-                    "larger than {MAX_CONFIG_BYTES} bytes (a parameter file is a few KiB): not read"
-                ),
-            });
-        }
+        let text = read_input_text(path, PARAMETER_FILE).map_err(read_error)?;
         let config: Self = toml::from_str(&text).map_err(|e| ConfigFileError::Parse {
             path: path.to_path_buf(),
             message: shortened(e.to_string().trim().replace('\n', " ")),
@@ -836,9 +832,18 @@ mod tests {
         let err = Config::load(Path::new("/dev/zero"))
             .unwrap_err()
             .to_string();
-        assert!(err.contains("larger than 1048576 bytes"), "{err}");
+        assert_eq!(
+            err,
+            "config /dev/zero: a device, not a parameter file: not read"
+        );
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("car.toml");
+        std::fs::write(&path, "#".repeat(2 << 20)).unwrap();
+        let err = Config::load(&path).unwrap_err().to_string();
+        assert!(
+            err.contains("larger than 1048576 bytes, the cap for a parameter file"),
+            "{err}"
+        );
         let value = "x".repeat(50_000);
         std::fs::write(&path, format!("[relief]\ntuning_factor = \"{value}\"\n")).unwrap();
         let err = Config::load(&path).unwrap_err().to_string();

@@ -20,6 +20,8 @@
 //!   the studies built on them (simulate, the closed loop on a bus, transmissibility, tune,
 //!   dyno, bench, timing, live tuning); each study takes a typed spec.
 //! - [`cancel`]: the process-wide stop flag that SIGINT, SIGTERM and SIGHUP trip.
+//! - [`files`]: how every file is opened: an input as a regular file only, never blocking, up
+//!   to a size cap; an output never through a symbolic link, a whole file in one rename.
 //!
 //! The binary's `cli` module holds one thin file per command: arguments to a spec, the spec to
 //! a study, the study's error to one line for the user.
@@ -35,13 +37,14 @@
 //!
 //! # Dependency order
 //!
-//! `cancel` -> `model` -> `coupling` -> `config`, `output` -> `studies` -> `cli`: a room
+//! `cancel`, `files` -> `model` -> `coupling` -> `config`, `output` -> `studies` -> `cli`: a room
 //! imports only rooms before it (`config` and `output` do not import each other), so `model`
 //! uses nothing of the crate and nothing below `studies` calls a study.
 
 pub mod cancel;
 pub mod config;
 pub mod coupling;
+pub mod files;
 pub mod model;
 pub mod output;
 pub mod studies;

@@ -1,10 +1,12 @@
 //! `damper-host`: the plant side of the sequential-damper HIL emulator.
 //!
-//! Every command prints one clear line and exits non-zero on error; one stopped by SIGINT or
-//! SIGTERM exits with 130 or 143 (see `damper_host::cancel`).
+//! Every command prints one clear line and exits 1 on error (a command-line error, a write
+//! error on stdout included, see `cli::console`); one stopped by SIGINT or SIGTERM exits with
+//! 130 or 143 (see `damper_host::cancel`).
 
 mod cli;
 
+use std::io::Write;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
@@ -48,16 +50,24 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => return argument_error(&e),
+    };
+    if let Err(err) = cli::console::survive_file_size_limit() {
+        warn(&format!(
+            "no SIGXFSZ handler ({err}): a file over ulimit -f ends the process at once"
+        ));
+    }
     // The first SIGINT/SIGTERM/SIGHUP cancels the long commands: they write what they finished,
     // marked as stopped early, and the process exits with 128 + the signal number; a second
     // signal exits at once (see damper_host::cancel).
     let cancel = match cancel_on_signals() {
         Ok(token) => token,
         Err(err) => {
-            eprintln!(
-                "warning: no SIGINT/SIGTERM handler ({err}): a signal ends the process at once"
-            );
+            warn(&format!(
+                "no SIGINT/SIGTERM handler ({err}): a signal ends the process at once"
+            ));
             CancelToken::process()
         }
     };
@@ -75,34 +85,52 @@ fn main() -> ExitCode {
         Command::SolverBench(args) => cli::solver_bench::run(&args, &cancel),
         Command::Faultproxy(args) => cli::faultproxy::run(&args),
     };
+    // What is left in stdout's buffer (a last line without its line break) is written now,
+    // so that its error is this command's too.
+    let result = result.and_then(|()| Ok(cli::console::flush_stdout()?));
     let status = match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(err) if is_broken_pipe(err.as_ref()) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("error: {err}");
+            let _ = writeln!(std::io::stderr(), "error: {err}");
             ExitCode::FAILURE
         }
     };
     match cancel.interruption() {
         Some(interruption) => {
-            eprintln!("stopped early: {interruption}");
+            let _ = writeln!(std::io::stderr(), "stopped early: {interruption}");
             ExitCode::from(interruption.exit_status())
         }
         None => status,
     }
 }
 
-/// Output piped into a program that stopped reading (e.g. `| head`) is not an error, however
-/// deep in the error's chain of causes the broken pipe is.
-fn is_broken_pipe(err: &(dyn std::error::Error + 'static)) -> bool {
-    let mut cause = Some(err);
-    while let Some(e) = cause {
-        if e.downcast_ref::<std::io::Error>()
-            .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
-        {
-            return true;
-        }
-        cause = e.source();
+/// `--help` and `--version` print and exit 0; any other command-line error is one line on
+/// stderr and exit 1, as every error.
+fn argument_error(error: &clap::Error) -> ExitCode {
+    use clap::error::ErrorKind;
+    if matches!(
+        error.kind(),
+        ErrorKind::DisplayHelp | ErrorKind::DisplayVersion
+    ) {
+        let printed = write!(std::io::stdout(), "{}", error.render())
+            .and_then(|()| cli::console::flush_stdout());
+        return match printed {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(err) => {
+                let _ = writeln!(std::io::stderr(), "error: {err}");
+                ExitCode::FAILURE
+            }
+        };
     }
-    false
+    let _ = writeln!(
+        std::io::stderr(),
+        "{}",
+        cli::console::argument_error_line(error)
+    );
+    ExitCode::FAILURE
+}
+
+/// A warning line on stderr (never a panic if stderr cannot be written).
+fn warn(message: &str) {
+    let _ = writeln!(std::io::stderr(), "warning: {message}");
 }

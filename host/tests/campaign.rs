@@ -247,7 +247,10 @@ fn emit_slurm_prints_an_array_of_n_and_a_dependent_merge() {
         "--out",
         "out/c",
     ]);
-    assert!(text.contains("#SBATCH --array=0-3\n"), "{text}");
+    assert!(text.contains("--array=0-3 "), "{text}");
     assert!(text.contains("--dependency=\"afterok:"), "{text}");
-    assert!(text.contains("--merge \"$out\"/shard-{0..3}"), "{text}");
+    assert!(
+        text.contains("--merge 'out/c' --out 'out/c'/merged"),
+        "{text}"
+    );
 }

@@ -199,7 +199,7 @@ fn values_the_node_cannot_represent_or_that_contradict_each_other_are_refused() 
 fn endless_huge_and_long_valued_files_are_refused_without_reading_them_whole() {
     refused(
         &["simulate", "--config", "/dev/zero"],
-        "larger than 1048576 bytes",
+        "config /dev/zero: a device, not a parameter file: not read",
     );
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("long.toml");

@@ -29,6 +29,10 @@ pub fn run(args: &Args, cancel: &CancelToken) -> Result<(), CommandError> {
         cancel,
         &args.out,
     )?;
-    writeln!(std::io::stdout(), "wrote {}", args.out.display())?;
+    writeln!(
+        crate::cli::console::stdout(),
+        "wrote {}",
+        args.out.display()
+    )?;
     Ok(())
 }

@@ -2,6 +2,7 @@
 //! study into an output directory.
 
 pub mod bench;
+pub mod console;
 pub mod dyno;
 pub mod faultproxy;
 pub mod node;
@@ -15,7 +16,6 @@ pub mod timing;
 pub mod transmissibility;
 pub mod tune;
 
-use std::io::StdoutLock;
 use std::path::{Path, PathBuf};
 
 use damper_host::config::{Config, Coupling, DamperKind, ReliefSetting};
@@ -111,11 +111,11 @@ impl OutputArgs {
         &self,
         dir: &Path,
         command: &str,
-        study: impl FnOnce(&mut OutputDir, &mut StdoutLock<'static>) -> Result<T, StudyError>,
+        study: impl FnOnce(&mut OutputDir, &mut console::Stdout) -> Result<T, StudyError>,
         stopped_early: impl FnOnce(&T) -> Option<String>,
     ) -> Result<T, CommandError> {
         let mut output = self.prepare(dir, command)?;
-        let result = study(&mut output, &mut std::io::stdout().lock());
+        let result = study(&mut output, &mut console::stdout());
         let end = match &result {
             Err(e) => RunEnd::Failed(e.to_string()),
             Ok(value) => stopped_early(value).map_or(RunEnd::Complete, RunEnd::StoppedEarly),

@@ -14,7 +14,8 @@ pub struct Args {
 
 /// Prints the configuration as TOML followed by the derived damper constants as comments.
 pub fn run(args: &Args) -> Result<(), CommandError> {
-    let mut out = std::io::stdout().lock();
+    super::console::require_open_stdout()?;
+    let mut out = super::console::stdout();
     let config = args.model.load()?;
     write!(out, "{}", toml::to_string_pretty(&config)?)?;
     let g = &config.damper;

@@ -4,6 +4,7 @@
 use std::io::Write;
 use std::path::PathBuf;
 
+use damper_host::files::output::write_whole;
 use damper_host::output::html::html_page;
 use damper_host::output::output_dir::REPORT_FILE;
 use damper_host::output::run_check::{check_run_dir, files_in};
@@ -49,8 +50,11 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
         .into());
     }
     let html = html_page(dir, &files, manifest.as_ref(), &findings)?;
-    std::fs::write(&report_out, html)
-        .map_err(|e| format!("report: cannot write {}: {e}", report_out.display()))?;
-    writeln!(std::io::stdout().lock(), "wrote {}", report_out.display())?;
+    write_whole(&report_out, html.as_bytes()).map_err(|e| format!("report: {e}"))?;
+    writeln!(
+        crate::cli::console::stdout(),
+        "wrote {}",
+        report_out.display()
+    )?;
     Ok(())
 }

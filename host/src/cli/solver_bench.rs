@@ -5,6 +5,7 @@ use std::io::Write;
 use std::path::PathBuf;
 
 use damper_host::cancel::CancelToken;
+use damper_host::files::output::output_directory;
 use damper_host::studies::solver_bench::{solver_bench, SolverBenchSpec};
 
 use super::parse::parse_positive;
@@ -30,14 +31,13 @@ pub struct Args {
 /// Measures and writes the files.
 pub fn run(args: &Args, cancel: &CancelToken) -> Result<(), CommandError> {
     let config = args.model.load()?;
-    std::fs::create_dir_all(&args.out_dir)
-        .map_err(|e| format!("cannot create {}: {e}", args.out_dir.display()))?;
+    output_directory(&args.out_dir)?;
     let spec = SolverBenchSpec {
         relative_tolerances: args.rtol.clone(),
         repeat: args.repeat,
     };
     let written = solver_bench(&spec, &config, cancel, &args.out_dir)?;
-    let mut out = std::io::stdout().lock();
+    let mut out = crate::cli::console::stdout();
     for name in written {
         writeln!(out, "wrote {}", args.out_dir.join(name).display())?;
     }

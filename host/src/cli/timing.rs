@@ -39,6 +39,7 @@ pub struct Args {
 /// Prints the analysis; exits non-zero if the frame set does not fit or the exchange bound
 /// exceeds 0.8 T.
 pub fn run(args: &Args) -> Result<(), CommandError> {
+    super::console::require_open_stdout()?;
     let format = if args.fd {
         BusFormat::Fd {
             data_bitrate: args.data_bitrate,
@@ -54,5 +55,5 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
         node_clock_hz: args.node_clock_hz,
         node_instructions: args.node_instructions,
     };
-    Ok(timing(&spec, &mut std::io::stdout().lock())?)
+    Ok(timing(&spec, &mut super::console::stdout())?)
 }

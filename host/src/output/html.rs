@@ -10,6 +10,7 @@ use base64::Engine;
 use super::output_dir::Manifest;
 use super::run_check::Findings;
 use crate::coupling::bus::candump;
+use crate::files::input::{open_input, InputFile, InputKind, Links};
 
 /// Why the page could not be made.
 #[derive(Debug, thiserror::Error)]
@@ -22,9 +23,9 @@ pub enum HtmlError {
         /// What the parser said.
         source: serde_json::Error,
     },
-    /// A plot could not be read.
+    /// A file of the run (a plot, metrics.json, traffic.log) could not be read.
     #[error("report: {}: {source}", path.display())]
-    Plot {
+    Read {
         /// The file.
         path: PathBuf,
         /// What failed.
@@ -35,10 +36,58 @@ pub enum HtmlError {
     Json(#[from] serde_json::Error),
 }
 
-fn escape(text: &str) -> String {
-    text.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
+/// `text` made safe as HTML text and as a quoted attribute value: the five characters that
+/// can end or start markup there (`& < > " '`) become character references. The one escape of
+/// the page: everything from the run directory goes through it.
+pub fn escape_html(text: &str) -> String {
+    let mut escaped = String::with_capacity(text.len());
+    for c in text.chars() {
+        match c {
+            '&' => escaped.push_str("&amp;"),
+            '<' => escaped.push_str("&lt;"),
+            '>' => escaped.push_str("&gt;"),
+            '"' => escaped.push_str("&quot;"),
+            '\'' => escaped.push_str("&#39;"),
+            c => escaped.push(c),
+        }
+    }
+    escaped
+}
+
+/// `metrics.json` as the page reads it: the directory's own file, not a link.
+const METRICS_INPUT: InputKind = InputKind {
+    what: "a run's metrics.json",
+    max_bytes: 256 << 20,
+    links: Links::Refuse,
+};
+
+/// A plot as the page embeds it: the directory's own PNG, not a link.
+const PLOT_INPUT: InputKind = InputKind {
+    what: "a run's plot",
+    max_bytes: 64 << 20,
+    links: Links::Refuse,
+};
+
+/// `traffic.log` as the page summarises it, line by line.
+pub const TRAFFIC_LOG_INPUT: InputKind = InputKind {
+    what: "a run's traffic.log",
+    max_bytes: 16 << 30,
+    links: Links::Refuse,
+};
+
+/// Longest line of a candump log [bytes] (an FD frame's is under 200).
+pub const MAX_LOG_LINE_BYTES: usize = 4096;
+
+/// The file `path` of the run as `kind`, or `None` if there is none.
+fn read_if_there(path: &Path, kind: InputKind) -> Result<Option<InputFile>, HtmlError> {
+    match open_input(path, kind) {
+        Ok(file) => Ok(Some(file)),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(source) => Err(HtmlError::Read {
+            path: path.to_path_buf(),
+            source,
+        }),
+    }
 }
 
 /// The page of the run in `dir` (its `files`, its `manifest` if it has one, and the
@@ -58,21 +107,25 @@ pub fn html_page(
     let _ = write!(
         html,
         "<h1>Run report: {}</h1>",
-        escape(&dir.display().to_string())
+        escape_html(&dir.display().to_string())
     );
 
     for warning in &findings.warnings {
         let _ = write!(
             html,
             "<p style=\"background:#fdd;padding:4px\"><b>Warning:</b> {}</p>",
-            escape(warning)
+            escape_html(warning)
         );
     }
     if let Some(manifest) = manifest {
         html.push_str(&manifest_section(manifest));
     }
     let metrics_path = dir.join("metrics.json");
-    if let Ok(text) = std::fs::read_to_string(&metrics_path) {
+    if let Some(file) = read_if_there(&metrics_path, METRICS_INPUT)? {
+        let text = file.read_text().map_err(|source| HtmlError::Read {
+            path: metrics_path.clone(),
+            source,
+        })?;
         let value: serde_json::Value =
             serde_json::from_str(&text).map_err(|source| HtmlError::Metrics {
                 path: metrics_path.clone(),
@@ -86,17 +139,19 @@ pub fn html_page(
         let _ = write!(
             html,
             "<details><summary>metrics.json</summary><pre>{}</pre></details>",
-            escape(&serde_json::to_string_pretty(&value)?)
+            escape_html(&serde_json::to_string_pretty(&value)?)
         );
     }
     for png in files
         .iter()
         .filter(|p| p.extension().is_some_and(|e| e == "png"))
     {
-        let bytes = std::fs::read(png).map_err(|source| HtmlError::Plot {
-            path: png.clone(),
-            source,
-        })?;
+        let bytes = open_input(png, PLOT_INPUT)
+            .and_then(InputFile::read_bytes)
+            .map_err(|source| HtmlError::Read {
+                path: png.clone(),
+                source,
+            })?;
         let encoded = base64::engine::general_purpose::STANDARD.encode(bytes);
         let name = png
             .file_name()
@@ -105,14 +160,14 @@ pub fn html_page(
         let _ = write!(
             html,
             "<h2>{}</h2><img alt=\"{0}\" src=\"data:image/png;base64,{encoded}\">",
-            escape(&name)
+            escape_html(&name)
         );
     }
-    html.push_str(&traffic_section(&dir.join("traffic.log")));
+    html.push_str(&traffic_section(&dir.join("traffic.log"))?);
     let others: Vec<String> = files
         .iter()
         .filter(|p| p.extension().is_some_and(|e| e == "csv"))
-        .filter_map(|p| p.file_name().map(|n| escape(&n.to_string_lossy())))
+        .filter_map(|p| p.file_name().map(|n| escape_html(&n.to_string_lossy())))
         .collect();
     if !others.is_empty() {
         let _ = write!(html, "<h2>Data files</h2><p>{}</p>", others.join(", "));
@@ -121,15 +176,19 @@ pub fn html_page(
     Ok(html)
 }
 
-/// A summary of the candump log at `log`: frames per id and the time it spans (nothing if
-/// there is no log).
-fn traffic_section(log: &Path) -> String {
+/// A summary of the candump log at `log`, read line by line: frames per id and the time it
+/// spans (nothing if there is no log).
+fn traffic_section(log: &Path) -> Result<String, HtmlError> {
     let mut html = String::new();
-    if let Ok(text) = std::fs::read_to_string(log) {
+    if let Some(file) = read_if_there(log, TRAFFIC_LOG_INPUT)? {
         let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
         let (mut first, mut last, mut bad) = (f64::INFINITY, f64::NEG_INFINITY, 0u64);
-        for line in text.lines() {
-            match candump::parse_line(line) {
+        for line in file.lines(MAX_LOG_LINE_BYTES) {
+            let line = line.map_err(|source| HtmlError::Read {
+                path: log.to_path_buf(),
+                source,
+            })?;
+            match candump::parse_line(&line.text) {
                 Some((t, _, frame)) => {
                     *counts.entry(frame.raw_id()).or_default() += 1;
                     first = first.min(t);
@@ -150,7 +209,7 @@ fn traffic_section(log: &Path) -> String {
             (last - first).max(0.0)
         );
     }
-    html
+    Ok(html)
 }
 
 fn manifest_section(manifest: &Manifest) -> String {
@@ -162,16 +221,16 @@ fn manifest_section(manifest: &Manifest) -> String {
     let mut html = format!(
         "<h2>Run</h2><p><code>damper-host {}</code>, started at {} s (Unix time): {}</p>\
          <table><tr><th>file</th><th>bytes</th></tr>",
-        escape(&manifest.arguments.join(" ")),
+        escape_html(&manifest.arguments.join(" ")),
         manifest.started_unix_s,
-        escape(&state)
+        escape_html(&state)
     );
     for file in &manifest.files {
         let bytes = file.bytes.map_or("-".to_string(), |b| b.to_string());
         let _ = write!(
             html,
             "<tr><td style=\"text-align:left\">{}</td><td>{bytes}</td></tr>",
-            escape(&file.name)
+            escape_html(&file.name)
         );
     }
     html.push_str("</table>");
@@ -211,14 +270,14 @@ fn metrics_section(runs: &[serde_json::Value]) -> String {
     let mut html = String::from("<table><tr><th>metric</th>");
     for run in runs {
         let name = run.get("damper").and_then(|d| d.as_str()).unwrap_or("?");
-        let _ = write!(html, "<th>{}</th>", escape(name));
+        let _ = write!(html, "<th>{}</th>", escape_html(name));
     }
     html.push_str("</tr>");
     for key in keys {
         let _ = write!(
             html,
             "<tr><td style=\"text-align:left\">{}</td>",
-            escape(&key)
+            escape_html(&key)
         );
         for run in runs {
             let cell = match run.get("metrics").and_then(|m| m.get(&key)) {
@@ -279,7 +338,12 @@ fn timing_section(runs: &[serde_json::Value]) -> String {
             .get("mode")
             .and_then(|m| m.as_str())
             .unwrap_or("?");
-        let _ = write!(html, "<th>{} ({})</th>", escape(name), escape(mode));
+        let _ = write!(
+            html,
+            "<th>{} ({})</th>",
+            escape_html(name),
+            escape_html(mode)
+        );
     }
     html.push_str("</tr>");
     for (label, path) in TIMING_ROWS {

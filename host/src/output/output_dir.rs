@@ -6,34 +6,25 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-/// An output file could not be written.
-#[derive(Debug, thiserror::Error)]
-#[error("cannot write {path}: {message}")]
-pub struct WriteError {
-    /// File.
-    pub path: PathBuf,
-    /// Cause.
-    pub message: String,
-}
+use crate::files::input::{read_input_text, InputKind, Links};
+pub use crate::files::output::WriteError;
+use crate::files::output::{output_directory, write_whole};
 
-impl WriteError {
-    /// Wraps any error with the path it concerns.
-    pub fn at(path: &Path, err: impl std::fmt::Display) -> Self {
-        Self {
-            path: path.to_path_buf(),
-            message: err.to_string(),
-        }
-    }
-}
-
-/// Writes a value as pretty JSON.
+/// Writes a value as pretty JSON, whole (see [`write_whole`]).
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), WriteError> {
     let text = serde_json::to_string_pretty(value).map_err(|e| WriteError::at(path, e))?;
-    std::fs::write(path, text + "\n").map_err(|e| WriteError::at(path, e))
+    write_whole(path, (text + "\n").as_bytes())
 }
 
 /// The manifest every run writes into its output directory.
 pub const MANIFEST_FILE: &str = "manifest.json";
+
+/// A manifest, as [`read_manifest`] opens it: the directory's own file, not a link.
+const MANIFEST_INPUT: InputKind = InputKind {
+    what: "a manifest",
+    max_bytes: 16 << 20,
+    links: Links::Refuse,
+};
 
 /// The page `damper-host report DIR` writes into a run directory by default; replacing the run
 /// removes it with the run's files.
@@ -103,8 +94,7 @@ impl OutputDir {
         arguments: Vec<String>,
         replace: bool,
     ) -> Result<Self, WriteError> {
-        let created = !path.exists();
-        std::fs::create_dir_all(path).map_err(|e| WriteError::at(path, e))?;
+        let created = output_directory(path)?;
         let entries = directory_entries(path)?;
         if !entries.is_empty() {
             if !replace {
@@ -269,21 +259,13 @@ fn remove_previous_run(dir: &Path, entries: &[(OsString, bool)]) -> Result<(), W
 /// Why a run's manifest could not be read; each names the file.
 #[derive(Debug, thiserror::Error)]
 pub enum ManifestError {
-    /// The file could not be read.
+    /// The file could not be read (or is not UTF-8 text).
     #[error("{}: {source}", path.display())]
     Read {
         /// The manifest's path.
         path: PathBuf,
         /// What the system said.
         source: std::io::Error,
-    },
-    /// The file is not UTF-8 text.
-    #[error("{}: not UTF-8 ({source})", path.display())]
-    NotText {
-        /// The manifest's path.
-        path: PathBuf,
-        /// Where the text stops being UTF-8.
-        source: std::str::Utf8Error,
     },
     /// The text is not a manifest.
     #[error("{}: not a manifest: {source}", path.display())]
@@ -297,17 +279,12 @@ pub enum ManifestError {
 
 /// Reads a run's manifest.
 pub fn read_manifest(path: &Path) -> Result<Manifest, ManifestError> {
-    let path_buf = || path.to_path_buf();
-    let bytes = std::fs::read(path).map_err(|source| ManifestError::Read {
-        path: path_buf(),
+    let text = read_input_text(path, MANIFEST_INPUT).map_err(|source| ManifestError::Read {
+        path: path.to_path_buf(),
         source,
     })?;
-    let text = std::str::from_utf8(&bytes).map_err(|source| ManifestError::NotText {
-        path: path_buf(),
-        source,
-    })?;
-    serde_json::from_str(text).map_err(|source| ManifestError::NotAManifest {
-        path: path_buf(),
+    serde_json::from_str(&text).map_err(|source| ManifestError::NotAManifest {
+        path: path.to_path_buf(),
         source,
     })
 }

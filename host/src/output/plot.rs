@@ -6,6 +6,8 @@ use std::sync::OnceLock;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use crate::files::output::write_whole;
+
 /// Where the plot text font is looked for, first found wins.
 pub const FONT_CANDIDATES: [&str; 3] = [
     "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
@@ -237,16 +239,32 @@ fn draw_stacked<T>(
     draw: impl Fn(&DrawingArea<BitMapBackend<'_>, Shift>, &T) -> Result<(), String>,
 ) -> Result<(), PlotError> {
     ensure_font()?;
-    let height = 300 * panels.len().max(1) as u32;
-    let root = BitMapBackend::new(path, (1000, height)).into_drawing_area();
-    root.fill(&WHITE)
-        .map_err(|e| draw_err(path)(e.to_string()))?;
-    let areas = root.split_evenly((panels.len().max(1), 1));
-    for (area, panel) in areas.iter().zip(panels) {
-        draw(area, panel).map_err(draw_err(path))?;
+    let (width, height) = (1000, 300 * panels.len().max(1) as u32);
+    let mut rgb = vec![0u8; width as usize * height as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (width, height)).into_drawing_area();
+        root.fill(&WHITE)
+            .map_err(|e| draw_err(path)(e.to_string()))?;
+        let areas = root.split_evenly((panels.len().max(1), 1));
+        for (area, panel) in areas.iter().zip(panels) {
+            draw(area, panel).map_err(draw_err(path))?;
+        }
+        root.present().map_err(|e| draw_err(path)(e.to_string()))?;
     }
-    root.present().map_err(|e| draw_err(path)(e.to_string()))?;
-    Ok(())
+    let png = encode_png(&rgb, width, height).map_err(|e| draw_err(path)(e.to_string()))?;
+    write_whole(path, &png).map_err(|e| draw_err(path)(e.message))
+}
+
+/// An RGB image (8 bits a channel, rows top to bottom) as PNG bytes.
+fn encode_png(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>, png::EncodingError> {
+    let mut bytes = Vec::new();
+    let mut encoder = png::Encoder::new(&mut bytes, width, height);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    let mut writer = encoder.write_header()?;
+    writer.write_image_data(rgb)?;
+    writer.finish()?;
+    Ok(bytes)
 }
 
 /// One histogram panel: counts per bin, drawn on a logarithmic count axis (as cyclictest's

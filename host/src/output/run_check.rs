@@ -4,6 +4,8 @@
 use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
+use crate::files::input::{open_input, read_input_text, InputKind, Links};
+use crate::output::html::{MAX_LOG_LINE_BYTES, TRAFFIC_LOG_INPUT};
 use crate::output::output_dir::{read_manifest, Manifest, MANIFEST_FILE, REPORT_FILE};
 
 /// What the checks of a run directory found.
@@ -49,6 +51,14 @@ pub fn check_run_dir(
     if let Some(manifest) = &manifest {
         check_against_manifest(dir, manifest, &names, &is_report, &mut findings);
     }
+    for (name, kind) in other_entries(dir) {
+        if is_report(&name) {
+            continue; // not read; writing the page refuses it if it is a link
+        }
+        findings.warnings.push(format!(
+            "{name} is {kind}, not a regular file: left out of the report"
+        ));
+    }
     for path in files {
         let name = name_of(path);
         let readable = if name.ends_with(".csv") {
@@ -91,10 +101,15 @@ fn check_against_manifest(
     }
     for listed in &manifest.files {
         let path = dir.join(&listed.name);
-        match (std::fs::metadata(&path), listed.bytes) {
+        match (std::fs::symlink_metadata(&path), listed.bytes) {
             (Err(_), _) => findings.problems.push(format!(
                 "{} is listed in {MANIFEST_FILE} but missing",
                 listed.name
+            )),
+            (Ok(meta), _) if !meta.is_file() => findings.problems.push(format!(
+                "{} is listed in {MANIFEST_FILE} but is {}, not a file the run wrote",
+                listed.name,
+                entry_kind(&meta.file_type())
             )),
             (Ok(meta), Some(bytes)) if meta.len() != bytes => {
                 findings.problems.push(format!(
@@ -117,13 +132,34 @@ fn check_against_manifest(
     }
 }
 
-/// A text file must be UTF-8, and a JSON file valid JSON.
+/// A JSON file of a run, as the checks read it.
+const JSON_INPUT: InputKind = InputKind {
+    what: "a run's JSON file",
+    max_bytes: 256 << 20,
+    links: Links::Refuse,
+};
+
+/// A CSV file of a run, as the checks stream it.
+const CSV_INPUT: InputKind = InputKind {
+    what: "a run's CSV file",
+    max_bytes: 64 << 30,
+    links: Links::Refuse,
+};
+
+/// A text file must be UTF-8 (a log is read line by line), and a JSON file valid JSON.
 fn check_text(path: &Path) -> Result<(), String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("cannot read: {e}"))?;
-    let text = std::str::from_utf8(&bytes).map_err(|e| format!("not UTF-8 ({e})"))?;
+    let cannot = |e: std::io::Error| format!("cannot read: {e}");
     if path.extension().is_some_and(|e| e == "json") {
-        serde_json::from_str::<serde_json::Value>(text)
+        let text = read_input_text(path, JSON_INPUT).map_err(cannot)?;
+        serde_json::from_str::<serde_json::Value>(&text)
             .map_err(|e| format!("not valid JSON ({e})"))?;
+        return Ok(());
+    }
+    for line in open_input(path, TRAFFIC_LOG_INPUT)
+        .map_err(cannot)?
+        .lines(MAX_LOG_LINE_BYTES)
+    {
+        line.map_err(cannot)?;
     }
     Ok(())
 }
@@ -131,9 +167,8 @@ fn check_text(path: &Path) -> Result<(), String> {
 /// A CSV file must be UTF-8, every row as long as the header, and end with a line break (a
 /// file cut short mid-row usually does not). Read as a stream: a sample CSV can be large.
 fn check_csv(path: &Path) -> Result<(), String> {
-    let mut reader = csv::ReaderBuilder::new()
-        .from_path(path)
-        .map_err(|e| format!("cannot read: {e}"))?;
+    let open = || open_input(path, CSV_INPUT).map_err(|e| format!("cannot read: {e}"));
+    let mut reader = csv::ReaderBuilder::new().from_reader(open()?.into_file());
     let header_len = reader
         .headers()
         .map_err(|e| format!("unreadable header: {e}"))?
@@ -156,7 +191,7 @@ fn check_csv(path: &Path) -> Result<(), String> {
             }
         }
     }
-    let mut file = std::fs::File::open(path).map_err(|e| format!("cannot read: {e}"))?;
+    let mut file = open()?.into_file();
     let mut last = [0u8; 1];
     file.seek(SeekFrom::End(-1))
         .and_then(|_| file.read_exact(&mut last))
@@ -167,12 +202,53 @@ fn check_csv(path: &Path) -> Result<(), String> {
     Ok(())
 }
 
-/// The files directly in `dir`, sorted.
+/// The regular files directly in `dir`, sorted (a symbolic link is not one, wherever it
+/// points).
 pub fn files_in(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(dir)?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.is_file())
+        .filter_map(Result::ok)
+        .filter(|e| e.file_type().is_ok_and(|t| t.is_file()))
+        .map(|e| e.path())
         .collect();
     files.sort();
     Ok(files)
+}
+
+/// The entries of `dir` that are not regular files (links, FIFOs, devices, sockets; not
+/// directories), with what each is, sorted.
+fn other_entries(dir: &Path) -> Vec<(String, &'static str)> {
+    let mut others: Vec<(String, &'static str)> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .filter_map(Result::ok)
+        .filter_map(|e| {
+            let kind = e.file_type().ok()?;
+            (!kind.is_file() && !kind.is_dir()).then(|| {
+                (
+                    e.file_name().to_string_lossy().into_owned(),
+                    entry_kind(&kind),
+                )
+            })
+        })
+        .collect();
+    others.sort();
+    others
+}
+
+/// What a directory entry that is not a regular file is, for a message.
+fn entry_kind(kind: &std::fs::FileType) -> &'static str {
+    use std::os::unix::fs::FileTypeExt;
+    if kind.is_symlink() {
+        "a symbolic link"
+    } else if kind.is_dir() {
+        "a directory"
+    } else if kind.is_fifo() {
+        "a FIFO"
+    } else if kind.is_char_device() || kind.is_block_device() {
+        "a device"
+    } else if kind.is_socket() {
+        "a socket"
+    } else {
+        "a regular file"
+    }
 }

@@ -1,12 +1,12 @@
 //! What `simulate` and `run` print and write for their half-car runs: the metrics table, one CSV
 //! per damper, `metrics.json` and the PNG plot.
 
-use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 
 use super::half_car_run::HalfCarRun;
 use crate::config::{Config, Coupling, DamperKind};
+use crate::files::output::create_new;
 use crate::model::road::Scenario;
 use crate::model::{HalfCar, Plant};
 use crate::output::metrics::Metrics;
@@ -71,7 +71,7 @@ pub fn streaming_trace(
     priority: WriterPriority,
 ) -> Result<(Trace<2>, PathBuf), StudyError> {
     let path = output.file(&format!("{}-{}.csv", scenario.name(), kind.name()))?;
-    let file = File::create(&path).map_err(|e| WriteError::at(&path, e))?;
+    let file = create_new(&path)?;
     let trace = Trace::streaming(
         HalfCar::STRUT_NAMES,
         Box::new(BufWriter::new(file)),

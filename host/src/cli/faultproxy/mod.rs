@@ -47,6 +47,6 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
     );
     let (summary, outcome) = run_proxy(&spec, sockets)?;
     let json = serde_json::to_string(&summary)?;
-    writeln!(std::io::stdout().lock(), "{json}")?;
+    writeln!(crate::cli::console::stdout(), "{json}")?;
     Ok(outcome?)
 }

@@ -37,7 +37,7 @@ enum Action {
 
 /// Runs the action.
 pub fn run(args: &Args) -> Result<(), CommandError> {
-    let mut out = std::io::stdout().lock();
+    let mut out = crate::cli::console::stdout();
     match &args.action {
         Action::Set { target, changes } => {
             // Every value is checked (by the argument parsers) before the bus is opened.

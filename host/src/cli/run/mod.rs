@@ -48,7 +48,7 @@ pub struct Args {
 
 /// Runs the closed loop and writes the same outputs as `simulate`, plus the traffic log.
 pub fn run(args: &Args) -> Result<(), CommandError> {
-    let mut out = std::io::stdout().lock();
+    let mut out = crate::cli::console::stdout();
     let mut config = args.model.load_with_relief(args.dampers.relief_flag())?;
     check_geometry(&config)?;
     let spec = BusRunSpec {

@@ -11,6 +11,7 @@ use super::loopback::LoopbackBus;
 use super::socket::SocketTransport;
 use super::{candump, BusFrame, FrameFormat, Received, Transport};
 use crate::coupling::LinkError;
+use crate::files::output::write_whole;
 
 /// The `--bus` value that selects the in-process loopback test double.
 pub const LOOPBACK: &str = "loopback";
@@ -174,9 +175,9 @@ fn write_loopback_log(
         text.push_str(&candump::log_line(at, LOOPBACK, frame));
         text.push('\n');
     }
-    std::fs::write(path, text).map_err(|source| OpenBusError::TrafficLog {
+    write_whole(path, text.as_bytes()).map_err(|e| OpenBusError::TrafficLog {
         path: path.to_path_buf(),
-        source,
+        source: std::io::Error::other(e.message),
     })
 }
 

@@ -21,6 +21,7 @@ use socketcan::{CanAnyFrame, CanDataFrame, CanFdSocket, EmbeddedFrame, Socket};
 
 use super::{candump, BusFrame, FrameFormat, Received, Transport};
 use crate::coupling::LinkError;
+use crate::files::output::create_new;
 
 /// The MTU of a SocketCAN interface that carries CAN FD frames (`CANFD_MTU`; classic: 16).
 const CANFD_MTU: u32 = 72;
@@ -111,9 +112,9 @@ impl SocketTransport {
         let mut threads = Vec::new();
         let log_tx = match log {
             Some(path) => {
-                let file = File::create(path).map_err(|source| LinkError::Log {
+                let file = create_new(path).map_err(|e| LinkError::Log {
                     path: path.to_path_buf(),
-                    source,
+                    source: std::io::Error::other(e.message),
                 })?;
                 let (log_tx, log_rx) = crossbeam_channel::unbounded();
                 let name = interface.to_string();

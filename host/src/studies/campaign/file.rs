@@ -7,11 +7,22 @@ use serde::{Deserialize, Serialize};
 
 use super::CampaignError;
 use crate::config::{Config, ReliefSetting};
+use crate::files::input::{read_input_text, InputKind, Links};
 use crate::model::iso8608::RoadClass;
 use crate::studies::tune::Criterion;
 
 /// Most runs one campaign may expand to.
 pub const MAX_RUNS: usize = 10_000_000;
+
+/// Largest campaign file read [bytes]: a million seeds and more.
+pub const MAX_CAMPAIGN_BYTES: u64 = 16 << 20;
+
+/// A campaign file, as [`read_input_text`] opens it (a link to one is followed).
+const CAMPAIGN_FILE: InputKind = InputKind {
+    what: "a campaign file",
+    max_bytes: MAX_CAMPAIGN_BYTES,
+    links: Links::Follow,
+};
 
 /// The file as written: every list of the grid; speeds, masses and valve time constants
 /// default to the configuration's single value.
@@ -53,7 +64,7 @@ pub struct Campaign {
 impl Campaign {
     /// Reads and checks a campaign file against the configuration `base` it will run on.
     pub fn load(path: &Path, base: &Config) -> Result<Self, CampaignError> {
-        let text = std::fs::read_to_string(path).map_err(|source| CampaignError::Read {
+        let text = read_input_text(path, CAMPAIGN_FILE).map_err(|source| CampaignError::Read {
             path: path.to_path_buf(),
             source,
         })?;

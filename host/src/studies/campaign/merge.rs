@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use super::error::index_ranges;
 use super::grid::RunInputs;
 use super::record::RunRecord;
-use super::store::{read_results, results_path, ResultFile};
+use super::store::{read_results, result_files, ResultFile};
 use super::CampaignError;
 
 /// Checks a result file's header against the campaign's hash and the build's version.
@@ -70,7 +70,8 @@ pub fn check_record(
     }
 }
 
-/// Reads the result files of `paths` (shard directories, or result files) and returns every
+/// Reads the result files of `paths` (shard directories, result files, or base directories of
+/// `shard-K` directories, see [`result_files`]) and returns every
 /// run of `runs` once, by index; refuses a foreign file, a run held twice or a run missing.
 pub fn merge(
     paths: &[PathBuf],
@@ -79,10 +80,11 @@ pub fn merge(
     runs: &[RunInputs],
 ) -> Result<Vec<RunRecord>, CampaignError> {
     let mut slots: Vec<Option<(RunRecord, usize)>> = vec![None; runs.len()];
+    let paths = result_files(paths)?;
     let mut files = Vec::with_capacity(paths.len());
     let mut doubled: Vec<(usize, usize, usize)> = Vec::new();
     for (f, path) in paths.iter().enumerate() {
-        let file = read_results(&results_path(path))?;
+        let file = read_results(path, runs.len())?;
         check_origin(&file, campaign_hash, code_version)?;
         for (i, record) in file.records.iter().enumerate() {
             check_record(&file, i + 2, record, runs)?;

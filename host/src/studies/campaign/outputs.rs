@@ -10,6 +10,7 @@ use serde::Serialize;
 use super::file::Campaign;
 use super::record::{RunRecord, METRIC_NAMES};
 use crate::config::{Config, ReliefSetting};
+use crate::files::output::create_new;
 use crate::model::iso8608::RoadClass;
 use crate::output::output_dir::{write_json, OutputDir, WriteError};
 use crate::output::plot::{draw_panels, Panel, Series};
@@ -298,7 +299,7 @@ fn panel(campaign: &Campaign, summaries: &[SettingSummary]) -> Panel {
 /// of a failed run, is empty).
 fn write_csv(path: &Path, records: &[RunRecord]) -> Result<(), WriteError> {
     let err = |e: csv::Error| WriteError::at(path, e);
-    let mut csv = csv::Writer::from_path(path).map_err(err)?;
+    let mut csv = csv::Writer::from_writer(create_new(path)?);
     let mut header = vec![
         "index",
         "tuning_factor",

@@ -17,6 +17,7 @@ use super::store::{read_to_resume, Appender, ResultFile, RESULTS_FILE};
 use super::CampaignError;
 use crate::cancel::CancelToken;
 use crate::config::Config;
+use crate::files::output::output_directory;
 use crate::output::output_dir::OutputDir;
 
 /// A checked campaign on its configuration, with its run list and content hash.
@@ -120,9 +121,9 @@ pub fn run_shard(
         let path = path.to_path_buf();
         move |source| CampaignError::Io { path, source }
     };
-    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    output_directory(dir)?;
     let path = dir.join(RESULTS_FILE);
-    if force && path.exists() {
+    if force && std::fs::symlink_metadata(&path).is_ok() {
         std::fs::remove_file(&path).map_err(io(&path))?;
     }
     let share = prepared.share(shard);
@@ -133,7 +134,7 @@ pub fn run_shard(
         shards: shard.count,
         runs_total: prepared.runs.len(),
     };
-    let (appender, done) = match read_to_resume(&path)? {
+    let (appender, done) = match read_to_resume(&path, prepared.runs.len())? {
         None => (Appender::create(&path, &header)?, Vec::new()),
         Some(file) => {
             let done = check_resumable(prepared, &file, &header, &share)?;

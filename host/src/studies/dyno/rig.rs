@@ -17,6 +17,7 @@ use crate::config::{Config, DamperKind};
 use crate::coupling::bus::param_client::ParamClient;
 use crate::coupling::bus::{BusChoice, BusLink, Pacing, Transport};
 use crate::coupling::{DamperLink, DirectLink};
+use crate::files::output::create_new;
 use crate::output::output_dir::{write_json, OutputDir, WriteError};
 use crate::output::plot::{draw_panels, Panel, Series};
 use crate::output::tables::shortened_number;
@@ -334,7 +335,7 @@ fn panels(runs: &[DynoRun]) -> Vec<Panel> {
 }
 
 fn write_csv(path: &Path, runs: &[DynoRun]) -> Result<(), WriteError> {
-    let mut csv = csv::Writer::from_path(path).map_err(|e| WriteError::at(path, e))?;
+    let mut csv = csv::Writer::from_writer(create_new(path)?);
     csv.write_record([
         "damper",
         "frequency_hz",

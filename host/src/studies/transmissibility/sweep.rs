@@ -15,6 +15,7 @@ use super::{
 };
 use crate::cancel::CancelToken;
 use crate::config::{Config, DamperKind, ReliefSetting};
+use crate::files::output::create_new;
 use crate::output::output_dir::{write_json, OutputDir, WriteError};
 use crate::output::plot::{draw_panels, Panel, Series};
 use crate::studies::StudyError;
@@ -304,7 +305,7 @@ impl Sweep<'_> {
 }
 
 fn write_csv(path: &Path, series: &[SweepSeries]) -> Result<(), WriteError> {
-    let mut csv = csv::Writer::from_path(path).map_err(|e| WriteError::at(path, e))?;
+    let mut csv = csv::Writer::from_writer(create_new(path)?);
     csv.write_record([
         "series",
         "frequency_hz",

@@ -6,6 +6,7 @@ use serde::Serialize;
 
 use super::{Criterion, InputResult, SettingResult, TuneInput};
 use crate::config::ReliefSetting;
+use crate::files::output::create_new;
 use crate::output::output_dir::WriteError;
 use crate::output::plot::{Panel, Series};
 use crate::output::tables::number_cell;
@@ -146,7 +147,7 @@ pub(super) fn write_csv(
     baseline: Option<&SettingResult>,
     results: &[SettingResult],
 ) -> Result<(), WriteError> {
-    let mut csv = csv::Writer::from_path(path).map_err(|e| WriteError::at(path, e))?;
+    let mut csv = csv::Writer::from_writer(create_new(path)?);
     csv.write_record([
         "damper",
         "tuning_factor",

@@ -3,6 +3,7 @@
 
 mod options;
 
+use std::io::Write;
 use std::path::Path;
 
 use damper_host::cancel::CancelToken;
@@ -38,11 +39,12 @@ pub fn run(
             shards: shards as usize,
             out,
         };
-        print!("{}", slurm_script(&job));
+        crate::cli::console::require_open_stdout()?;
+        write!(crate::cli::console::stdout(), "{}", slurm_script(&job)?)?;
         return Ok(());
     }
     let prepared = Prepared::new(campaign, config);
-    let stdout = &mut std::io::stdout().lock();
+    let stdout = &mut crate::cli::console::stdout();
     if let Some(shard) = args.shard {
         run_shard(&prepared, shard, out, output.force, cancel, stdout)?;
         return Ok(());

@@ -19,8 +19,9 @@ pub struct CampaignArgs {
     /// it resumes (skips the runs it holds); --force starts it over.
     #[arg(long, value_name = "K/N", requires = "campaign", value_parser = Shard::parse)]
     pub shard: Option<Shard>,
-    /// Merge the shards' directories (or runs.jsonl files) of the campaign into --out, after
-    /// checking every run is there once, of this campaign and this build.
+    /// Merge the shards' directories (or runs.jsonl files, or a base directory of shard-K
+    /// directories, as --emit-slurm lays them out) of the campaign into --out, after checking
+    /// every run is there once, of this campaign and this build.
     #[arg(long, value_name = "DIR", num_args = 1.., requires = "campaign",
           conflicts_with = "shard")]
     pub merge: Vec<PathBuf>,

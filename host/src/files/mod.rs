@@ -1,0 +1,6 @@
+//! How the host opens files: every input as a regular file within a size cap, never blocking
+//! ([`input`]); every output without following a symbolic link, whole files replaced in one
+//! rename ([`output`]).
+
+pub mod input;
+pub mod output;
