@@ -40,6 +40,7 @@ pub struct Args {
 /// Prints the analysis; exits non-zero if the frame set does not fit or the exchange bound
 /// exceeds 0.8 T.
 pub fn run(args: &Args) -> Result<(), CommandError> {
+    super::console::require_open_stdout()?;
     let format = if args.fd {
         BusFormat::Fd {
             data_bitrate: args.data_bitrate,
@@ -57,5 +58,5 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
             .node_instructions
             .map_or(NodeCost::MEASURED, NodeCost::given),
     };
-    Ok(timing(&spec, &mut std::io::stdout().lock())?)
+    Ok(timing(&spec, &mut super::console::stdout())?)
 }
