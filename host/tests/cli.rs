@@ -178,9 +178,15 @@ fn bad_config_values_name_file_key_and_reason() {
 #[test]
 fn sigterm_ends_a_run_with_its_outputs_written() {
     let dir = tempfile::tempdir().unwrap();
+    // An hour at 11.11 m/s drives 40 km: the random road must be that long.
+    let config = dir.path().join("long-road.toml");
+    std::fs::write(&config, "[road]\nrandom_length_m = 40000\n").unwrap();
+    let out = dir.path().join("out");
     let child = Command::new(env!("CARGO_BIN_EXE_damper-host"))
         .args([
             "run",
+            "--config",
+            config.to_str().unwrap(),
             "--bus",
             "loopback",
             "--damper",
@@ -191,7 +197,7 @@ fn sigterm_ends_a_run_with_its_outputs_written() {
             "3600",
             "--out",
         ])
-        .arg(dir.path())
+        .arg(&out)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -208,15 +214,14 @@ fn sigterm_ends_a_run_with_its_outputs_written() {
     );
     assert!(stderr.contains("interrupted at t ="), "{stderr}");
     for file in ["random-sequential.csv", "metrics.json", "traffic.log"] {
-        let path = dir.path().join(file);
+        let path = out.join(file);
         assert!(
             path.metadata().map(|m| m.len() > 0).unwrap_or(false),
             "{file} missing or empty"
         );
     }
     let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("metrics.json")).unwrap())
-            .unwrap();
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
     assert!(json["runs"][0]["bus"]["stopped_early"]
         .as_str()
         .unwrap()

@@ -80,6 +80,20 @@ fn a_run_longer_than_its_random_road_is_refused_by_every_command() {
         ],
         covers,
     );
+    refused(
+        &[
+            "run",
+            "--bus",
+            "loopback",
+            "--scenario",
+            "random",
+            "--duration",
+            "60",
+            "--out",
+            out,
+        ],
+        covers,
+    );
     for length in ["1e-300", "50", "nan", "1e6"] {
         let config = write(
             dir.path(),

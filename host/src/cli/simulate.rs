@@ -3,9 +3,8 @@
 use std::path::PathBuf;
 
 use damper_host::cancel::CancelToken;
-use damper_host::model::iso8608::check_road_covers;
 use damper_host::model::road::Scenario;
-use damper_host::studies::half_car_run::DEFAULT_DURATION_S;
+use damper_host::studies::half_car_run::{check_on_the_road, DEFAULT_DURATION_S};
 use damper_host::studies::simulate::{simulate, SimulateSpec};
 use damper_host::studies::StudyError;
 
@@ -41,11 +40,7 @@ pub fn run(args: &Args, cancel: &CancelToken) -> Result<(), CommandError> {
         .coupling
         .apply(args.model.load_with_relief(args.dampers.relief_flag())?);
     config.check_run_size(args.duration, "command line (--duration)")?;
-    if args.scenario == Scenario::Random {
-        let road = &config.road;
-        check_road_covers(road.random_length_m, road.speed_m_s, args.duration)
-            .map_err(StudyError::from)?;
-    }
+    check_on_the_road(&config, args.scenario, args.duration).map_err(StudyError::from)?;
     let spec = SimulateSpec {
         scenario: args.scenario,
         dampers: args.dampers.damper.clone(),

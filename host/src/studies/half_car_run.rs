@@ -11,6 +11,7 @@ use crate::coupling::continuous::{
 };
 use crate::coupling::integrator::{SimError, Simulator};
 use crate::coupling::{DamperLink, DirectLink};
+use crate::model::iso8608::{check_road_covers, RoadTooShort};
 use crate::model::road::Scenario;
 use crate::model::{HalfCar, Plant};
 use crate::output::metrics::{Metrics, PeakTracker};
@@ -45,6 +46,22 @@ pub enum RunError {
     /// The streamed time series could not be written.
     #[error("time series CSV: {0}")]
     Trace(csv::Error),
+}
+
+/// Refuses a random-road run of `duration_s` that drives past the end of the road (the one
+/// road-length rule, [`check_road_covers`]; other scenarios pass).
+pub fn check_on_the_road(
+    config: &Config,
+    scenario: Scenario,
+    duration_s: f64,
+) -> Result<(), RoadTooShort> {
+    match scenario {
+        Scenario::Random => {
+            let road = &config.road;
+            check_road_covers(road.random_length_m, road.speed_m_s, duration_s)
+        }
+        _ => Ok(()),
+    }
 }
 
 /// The half-car plant of a scenario (a random road's generation stops on `cancel`: see

@@ -9,7 +9,8 @@ use std::path::PathBuf;
 use damper_host::coupling::bus::BusChoice;
 use damper_host::model::road::Scenario;
 use damper_host::studies::bus_runs::{check_geometry, plan_pacing, run_on_nodes, BusRunSpec};
-use damper_host::studies::half_car_run::DEFAULT_DURATION_S;
+use damper_host::studies::half_car_run::{check_on_the_road, DEFAULT_DURATION_S};
+use damper_host::studies::StudyError;
 use damper_realtime::RealTimeOptions;
 
 use super::parse::parse_duration;
@@ -65,6 +66,7 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
     };
     let pacing = plan_pacing(&spec, &mut config, &mut out)?;
     config.check_run_size(args.duration, "command line (--duration)")?;
+    check_on_the_road(&config, args.scenario, args.duration).map_err(StudyError::from)?;
     let applied = damper_realtime::apply(&args.realtime)?;
     writeln!(out, "real time: {applied}")?;
     let stopped = args.output.run_study(

@@ -15,13 +15,13 @@ use super::{
 use crate::cancel::{CancelToken, Interruption};
 use crate::config::{Config, Coupling, DamperKind, ReliefSetting};
 use crate::coupling::bus::{BusChoice, OpenBus, Pacing};
-use crate::model::iso8608::check_road_covers;
 use crate::model::road::Scenario;
 use crate::model::{HalfCar, Plant};
 use crate::output::output_dir::{write_json, OutputDir};
 use crate::output::plot::draw_panels;
 use crate::output::trace::Trace;
 use crate::studies::closed_loop::{run_on_bus, Experiment, NODES};
+use crate::studies::half_car_run::check_on_the_road;
 use crate::studies::transmissibility::log_frequencies;
 use crate::studies::StudyError;
 
@@ -61,8 +61,7 @@ pub fn tuning_factor_range(from: f64, to: f64, points: u32) -> Vec<ReliefSetting
 /// has driven off its end.
 pub fn check_inputs_reached(spec: &TuneSpec, config: &Config) -> Result<(), StudyError> {
     if spec.inputs.contains(&TuneInput::Road(Scenario::Random)) {
-        let road = &config.road;
-        check_road_covers(road.random_length_m, road.speed_m_s, spec.duration_s)?;
+        check_on_the_road(config, Scenario::Random, spec.duration_s)?;
     }
     let reached_at_s = config.road.initial_distance_m / config.road.speed_m_s;
     let road = spec.inputs.iter().find(|i| matches!(i, TuneInput::Road(_)));
