@@ -229,7 +229,8 @@ pub struct RoadTooShort {
 }
 
 /// The one check that a run of `duration_s` at `speed_m_s` stays on a random road of
-/// `length_m` (used by `simulate`, `tune` and campaigns).
+/// `length_m` (campaigns call it per speed; `simulate`, `run` and `tune` through
+/// `half_car_run::check_on_the_road`).
 pub fn check_road_covers(
     length_m: f64,
     speed_m_s: f64,
