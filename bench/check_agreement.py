@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
 """Checks our simulator against an independent implementation of the same equations: runs
 `damper-host simulate` over the three paper inputs (both dampers, default settings) and fails if
-a peak (heave, pitch, C.G. acceleration) differs from SciPy's by more than the tolerance.
+a peak differs from SciPy's by more than the tolerance.
 
-- `--coupling sampled` (default): against the sampled-data model of halfcar_scipy.py under
-  DOP853 at rtol 1e-10 (the same equations our sampled coupling solves).
-- `--coupling continuous`: our continuous coupling at its default tolerance against the
+- `--coupling sampled` (default): the heave, pitch and C.G. acceleration peaks against the
+  sampled-data model of halfcar_scipy.py under DOP853 at rtol 1e-10 (the same equations our
+  sampled coupling solves).
+- `--coupling continuous`: every peak of metrics.json (those three and each strut's |F_D| and
+  |dZ|: 7 per case, 42 in all) of our continuous coupling at its default tolerance against the
   paper's continuous equations under DOP853 at rtol 1e-12, integrated piecewise between the road
   corners with the peaks refined on the dense output (scipy_continuous.py: the reference of the
   fair benchmark).
@@ -25,7 +27,17 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import halfcar_scipy  # noqa: E402
 import scipy_continuous  # noqa: E402
 
-PEAKS = ("peak_heave_m", "peak_pitch_rad", "peak_heave_accel_m_s2")
+SAMPLED_PEAKS = ("peak_heave_m", "peak_pitch_rad", "peak_heave_accel_m_s2")
+
+
+def flat_peaks(metrics):
+    """A run's metrics with each strut's peaks as "struts.NAME.KEY" (scipy_continuous.PEAK_KEYS)."""
+    flat = {key: value for key, value in metrics.items() if key.startswith("peak_")}
+    for strut in metrics["struts"]:
+        for key, value in strut.items():
+            if key.startswith("peak_"):
+                flat[f"struts.{strut['name']}.{key}"] = value
+    return flat
 
 
 def ours(binary, scenario, coupling, duration_s, directory):
@@ -34,7 +46,7 @@ def ours(binary, scenario, coupling, duration_s, directory):
                     "--duration", str(duration_s), "--out", out],
                    check=True, stdout=subprocess.DEVNULL)
     with open(os.path.join(out, "metrics.json")) as f:
-        return {run["damper"]: run["metrics"] for run in json.load(f)["runs"]}
+        return {run["damper"]: flat_peaks(run["metrics"]) for run in json.load(f)["runs"]}
 
 
 def sampled_reference(scenario, damper, duration_s):
@@ -49,15 +61,14 @@ def sampled_reference(scenario, damper, duration_s):
 
 
 def continuous_reference(scenario, damper, duration_s):
-    """The continuous equations under DOP853 at rtol 1e-12 between the road corners: the three
-    peaks, or None."""
+    """The continuous equations under DOP853 at rtol 1e-12 between the road corners: every peak of
+    scipy_continuous.PEAK_KEYS, or None."""
     settings = argparse.Namespace(method="DOP853", rtol=1e-12, atol=1e-14, duration=duration_s)
     rhs, _ = scipy_continuous.make_rhs(scenario, damper)
     segments = scipy_continuous.integrate(rhs, scenario, settings)
     if segments is None:
         return None
-    heave, pitch, accel = scipy_continuous.peaks(segments, rhs)
-    return {"peak_heave_m": heave, "peak_pitch_rad": pitch, "peak_heave_accel_m_s2": accel}
+    return scipy_continuous.peaks(segments, rhs, damper)
 
 
 def main():
@@ -67,8 +78,10 @@ def main():
     parser.add_argument("--duration", type=float, default=5.0)
     parser.add_argument("--tolerance", type=float, default=5e-4)
     args = parser.parse_args()
-    reference_of = continuous_reference if args.coupling == "continuous" else sampled_reference
-    worst = 0.0
+    continuous = args.coupling == "continuous"
+    reference_of = continuous_reference if continuous else sampled_reference
+    keys = scipy_continuous.PEAK_KEYS if continuous else SAMPLED_PEAKS
+    worst, compared = (0.0, ""), 0
     with tempfile.TemporaryDirectory() as directory:
         for scenario in halfcar_scipy.SCENARIOS:
             simulated = ours(args.damper_host, scenario, args.coupling, args.duration, directory)
@@ -76,13 +89,19 @@ def main():
                 reference = reference_of(scenario, damper, args.duration)
                 if reference is None:
                     sys.exit(f"{scenario}, {damper}: the SciPy reference failed to integrate")
-                differences = {k: abs(simulated[damper][k] - reference[k]) / abs(reference[k]) for k in PEAKS}
-                worst = max(worst, *differences.values())
-                print(f"{scenario:10} {damper:10} " + "  ".join(
-                    f"{k} {simulated[damper][k]:.6g} vs {reference[k]:.6g} ({differences[k] * 100:.4f} %)" for k in PEAKS))
-    verdict = "within" if worst <= args.tolerance else "OUTSIDE"
-    print(f"worst peak difference {worst * 100:.4f} %: {verdict} the tolerance of {args.tolerance * 100:.3f} %")
-    sys.exit(0 if worst <= args.tolerance else 1)
+                missing = [k for k in keys if k not in simulated[damper]]
+                if missing:
+                    sys.exit(f"{scenario}, {damper}: metrics.json has no {', '.join(missing)}")
+                print(f"{scenario}, {damper}:")
+                for k in keys:
+                    difference = abs(simulated[damper][k] - reference[k]) / abs(reference[k])
+                    worst = max(worst, (difference, f"{scenario}, {damper}, {k}"))
+                    compared += 1
+                    print(f"  {k:40} {simulated[damper][k]:.8g} vs {reference[k]:.8g} ({difference * 100:.4f} %)")
+    verdict = "within" if worst[0] <= args.tolerance else "OUTSIDE"
+    print(f"worst of {compared} peak differences {worst[0] * 100:.4f} % ({worst[1]}): {verdict} the "
+          f"tolerance of {args.tolerance * 100:.3f} %")
+    sys.exit(0 if worst[0] <= args.tolerance else 1)
 
 
 if __name__ == "__main__":

@@ -10,11 +10,12 @@ right-hand-side evaluations per step), best of --repeat. Every right-hand-side e
 counted by the right-hand side itself, the finite-difference Jacobians of Radau and LSODA included
 (solve_ivp's nfev leaves those out for Radau).
 
-Peaks (heave, pitch, C.G. acceleration: the right-hand side's derivative of state 4 at the dense
-output's state), read after the timing: each accepted step is sampled at 8 sub-intervals; every
-sampled local maximum within 10 % of the largest sample is then refined by bounded Brent
-maximisation over its two neighbouring sub-intervals to 1e-13 s, which locates the peak of the
-dense output far below 1e-9 relative.
+Peaks (every peak `damper-host simulate` writes to metrics.json, PEAK_KEYS: heave, pitch, C.G.
+acceleration = the right-hand side's derivative of state 4 at the dense output's state, and per
+strut |F_D| and |dZ| at the dense output's state), read after the timing: each accepted step is
+sampled at 8 sub-intervals; every sampled local maximum within 10 % of the largest sample is then
+refined by bounded Brent maximisation over its two neighbouring sub-intervals to 1e-13 s, which
+locates the peak of the dense output far below 1e-9 relative.
 
 usage: scipy_continuous.py METHOD RTOL ATOL [--duration S] [--repeat N]
 Prints JSON: per scenario and damper the peaks, wall time and right-hand-side evaluations (the run
@@ -35,11 +36,21 @@ import halfcar_scipy as hs
 OBSTACLE_LENGTH_M = {"half-round": 2 * 0.1524, "sine-bump": 0.9144, "ramp": 0.1524}
 SAMPLES_PER_STEP = 8
 REFINE_WITHIN = 0.1
+STRUTS = ("front", "rear")
+# The peaks compared, by their key: metrics.json's names, a strut's as "struts.NAME.KEY".
+PEAK_KEYS = ["peak_heave_m", "peak_pitch_rad", "peak_heave_accel_m_s2"] + [
+    f"struts.{strut}.{key}" for strut in STRUTS
+    for key in ("peak_damper_force_n", "peak_relative_velocity_m_s")]
+
+
+def relief_pressures(damper):
+    """The front and rear relief pressures [Pa], None for the constant orifice."""
+    return (hs.relief_pressure(hs.KSF), hs.relief_pressure(hs.KSR)) if damper == "sequential" else (None, None)
 
 
 def make_rhs(scenario, damper):
     """The right-hand side of run_continuous and its evaluation counter (a one-element list)."""
-    relief = (hs.relief_pressure(hs.KSF), hs.relief_pressure(hs.KSR)) if damper == "sequential" else (None, None)
+    relief = relief_pressures(damper)
     calls = [0]
 
     def rhs(t, y):
@@ -72,33 +83,45 @@ def integrate(rhs, scenario, args):
     return segments
 
 
-def peaks(segments, rhs):
-    """Peak |heave|, |pitch| and |C.G. acceleration| of the dense outputs (see the module doc)."""
-    quantities = [lambda t, dense: abs(dense(t)[0]),
-                  lambda t, dense: abs(dense(t)[1]),
-                  lambda t, dense: abs(rhs(t, dense(t))[4])]
-    samples = []  # per segment: sample times, the dense output, |heave|, |pitch|, |accel| samples
+def peak_quantities(rhs, damper):
+    """Each peak of PEAK_KEYS as a function of (t, state) on the dense output."""
+    relief = relief_pressures(damper)
+
+    def strut(i, which):
+        def quantity(t, y):
+            z, dz = hs.struts(y)[i]
+            return abs(hs.continuous_strut_force(z, dz, relief[i])) if which == 0 else abs(dz)
+        return quantity
+
+    return [lambda t, y: abs(y[0]), lambda t, y: abs(y[1]), lambda t, y: abs(rhs(t, y)[4])] + [
+        strut(i, which) for i in range(len(STRUTS)) for which in (0, 1)]
+
+
+def peaks(segments, rhs, damper):
+    """Every peak of PEAK_KEYS off the dense outputs (see the module doc), by key."""
+    quantities = peak_quantities(rhs, damper)
+    samples = []  # per segment: sample times, the dense output, each quantity's samples
     for sol in segments:
         steps = sol.t
         fractions = np.arange(SAMPLES_PER_STEP) / SAMPLES_PER_STEP
         times = np.append((steps[:-1, None] + np.diff(steps)[:, None] * fractions).ravel(), steps[-1])
-        states = sol.sol(times)
-        accels = np.array([abs(rhs(t, s)[4]) for t, s in zip(times, states.T)])
-        samples.append((times, sol.sol, np.abs(states[0]), np.abs(states[1]), accels))
-    result = []
-    for q, quantity in enumerate(quantities):
-        largest = max(float(np.max(s[2 + q])) for s in samples)
+        states = sol.sol(times).T
+        values = [np.array([q(t, s) for t, s in zip(times, states)]) for q in quantities]
+        samples.append((times, sol.sol, values))
+    result = {}
+    for q, (key, quantity) in enumerate(zip(PEAK_KEYS, quantities)):
+        largest = max(float(np.max(s[2][q])) for s in samples)
         best = largest
-        for times, dense, *values in samples:
+        for times, dense, values in samples:
             v = values[q]
             for j in np.flatnonzero(v >= (1 - REFINE_WITHIN) * largest):
                 if (j > 0 and v[j - 1] > v[j]) or (j + 1 < len(v) and v[j + 1] > v[j]):
                     continue  # not a local maximum of the samples
                 lo, hi = times[max(j - 1, 0)], times[min(j + 1, len(v) - 1)]
-                found = minimize_scalar(lambda t: -quantity(t, dense), bounds=(lo, hi), method="bounded",
+                found = minimize_scalar(lambda t: -quantity(t, dense(t)), bounds=(lo, hi), method="bounded",
                                         options={"xatol": 1e-13, "maxiter": 500})
                 best = max(best, -float(found.fun))
-        result.append(best)
+        result[key] = best
     return result
 
 
@@ -129,11 +152,10 @@ def main():
                 results.append({"scenario": scenario, "damper": damper, "success": False})
                 continue
             evaluations = calls[0]
-            heave, pitch, accel = peaks(segments, rhs)
             results.append({
                 "scenario": scenario, "damper": damper, "success": True, "wall_time_s": wall,
                 "rhs_evaluations": evaluations, "accepted_steps": sum(len(s.t) - 1 for s in segments),
-                "peak_heave_m": heave, "peak_pitch_rad": pitch, "peak_heave_accel_m_s2": accel,
+                **peaks(segments, rhs, damper),
             })
     print(json.dumps({"tool": "scipy", "method": args.method, "rtol": args.rtol, "atol": args.atol,
                       "duration_s": args.duration, "runs": results}))

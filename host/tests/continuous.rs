@@ -3,6 +3,7 @@
 
 use damper_host::cancel::{CancelToken, Interruption};
 use damper_host::config::{Config, Coupling, DamperKind};
+use damper_host::coupling::continuous::ContinuousSettings;
 use damper_host::coupling::integrator::SimError;
 use damper_host::model::road::Scenario;
 use damper_host::model::{HalfCar, Plant};
@@ -19,16 +20,130 @@ fn continuous(relative_tolerance: f64) -> Config {
     config
 }
 
-fn peaks(m: &Metrics) -> [f64; 3] {
-    [m.peak_heave_m, m.peak_pitch_rad, m.peak_heave_accel_m_s2]
+/// Every peak metrics.json reports, in the order of [`TIGHT_REFERENCE`]: heave, pitch, C.G.
+/// acceleration, then per strut |F_D| and |dZ|.
+fn peaks(m: &Metrics) -> Vec<f64> {
+    let mut peaks = vec![m.peak_heave_m, m.peak_pitch_rad, m.peak_heave_accel_m_s2];
+    for strut in &m.struts {
+        peaks.extend([strut.peak_damper_force_n, strut.peak_relative_velocity_m_s]);
+    }
+    peaks
 }
 
 fn worst_difference(a: &Metrics, b: &Metrics) -> f64 {
-    peaks(a)
-        .iter()
-        .zip(peaks(b))
-        .map(|(x, y)| (x - y).abs() / y.abs())
-        .fold(0.0, f64::max)
+    relative_differences(&peaks(a), &peaks(b)).fold(0.0, f64::max)
+}
+
+fn relative_differences<'a>(a: &'a [f64], b: &'a [f64]) -> impl Iterator<Item = f64> + 'a {
+    assert_eq!(a.len(), b.len());
+    a.iter().zip(b).map(|(x, y)| (x - y).abs() / y.abs())
+}
+
+/// The seven peaks of each paper case (5 s) from an independent solution of the same
+/// continuous equations: `bench/scipy_continuous.py` (SciPy DOP853 at rtol 1e-12, atol 1e-14,
+/// piecewise between the road corners, every peak refined on the dense output: its `peaks`).
+/// Order: heave [m], pitch [rad], C.G. acceleration [m/s^2], front |F_D| [N],
+/// front |dZ| [m/s], rear |F_D|, rear |dZ|.
+const TIGHT_REFERENCE: [(Scenario, DamperKind, [f64; 7]); 6] = [
+    (
+        Scenario::HalfRound,
+        DamperKind::Constant,
+        [
+            5.163990969e-02,
+            2.499716013e-02,
+            8.037414216e+01,
+            1.991822456e+04,
+            1.463596227e+00,
+            1.834641363e+04,
+            1.404683017e+00,
+        ],
+    ),
+    (
+        Scenario::HalfRound,
+        DamperKind::Sequential,
+        [
+            2.576252213e-02,
+            1.690601683e-02,
+            3.191290175e+01,
+            1.259067155e+03,
+            1.321580691e+01,
+            1.114372493e+03,
+            1.361966590e+01,
+        ],
+    ),
+    (
+        Scenario::SineBump,
+        DamperKind::Constant,
+        [
+            1.015171384e-01,
+            5.100432621e-02,
+            1.029358664e+02,
+            2.367257921e+04,
+            1.595825334e+00,
+            2.229533652e+04,
+            1.548567833e+00,
+        ],
+    ),
+    (
+        Scenario::SineBump,
+        DamperKind::Sequential,
+        [
+            5.395232236e-02,
+            3.888660321e-02,
+            3.566771705e+01,
+            1.267976892e+03,
+            1.398358729e+01,
+            1.126496217e+03,
+            1.436570499e+01,
+        ],
+    ),
+    (
+        Scenario::Ramp,
+        DamperKind::Constant,
+        [
+            2.075791613e-01,
+            7.504832211e-02,
+            8.125898742e+01,
+            2.004586775e+04,
+            1.468277804e+00,
+            1.670624991e+04,
+            1.340306481e+00,
+        ],
+    ),
+    (
+        Scenario::Ramp,
+        DamperKind::Sequential,
+        [
+            2.206619756e-01,
+            8.994289468e-02,
+            2.322226175e+01,
+            1.275124259e+03,
+            9.186120807e+00,
+            1.128650445e+03,
+            9.779041183e+00,
+        ],
+    ),
+];
+
+/// At the default tolerance every one of the 42 peaks of the six cases is within 0.05 % of
+/// the independent tight solution: the strut peaks too, read off the interpolant (at the
+/// steps' ends alone the front |dZ| over the half-round was 1.6 % low).
+#[test]
+fn every_peak_is_within_the_default_tolerance_of_an_independent_tight_solution() {
+    for (scenario, kind, reference) in TIGHT_REFERENCE {
+        let config = continuous(ContinuousSettings::DEFAULT_RELATIVE_TOLERANCE);
+        let run = simulate_half_car(&config, scenario, kind, 5.0).unwrap();
+        let ours = peaks(&run.metrics);
+        for (index, difference) in relative_differences(&ours, &reference).enumerate() {
+            assert!(
+                difference < 5e-4,
+                "{scenario:?} {kind:?}: peak {index} is {} against {} ({:.4} %)",
+                ours[index],
+                reference[index],
+                difference * 100.0
+            );
+        }
+    }
 }
 
 /// The sampled coupling is within ~1 % of the continuous equations (docs/physics-and-results.md):

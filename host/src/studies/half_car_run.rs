@@ -14,7 +14,8 @@ use crate::coupling::{DamperLink, DirectLink};
 use crate::model::road::Scenario;
 use crate::model::{HalfCar, Plant};
 use crate::output::metrics::{Metrics, PeakTracker};
-use crate::output::segment_metrics::{Peaks, SegmentMetrics, SegmentPeaks};
+use crate::output::segment_metrics::SegmentMetrics;
+use crate::output::segment_peaks::{Peaks, SegmentPeaks};
 use crate::output::trace::Trace;
 use crate::output::trace_grid::GridRecorder;
 

@@ -28,6 +28,7 @@ use nalgebra::SVector;
 
 use crate::cancel::CancelToken;
 use crate::coupling::integrator::SimError;
+use crate::coupling::StrutMotion;
 use crate::model::{Plant, RoadCorner};
 pub use dopri5::Tolerances;
 use dopri5::{Interpolant, StepController, Stepper};
@@ -65,7 +66,6 @@ impl Default for ContinuousSettings {
 }
 
 /// One accepted step, or the part of it up to an event.
-#[derive(Debug)]
 pub struct Segment<'a, const D: usize, const S: usize> {
     /// The step's interpolant (over the whole trial step).
     pub interpolant: &'a Interpolant<D>,
@@ -75,6 +75,24 @@ pub struct Segment<'a, const D: usize, const S: usize> {
     pub start: &'a Point<D, S>,
     /// Its end (exact: the right-hand side evaluated there).
     pub end: &'a Point<D, S>,
+    /// Each strut's relative motion on the interpolant at a time within the segment, and the
+    /// rate of its relative velocity there [m/s^2] (from the interpolant's rate): no
+    /// right-hand-side evaluation.
+    pub strut_motions: &'a dyn Fn(f64) -> ([StrutMotion; S], [f64; S]),
+    /// The strut forces F_D [N] at given strut motions, with the valves latched as during
+    /// the segment (the force law alone, cheaper than a right-hand-side evaluation).
+    pub strut_forces: &'a dyn Fn(&[StrutMotion; S]) -> [f64; S],
+}
+
+impl<const D: usize, const S: usize> std::fmt::Debug for Segment<'_, D, S> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Segment")
+            .field("interpolant", self.interpolant)
+            .field("theta_end", &self.theta_end)
+            .field("start", self.start)
+            .field("end", self.end)
+            .finish_non_exhaustive()
+    }
 }
 
 /// Sees the accepted segments of a continuous run, in order.
@@ -336,11 +354,15 @@ impl<'a, P: Plant<D, S>, const D: usize, const S: usize> ContinuousRun<'a, P, D,
         match event {
             None => {
                 let sample = |time_s: f64| system.point(time_s, trial.interpolant.state(time_s));
+                let strut_motions = |time_s: f64| system.motions_on(&trial.interpolant, time_s);
+                let strut_forces = |motions: &[StrutMotion; S]| system.strut_forces(motions);
                 let segment = Segment {
                     interpolant: &trial.interpolant,
                     theta_end: 1.0,
                     start: &self.point,
                     end: &stage_end,
+                    strut_motions: &strut_motions,
+                    strut_forces: &strut_forces,
                 };
                 observer.segment(&segment, &sample);
                 self.point = stage_end;
@@ -373,11 +395,15 @@ impl<'a, P: Plant<D, S>, const D: usize, const S: usize> ContinuousRun<'a, P, D,
             });
         }
         let sample = |time_s: f64| system.point(time_s, dense.state(time_s));
+        let strut_motions = |time_s: f64| system.motions_on(dense, time_s);
+        let strut_forces = |motions: &[StrutMotion; S]| system.strut_forces(motions);
         let segment = Segment {
             interpolant: dense,
             theta_end: event.theta,
             start: &self.point,
             end: &end,
+            strut_motions: &strut_motions,
+            strut_forces: &strut_forces,
         };
         observer.segment(&segment, &sample);
         if let EventKind::ReliefOpens { strut } | EventKind::ReliefCloses { strut } = event.kind {

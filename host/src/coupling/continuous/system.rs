@@ -5,6 +5,7 @@
 use damper_firmware::{Strut, StrutStatus};
 use nalgebra::SVector;
 
+use super::dopri5::Interpolant;
 use crate::coupling::StrutMotion;
 use crate::model::{BodyMotion, Plant};
 
@@ -53,10 +54,28 @@ impl<P: Plant<D, S>, const D: usize, const S: usize> System<'_, P, D, S> {
         forces: &mut [f64; S],
     ) -> SVector<f64, D> {
         let motions = self.plant.strut_motions(t_s, state);
+        *forces = self.strut_forces(&motions);
+        self.plant.derivative(t_s, state, &motions, forces)
+    }
+
+    /// Each strut's relative motion on `dense` at `t_s` and the rate of its relative velocity
+    /// there [m/s^2], from the interpolant's state and rate.
+    #[inline]
+    pub fn motions_on(&self, dense: &Interpolant<D>, t_s: f64) -> ([StrutMotion; S], [f64; S]) {
+        (
+            self.plant.strut_motions(t_s, &dense.state(t_s)),
+            self.plant.strut_velocity_rates(t_s, &dense.rate(t_s)),
+        )
+    }
+
+    /// The strut forces F_D [N] at `motions`, the valves in their latch state.
+    #[inline]
+    pub fn strut_forces(&self, motions: &[StrutMotion; S]) -> [f64; S] {
+        let mut forces = [0.0; S];
         for (((force, strut), motion), &open) in forces
             .iter_mut()
             .zip(&self.struts)
-            .zip(&motions)
+            .zip(motions)
             .zip(&self.relief_open)
         {
             let opening = if open { 1.0 } else { 0.0 };
@@ -67,7 +86,7 @@ impl<P: Plant<D, S>, const D: usize, const S: usize> System<'_, P, D, S> {
             );
             *force = f64::from(law);
         }
-        self.plant.derivative(t_s, state, &motions, forces)
+        forces
     }
 
     /// The point at the end of a step from what its last stage computed there (no new

@@ -25,7 +25,7 @@ use crate::coupling::integrator::{Observer, SimError, Simulator, StepSizes};
 use crate::coupling::{DamperLink, DirectLink, LinearDamperLink, StrutMotion};
 use crate::model::road::RoadInput;
 use crate::model::{BodyMotion, HalfCar, OneDof, Plant};
-use crate::output::segment_metrics::interior_extremum;
+use crate::output::segment_peaks::component_extrema;
 
 /// Which vehicle model a sweep excites.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
@@ -268,7 +268,7 @@ impl<P: Plant<D, S>, const D: usize, const S: usize> SegmentObserver<D, S>
         };
         widen(segment.end.state.get(heave).copied().unwrap_or(0.0));
         let dense = segment.interpolant;
-        if let Some(theta) = interior_extremum(dense, heave, segment.theta_end) {
+        for theta in component_extrema(dense, heave, segment.theta_end) {
             widen(dense.component(heave, theta));
         }
     }

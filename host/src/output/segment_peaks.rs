@@ -1,0 +1,364 @@
+//! Every peak of a continuous run read off each step's interpolant, not at the steps' ends
+//! alone: heave, pitch and C.G. acceleration, and each strut's |F_D| and |dZ|.
+//!
+//! One rule for all of them: a quantity's peak over a segment is at one of its ends or where
+//! its rate along the interpolant changes sign. The rate is sampled at [`RATE_SAMPLES`]
+//! equal parts of the segment and each sign change is located to [`EXTREMUM_TOLERANCE`] of
+//! the step, where the quantity is then evaluated (a peak is flat to second order, so the
+//! located place's error does not reach the value). A sign change is missed only if the
+//! rate changes sign twice within one part, i.e. a maximum and a minimum closer than a
+//! quarter of a step: a ripple far faster than the step's own error control lets through.
+//!
+//! The rates: a state component's is the interpolant's own; |dZ|'s is the plant's rate of
+//! the relative velocity from the interpolant's rate; the C.G. acceleration's extrema are the
+//! roots of its (quadratic) rate, the acceleration evaluated exactly there by the right-hand
+//! side; |F_D|'s is a central difference of the force law along the interpolant (the law is
+//! f32: its rounding moves the located place, not the value). The force law is only searched
+//! where it could raise the peak: it is nondecreasing in Z and in dZ, so over a segment |F_D|
+//! is at most that of the segment's largest (or smallest) Z and dZ together.
+
+use std::marker::PhantomData;
+
+use crate::coupling::continuous::dopri5::Interpolant;
+use crate::coupling::continuous::roots::locate_root;
+use crate::coupling::continuous::{Point, Segment, SegmentObserver};
+use crate::coupling::StrutMotion;
+use crate::model::Plant;
+
+/// Equal parts of a segment at which a quantity's rate is sampled for sign changes.
+pub const RATE_SAMPLES: usize = 4;
+
+/// How closely an extremum is located, as a fraction of the step (the value there is flat to
+/// second order: 1e-9 of the step moves it by far less than rounding).
+pub const EXTREMUM_TOLERANCE: f64 = 1e-9;
+
+/// Half the step of the central difference of a strut force along the interpolant, as a
+/// fraction of the step: small against the step (its truncation moves a located extremum by
+/// ~1e-6 of the step), large against the f32 force law's rounding (~1e-7 of F_D).
+const FORCE_DIFFERENCE_THETA: f64 = 1e-3;
+
+/// The peaks of a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Peaks<const S: usize> {
+    /// Peak |x| of the C.G. [m].
+    pub heave_m: f64,
+    /// Peak |theta| [rad].
+    pub pitch_rad: f64,
+    /// Peak |x''| of the C.G. [m/s^2].
+    pub heave_accel_m_s2: f64,
+    /// Peak |F_D| per strut [N].
+    pub damper_force_n: [f64; S],
+    /// Peak |dZ| per strut [m/s].
+    pub relative_velocity_m_s: [f64; S],
+}
+
+/// Finds the peaks of a continuous run of plant `P` on each segment's interpolant (see the
+/// module doc).
+#[derive(Debug, Clone)]
+pub struct SegmentPeaks<P, const D: usize, const S: usize> {
+    peaks: Peaks<S>,
+    plant: PhantomData<P>,
+}
+
+impl<P, const D: usize, const S: usize> Default for SegmentPeaks<P, D, S> {
+    fn default() -> Self {
+        Self {
+            peaks: Peaks {
+                heave_m: 0.0,
+                pitch_rad: 0.0,
+                heave_accel_m_s2: 0.0,
+                damper_force_n: [0.0; S],
+                relative_velocity_m_s: [0.0; S],
+            },
+            plant: PhantomData,
+        }
+    }
+}
+
+impl<P: Plant<D, S>, const D: usize, const S: usize> SegmentPeaks<P, D, S> {
+    /// The peaks so far.
+    pub fn peaks(&self) -> Peaks<S> {
+        self.peaks
+    }
+
+    /// Raises the peaks to the values at `point` (a segment's end).
+    fn point(&mut self, point: &Point<D, S>) {
+        let indices = P::BODY_STATES;
+        let component = |i: usize| point.state.get(i).copied().unwrap_or(0.0);
+        let peaks = &mut self.peaks;
+        raise(&mut peaks.heave_m, component(indices.heave));
+        if let Some(pitch) = indices.pitch {
+            raise(&mut peaks.pitch_rad, component(pitch));
+        }
+        let accel = point.derivative.get(indices.heave_velocity).copied();
+        raise(&mut peaks.heave_accel_m_s2, accel.unwrap_or(0.0));
+        for (peak, force) in peaks.damper_force_n.iter_mut().zip(&point.damper_forces_n) {
+            raise(peak, *force);
+        }
+        for (peak, motion) in peaks.relative_velocity_m_s.iter_mut().zip(&point.motions) {
+            raise(peak, motion.relative_velocity_m_s);
+        }
+    }
+
+    /// Heave, pitch and the C.G. acceleration inside `segment`.
+    fn body(&mut self, segment: &Segment<'_, D, S>, sample: &dyn Fn(f64) -> Point<D, S>) {
+        let dense = segment.interpolant;
+        let theta_end = segment.theta_end;
+        let indices = P::BODY_STATES;
+        let peaks = &mut self.peaks;
+        for theta in component_extrema(dense, indices.heave, theta_end) {
+            raise(&mut peaks.heave_m, dense.component(indices.heave, theta));
+        }
+        if let Some(pitch) = indices.pitch {
+            for theta in component_extrema(dense, pitch, theta_end) {
+                raise(&mut peaks.pitch_rad, dense.component(pitch, theta));
+            }
+        }
+        let velocity = indices.heave_velocity;
+        for theta in rate_extrema(dense, velocity, theta_end)
+            .into_iter()
+            .flatten()
+        {
+            // The interpolant's rate is an order less accurate than its state: where it would
+            // raise the peak, the right-hand side is evaluated there exactly.
+            if dense.component_rate(velocity, theta).abs() > peaks.heave_accel_m_s2 {
+                let point = sample(dense.t0_s + theta * dense.h_s);
+                raise(
+                    &mut peaks.heave_accel_m_s2,
+                    point.derivative.get(velocity).copied().unwrap_or(0.0),
+                );
+            }
+        }
+    }
+
+    /// Each strut's |dZ| and |F_D| inside `segment`.
+    fn struts(&mut self, segment: &Segment<'_, D, S>) {
+        let dense = segment.interpolant;
+        let width = segment.theta_end / RATE_SAMPLES as f64;
+        // The struts' motions at the parts' ends, shared by every strut's search.
+        let grid: [([StrutMotion; S], [f64; S]); RATE_SAMPLES + 1] = std::array::from_fn(|k| {
+            (segment.strut_motions)(dense.t0_s + k as f64 * width * dense.h_s)
+        });
+        let (mut high, mut low) = (segment.end.motions, segment.end.motions);
+        for (i, (high, low)) in high.iter_mut().zip(&mut low).enumerate() {
+            let (displacement, velocity) = self.strut_motion(segment, &grid, i);
+            *high = StrutMotion {
+                relative_displacement_m: displacement.max,
+                relative_velocity_m_s: velocity.max,
+            };
+            *low = StrutMotion {
+                relative_displacement_m: displacement.min,
+                relative_velocity_m_s: velocity.min,
+            };
+        }
+        // The force law is nondecreasing in Z and dZ: |F_D| over the segment is at most that
+        // of its largest or smallest Z and dZ together (known if both are at one end).
+        let forces_at = |motions: &[StrutMotion; S]| {
+            if *motions == segment.end.motions {
+                segment.end.damper_forces_n
+            } else if *motions == segment.start.motions {
+                segment.start.damper_forces_n
+            } else {
+                (segment.strut_forces)(motions)
+            }
+        };
+        let (upper, lower) = (forces_at(&high), forces_at(&low));
+        for i in 0..S {
+            let bound = upper.get(i).zip(lower.get(i));
+            let bound = bound.map_or(0.0, |(u, l)| u.abs().max(l.abs()));
+            if bound > self.peaks.damper_force_n.get(i).copied().unwrap_or(0.0) {
+                self.strut_force(segment, i);
+            }
+        }
+    }
+
+    /// Raises strut `i`'s peak |dZ| to its extrema inside `segment` (`grid`: the struts'
+    /// motions and velocity rates at the [`RATE_SAMPLES`] parts' ends); the ranges of its Z
+    /// and dZ over the segment.
+    fn strut_motion(
+        &mut self,
+        segment: &Segment<'_, D, S>,
+        grid: &[([StrutMotion; S], [f64; S]); RATE_SAMPLES + 1],
+        i: usize,
+    ) -> (Range, Range) {
+        let dense = segment.interpolant;
+        let motion_at = |theta: f64| {
+            let (motions, rates) = (segment.strut_motions)(dense.t0_s + theta * dense.h_s);
+            let motion = motions.get(i).copied().unwrap_or_default();
+            (motion, rates.get(i).copied().unwrap_or(0.0))
+        };
+        let on_grid = |pick: fn(&StrutMotion, f64) -> f64| {
+            grid.map(|(motions, rates)| {
+                let rate = rates.get(i).copied().unwrap_or(0.0);
+                motions.get(i).map_or(0.0, |m| pick(m, rate))
+            })
+        };
+        let ends = |pick: fn(&StrutMotion) -> f64| {
+            let at = |point: &Point<D, S>| point.motions.get(i).map_or(0.0, pick);
+            Range::of(at(segment.start), at(segment.end))
+        };
+        let mut velocity = ends(|m| m.relative_velocity_m_s);
+        let rates = on_grid(|_, rate| rate);
+        for theta in sign_changes_between(&rates, |th| motion_at(th).1, segment.theta_end) {
+            let dz = motion_at(theta).0.relative_velocity_m_s;
+            velocity.widen(dz);
+            if let Some(peak) = self.peaks.relative_velocity_m_s.get_mut(i) {
+                raise(peak, dz);
+            }
+        }
+        // Z is at an extremum where dZ changes sign.
+        let mut displacement = ends(|m| m.relative_displacement_m);
+        let velocities = on_grid(|m, _| m.relative_velocity_m_s);
+        let dz_at = |th: f64| motion_at(th).0.relative_velocity_m_s;
+        for theta in sign_changes_between(&velocities, dz_at, segment.theta_end) {
+            displacement.widen(motion_at(theta).0.relative_displacement_m);
+        }
+        (displacement, velocity)
+    }
+
+    /// Raises strut `i`'s peak |F_D| to the force law's extrema inside `segment`.
+    fn strut_force(&mut self, segment: &Segment<'_, D, S>, i: usize) {
+        let dense = segment.interpolant;
+        let force_at = |theta: f64| {
+            let (motions, _) = (segment.strut_motions)(dense.t0_s + theta * dense.h_s);
+            (segment.strut_forces)(&motions)
+                .get(i)
+                .copied()
+                .unwrap_or(0.0)
+        };
+        let rate = |theta: f64| {
+            force_at(theta + FORCE_DIFFERENCE_THETA) - force_at(theta - FORCE_DIFFERENCE_THETA)
+        };
+        for theta in sign_changes(rate, segment.theta_end) {
+            if let Some(peak) = self.peaks.damper_force_n.get_mut(i) {
+                raise(peak, force_at(theta));
+            }
+        }
+    }
+}
+
+impl<P: Plant<D, S>, const D: usize, const S: usize> SegmentObserver<D, S>
+    for SegmentPeaks<P, D, S>
+{
+    fn start(&mut self, start: &Point<D, S>) {
+        self.point(start);
+    }
+
+    fn segment(&mut self, segment: &Segment<'_, D, S>, sample: &dyn Fn(f64) -> Point<D, S>) {
+        self.point(segment.end);
+        self.body(segment, sample);
+        self.struts(segment);
+    }
+}
+
+/// Raises `peak` to |`value`|.
+fn raise(peak: &mut f64, value: f64) {
+    *peak = peak.max(value.abs());
+}
+
+/// The smallest and largest of a quantity seen.
+#[derive(Debug, Clone, Copy)]
+struct Range {
+    min: f64,
+    max: f64,
+}
+
+impl Range {
+    fn of(a: f64, b: f64) -> Self {
+        Self {
+            min: a.min(b),
+            max: a.max(b),
+        }
+    }
+
+    fn widen(&mut self, value: f64) {
+        self.min = self.min.min(value);
+        self.max = self.max.max(value);
+    }
+}
+
+/// Where `function` of theta changes sign inside (0, `theta_end`): in each of
+/// [`RATE_SAMPLES`] equal parts whose ends differ in sign (or whose far end is zero), the
+/// root located to [`EXTREMUM_TOLERANCE`].
+pub fn sign_changes(function: impl Fn(f64) -> f64, theta_end: f64) -> impl Iterator<Item = f64> {
+    let width = theta_end / RATE_SAMPLES as f64;
+    let samples = std::array::from_fn(|k| function(k as f64 * width));
+    sign_changes_between(&samples, function, theta_end)
+}
+
+/// [`sign_changes`] with `function` already evaluated at the parts' ends (`samples`).
+fn sign_changes_between(
+    samples: &[f64; RATE_SAMPLES + 1],
+    function: impl Fn(f64) -> f64,
+    theta_end: f64,
+) -> impl Iterator<Item = f64> {
+    let width = theta_end / RATE_SAMPLES as f64;
+    let mut roots = [None; RATE_SAMPLES];
+    for (part, (root, ends)) in roots.iter_mut().zip(samples.windows(2)).enumerate() {
+        let [value_lo, value_hi] = [ends[0], ends[1]];
+        let changes = (value_lo < 0.0 && value_hi >= 0.0) || (value_lo > 0.0 && value_hi <= 0.0);
+        if changes {
+            let (lo, hi) = (width * part as f64, width * (part + 1) as f64);
+            let sign = if value_lo < 0.0 { 1.0 } else { -1.0 };
+            let at = locate_root(|th| sign * function(th), lo, hi, EXTREMUM_TOLERANCE);
+            *root = (at < theta_end).then_some(at);
+        }
+    }
+    roots.into_iter().flatten()
+}
+
+/// Where component `i` of the interpolant has an extremum inside (0, `theta_end`): where its
+/// rate changes sign.
+pub fn component_extrema<const D: usize>(
+    dense: &Interpolant<D>,
+    i: usize,
+    theta_end: f64,
+) -> impl Iterator<Item = f64> + '_ {
+    sign_changes(move |theta| dense.component_rate(i, theta), theta_end)
+}
+
+/// Where the rate of component `i` has interior extrema in (0, `theta_end`): the roots of its
+/// derivative, a quadratic in theta.
+fn rate_extrema<const D: usize>(
+    dense: &Interpolant<D>,
+    i: usize,
+    theta_end: f64,
+) -> [Option<f64>; 2] {
+    let [_, _, c2, c3, c4] = dense.monomials(i);
+    // d/dtheta of (c1 + 2 c2 th + 3 c3 th^2 + 4 c4 th^3) = 2 c2 + 6 c3 th + 12 c4 th^2.
+    let (a, b, c) = (12.0 * c4, 6.0 * c3, 2.0 * c2);
+    let inside = |theta: f64| (theta > 0.0 && theta < theta_end).then_some(theta);
+    if a == 0.0 {
+        return [if b == 0.0 { None } else { inside(-c / b) }, None];
+    }
+    let discriminant = b * b - 4.0 * a * c;
+    if discriminant < 0.0 {
+        return [None, None];
+    }
+    let root = discriminant.sqrt();
+    // The numerically stable pair of roots.
+    let q = -0.5 * (b + b.signum() * root);
+    let first = q / a;
+    let second = if q == 0.0 { first } else { c / q };
+    [inside(first), inside(second)]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Three sign changes in one segment, two of them in neighbouring parts, are all found
+    /// and located; a segment end is not reported as one.
+    #[test]
+    fn every_sign_change_inside_the_segment_is_located() {
+        let cubic = |th: f64| (th - 0.2) * (th - 0.3) * (th - 0.7);
+        let roots: Vec<f64> = sign_changes(cubic, 1.0).collect();
+        assert_eq!(roots.len(), 3, "{roots:?}");
+        for (root, exact) in roots.iter().zip([0.2, 0.3, 0.7]) {
+            assert!((root - exact).abs() < 1e-8, "{roots:?}");
+        }
+        assert_eq!(sign_changes(|th| th - 0.8, 0.5).count(), 0);
+        assert_eq!(sign_changes(|th| th - 0.5, 0.5).count(), 0);
+        assert_eq!(sign_changes(|_| f64::NAN, 1.0).count(), 0);
+    }
+}
