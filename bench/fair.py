@@ -4,11 +4,11 @@ tolerance whose peaks are all within a threshold (default 0.05 %) of a tight ref
 
 Inputs are the JSON files of bench/scipy_continuous.py, bench/peers/halfcar_gsl and our own solver
 (all the same format: "tool", "method", "rtol", "atol" and "runs", one per scenario and damper, with
-"success", "wall_time_s", "rhs_evaluations", "peak_heave_m", "peak_pitch_rad",
-"peak_heave_accel_m_s2"), one file per tool, method and tolerance: together a work-precision sweep.
-The error of a setting is its worst relative peak error over the 3 peaks of the reference's cases
-(18 with 3 road inputs and 2 dampers); a setting matches when every case succeeded and that error is
-within the threshold. Of a tool and method's settings the loosest tolerance at which it and every
+"success", "wall_time_s", "rhs_evaluations" and every peak metrics.json reports, PEAKS: heave, pitch,
+C.G. acceleration and each strut's |F_D| and |dZ|), one file per tool, method and tolerance:
+together a work-precision sweep. The error of a setting is its worst relative peak error over the 7
+peaks of the reference's cases (42 with 3 road inputs and 2 dampers); a setting matches when every
+case succeeded and that error is within the threshold. Of a tool and method's settings the loosest tolerance at which it and every
 tighter one match is chosen (the cheapest in evaluations; the choice does not depend on the timing's
 noise), and reported per case and overall with its time relative to a baseline tool and method. A tool and method with no matching setting is listed with its best error. Then the
 whole work-precision table.
@@ -22,7 +22,9 @@ import json
 import math
 import sys
 
-PEAKS = [("peak_heave_m", "heave"), ("peak_pitch_rad", "pitch"), ("peak_heave_accel_m_s2", "C.G. acceleration")]
+PEAKS = [("peak_heave_m", "heave"), ("peak_pitch_rad", "pitch"), ("peak_heave_accel_m_s2", "C.G. acceleration")] + [
+    (f"struts.{strut}.{key}", f"{strut} {name}") for strut in ("front", "rear")
+    for key, name in (("peak_damper_force_n", "|F_D|"), ("peak_relative_velocity_m_s", "|dZ|"))]
 RUN_FIELDS = ["wall_time_s", "rhs_evaluations"] + [key for key, _ in PEAKS]
 
 
@@ -159,8 +161,8 @@ def main():
     print(f"## The continuous half-car: each tool at its cheapest tolerance within {args.threshold:g} % "
           f"of the reference\n")
     print(f"Reference: {ref['tool']} {ref['method']} at rtol {tolerance(ref)}. Error: the largest relative "
-          f"difference of the {3 * len(ref['runs'])} peaks (heave, pitch, C.G. acceleration in "
-          f"{len(ref['runs'])} cases) to the reference. Chosen: the loosest tolerance at which it "
+          f"difference of the {len(PEAKS) * len(ref['runs'])} peaks (heave, pitch, C.G. acceleration, "
+          f"each strut's |F_D| and |dZ| in {len(ref['runs'])} cases) to the reference. Chosen: the loosest tolerance at which it "
           f"and every tighter one are within {args.threshold:g} % (the choice depends on the "
           f"errors, not on the timing).")
     for path in args.crosscheck:

@@ -16,9 +16,10 @@
  * ends, as GSL computed them) with cubic Hermite interpolation:
  * - heave (state 0) and pitch (state 1): the endpoints and the interior extrema of each step's
  *   Hermite cubic, found analytically (roots of its quadratic derivative);
- * - C.G. acceleration (derivative of state 4): the right-hand side at the step ends, and inside
- *   each step the right-hand side at the Hermite-interpolated state, sampled at 8 sub-intervals
- *   and refined by golden-section search around the largest sample to 1e-12 of the step.
+ * - C.G. acceleration (derivative of state 4: the right-hand side at the Hermite-interpolated
+ *   state) and each strut's |F_D| and |dZ| (at the Hermite-interpolated state): the step ends,
+ *   and inside each step 8 sub-intervals, refined by golden-section search around the largest
+ *   sample to 1e-12 of the step.
  *
  * usage: halfcar_gsl METHOD RTOL ATOL [--repeat N] [--duration S] [--max-step S]
  *   METHOD: rkf45, rkck or rk8pd
@@ -272,41 +273,57 @@ static double hermite_peak(const step_record *s, int i)
   return peak;
 }
 
-/* |C.G. acceleration| at theta in a step: the right-hand side at the Hermite-interpolated state. */
-static double accel_at(const step_record *s, model *m, double theta)
+/* The peaks read by sampled_peak: the C.G. acceleration, then per strut (front, rear) |F_D| and
+ * |dZ|, in the order of the JSON. */
+enum sampled_quantity { ACCEL, FRONT_FORCE, FRONT_VELOCITY, REAR_FORCE, REAR_VELOCITY, SAMPLED_QUANTITIES };
+static const char *const SAMPLED_KEYS[SAMPLED_QUANTITIES] = {
+    "peak_heave_accel_m_s2", "struts.front.peak_damper_force_n", "struts.front.peak_relative_velocity_m_s",
+    "struts.rear.peak_damper_force_n", "struts.rear.peak_relative_velocity_m_s"};
+
+/* |quantity q| at theta in a step, at the Hermite-interpolated state. */
+static double quantity_at(const step_record *s, model *m, enum sampled_quantity q, double theta)
 {
   double x[DIM], f[DIM];
   for (int i = 0; i < DIM; i++)
     x[i] = hermite(s, i, theta);
-  rhs(s->t0 + theta * (s->t1 - s->t0), x, f, m);
-  return fabs(f[4]);
+  const int rear = q == REAR_FORCE || q == REAR_VELOCITY;
+  const double z = rear ? x[0] - LR * x[1] - x[3] : x[0] + LF * x[1] - x[2];
+  const double dz = rear ? x[4] - LR * x[5] - x[7] : x[4] + LF * x[5] - x[6];
+  switch (q) {
+  case ACCEL:
+    rhs(s->t0 + theta * (s->t1 - s->t0), x, f, m);
+    return fabs(f[4]);
+  case FRONT_FORCE:
+  case REAR_FORCE:
+    return fabs(strut_force(z, dz, m->relief_pa[rear]));
+  default:
+    return fabs(dz);
+  }
 }
 
-/* The largest |C.G. acceleration| on a step: the ends (the integrator's derivative) and the
- * interior, 8 samples then golden-section search around the largest. */
-static double accel_peak(const step_record *s, model *m)
+/* The largest |quantity q| on a step: the ends and the interior, 8 samples then golden-section
+ * search around the largest. */
+static double sampled_peak(const step_record *s, model *m, enum sampled_quantity q)
 {
   enum { SAMPLES = 8 };
   double values[SAMPLES + 1];
   int best = 0;
-  values[0] = fabs(s->f0[4]);
-  values[SAMPLES] = fabs(s->f1[4]);
-  for (int k = 1; k < SAMPLES; k++)
-    values[k] = accel_at(s, m, (double)k / SAMPLES);
+  for (int k = 0; k <= SAMPLES; k++)
+    values[k] = quantity_at(s, m, q, (double)k / SAMPLES);
   for (int k = 1; k <= SAMPLES; k++)
     if (values[k] > values[best])
       best = k;
   double lo = fmax(best - 1, 0) / SAMPLES, hi = fmin(best + 1, SAMPLES) / SAMPLES;
   const double g = (sqrt(5.0) - 1) / 2;
   double x1 = hi - g * (hi - lo), x2 = lo + g * (hi - lo);
-  double v1 = accel_at(s, m, x1), v2 = accel_at(s, m, x2);
+  double v1 = quantity_at(s, m, q, x1), v2 = quantity_at(s, m, q, x2);
   while (hi - lo > 1e-12) {
     if (v1 > v2) {
       hi = x2, x2 = x1, v2 = v1;
-      x1 = hi - g * (hi - lo), v1 = accel_at(s, m, x1);
+      x1 = hi - g * (hi - lo), v1 = quantity_at(s, m, q, x1);
     } else {
       lo = x1, x1 = x2, v1 = v2;
-      x2 = lo + g * (hi - lo), v2 = accel_at(s, m, x2);
+      x2 = lo + g * (hi - lo), v2 = quantity_at(s, m, q, x2);
     }
   }
   return fmax(values[best], fmax(v1, v2));
@@ -409,15 +426,19 @@ int main(int argc, char **argv)
         printf("\"success\": false}");
         continue;
       }
-      double heave = 0, pitch = 0, accel = 0;
+      double heave = 0, pitch = 0, sampled[SAMPLED_QUANTITIES] = {0};
       for (size_t k = 0; k < tr.len; k++) {
         heave = fmax(heave, hermite_peak(&tr.steps[k], 0));
         pitch = fmax(pitch, hermite_peak(&tr.steps[k], 1));
-        accel = fmax(accel, accel_peak(&tr.steps[k], &m));
+        for (int q = 0; q < SAMPLED_QUANTITIES; q++)
+          sampled[q] = fmax(sampled[q], sampled_peak(&tr.steps[k], &m, (enum sampled_quantity)q));
       }
       printf("\"success\": true, \"wall_time_s\": %.9g, \"rhs_evaluations\": %ld, \"accepted_steps\": %zu, "
-             "\"peak_heave_m\": %.17g, \"peak_pitch_rad\": %.17g, \"peak_heave_accel_m_s2\": %.17g}",
-             best, evaluations, tr.len, heave, pitch, accel);
+             "\"peak_heave_m\": %.17g, \"peak_pitch_rad\": %.17g",
+             best, evaluations, tr.len, heave, pitch);
+      for (int q = 0; q < SAMPLED_QUANTITIES; q++)
+        printf(", \"%s\": %.17g", SAMPLED_KEYS[q], sampled[q]);
+      printf("}");
     }
   }
   printf("]}\n");

@@ -386,3 +386,45 @@ fn a_tf_flag_beats_the_relief_pressure_of_the_config_file() {
         "without --tf the file's pressure decides"
     );
 }
+
+/// `solver-bench` writes every peak metrics.json reports for each case (7: heave, pitch, C.G.
+/// acceleration, each strut's |F_D| and |dZ|), by the keys `bench/fair.py` compares.
+#[test]
+fn solver_bench_writes_every_peak_of_each_case() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let output = damper_host(&[
+        "solver-bench",
+        "--rtol",
+        "1e-3",
+        "--repeat",
+        "1",
+        "--out-dir",
+        out,
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    for file in ["ours_dopri5_1e-3.json", "ours_sampled-rk4.json"] {
+        let text = std::fs::read_to_string(dir.path().join(file)).unwrap();
+        let figures: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let runs = figures["runs"].as_array().unwrap();
+        assert_eq!(runs.len(), 6, "{file}");
+        for run in runs {
+            for key in [
+                "peak_heave_m",
+                "peak_pitch_rad",
+                "peak_heave_accel_m_s2",
+                "struts.front.peak_damper_force_n",
+                "struts.front.peak_relative_velocity_m_s",
+                "struts.rear.peak_damper_force_n",
+                "struts.rear.peak_relative_velocity_m_s",
+            ] {
+                let peak = run[key].as_f64();
+                assert!(peak.is_some_and(|p| p > 0.0), "{file}: {key} in {run}");
+            }
+        }
+    }
+}

@@ -7,7 +7,7 @@
 use crate::coupling::continuous::dopri5::Interpolant;
 use crate::coupling::continuous::{Point, Segment, SegmentObserver};
 use crate::model::{BodyStateIndices, Plant};
-use crate::output::metrics::{settling_time_s, Metrics, StrutMetrics, WeightedRms};
+use crate::output::metrics::{settling_time_s, Metrics, WeightedRms};
 use crate::output::segment_peaks::SegmentPeaks;
 use crate::output::trace::MAX_TRACE_ROWS;
 
@@ -68,17 +68,7 @@ impl<P: Plant<D, S>, const D: usize, const S: usize> SegmentMetrics<P, D, S> {
             0.0
         };
         let peaks = self.peaks.peaks();
-        let struts = (0..S)
-            .map(|i| StrutMetrics {
-                name: P::STRUT_NAMES.get(i).copied().unwrap_or("?"),
-                peak_damper_force_n: peaks.damper_force_n.get(i).copied().unwrap_or(0.0),
-                peak_relative_velocity_m_s: peaks
-                    .relative_velocity_m_s
-                    .get(i)
-                    .copied()
-                    .unwrap_or(0.0),
-            })
-            .collect();
+        let struts = peaks.strut_metrics(P::STRUT_NAMES);
         Metrics {
             peak_heave_m: peaks.heave_m,
             peak_pitch_rad: peaks.pitch_rad,

@@ -24,6 +24,7 @@ use crate::coupling::continuous::roots::locate_root;
 use crate::coupling::continuous::{Point, Segment, SegmentObserver};
 use crate::coupling::StrutMotion;
 use crate::model::Plant;
+use crate::output::metrics::StrutMetrics;
 
 /// Equal parts of a segment at which a quantity's rate is sampled for sign changes.
 pub const RATE_SAMPLES: usize = 4;
@@ -50,6 +51,21 @@ pub struct Peaks<const S: usize> {
     pub damper_force_n: [f64; S],
     /// Peak |dZ| per strut [m/s].
     pub relative_velocity_m_s: [f64; S],
+}
+
+impl<const S: usize> Peaks<S> {
+    /// The per-strut peaks, named `names`.
+    pub fn strut_metrics(&self, names: [&'static str; S]) -> Vec<StrutMetrics> {
+        names
+            .iter()
+            .zip(self.damper_force_n.iter().zip(&self.relative_velocity_m_s))
+            .map(|(name, (force, velocity))| StrutMetrics {
+                name,
+                peak_damper_force_n: *force,
+                peak_relative_velocity_m_s: *velocity,
+            })
+            .collect()
+    }
 }
 
 /// Finds the peaks of a continuous run of plant `P` on each segment's interpolant (see the

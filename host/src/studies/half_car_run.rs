@@ -235,7 +235,7 @@ pub fn continuous_half_car(
 }
 
 /// The peaks alone of a continuous half-car run, and its cost: the fast path of the solver
-/// benchmark, which times what every peer computes (the integration and the three peaks).
+/// benchmark, which times the integration and every peak metrics.json reports.
 pub fn continuous_half_car_peaks(
     config: &Config,
     scenario: Scenario,

@@ -3,6 +3,7 @@
 //! coupling at its defaults, timed in-process; one JSON file per setting in the format of the
 //! peers' (`bench/peers/`, `bench/scipy_continuous.py`) for `bench/fair.py`.
 
+use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Instant;
 
@@ -15,7 +16,7 @@ use crate::cancel::CancelToken;
 use crate::config::{Config, Coupling, DamperKind};
 use crate::model::road::Scenario;
 use crate::model::{HalfCar, Plant};
-use crate::output::metrics::Metrics;
+use crate::output::metrics::{Metrics, StrutMetrics};
 use crate::output::output_dir::write_json;
 use crate::output::trace::Trace;
 
@@ -39,9 +40,35 @@ struct CaseFigure {
     success: bool,
     wall_time_s: f64,
     rhs_evaluations: u64,
-    peak_heave_m: f64,
-    peak_pitch_rad: f64,
-    peak_heave_accel_m_s2: f64,
+    /// Every peak of metrics.json, by its key there (a strut's as `struts.NAME.KEY`, the
+    /// keys of `bench/scipy_continuous.py`).
+    #[serde(flatten)]
+    peaks: BTreeMap<String, f64>,
+}
+
+/// The peaks by the keys of [`CaseFigure::peaks`]: heave [m], pitch [rad] and C.G.
+/// acceleration [m/s^2], and each strut's.
+fn peak_figures(
+    [heave_m, pitch_rad, accel_m_s2]: [f64; 3],
+    struts: &[StrutMetrics],
+) -> BTreeMap<String, f64> {
+    let mut peaks = BTreeMap::from([
+        ("peak_heave_m".to_string(), heave_m),
+        ("peak_pitch_rad".to_string(), pitch_rad),
+        ("peak_heave_accel_m_s2".to_string(), accel_m_s2),
+    ]);
+    for strut in struts {
+        let name = strut.name;
+        peaks.insert(
+            format!("struts.{name}.peak_damper_force_n"),
+            strut.peak_damper_force_n,
+        );
+        peaks.insert(
+            format!("struts.{name}.peak_relative_velocity_m_s"),
+            strut.peak_relative_velocity_m_s,
+        );
+    }
+    peaks
 }
 
 /// One setting's figures over the six cases.
@@ -114,9 +141,10 @@ fn continuous_figures(
             success: true,
             wall_time_s: best,
             rhs_evaluations: stats.rhs_evaluations,
-            peak_heave_m: peaks.heave_m,
-            peak_pitch_rad: peaks.pitch_rad,
-            peak_heave_accel_m_s2: peaks.heave_accel_m_s2,
+            peaks: peak_figures(
+                [peaks.heave_m, peaks.pitch_rad, peaks.heave_accel_m_s2],
+                &peaks.strut_metrics(HalfCar::STRUT_NAMES),
+            ),
         })
     })?;
     Ok(SettingFigures {
@@ -203,8 +231,13 @@ fn figure(
         success,
         wall_time_s,
         rhs_evaluations,
-        peak_heave_m: metrics.peak_heave_m,
-        peak_pitch_rad: metrics.peak_pitch_rad,
-        peak_heave_accel_m_s2: metrics.peak_heave_accel_m_s2,
+        peaks: peak_figures(
+            [
+                metrics.peak_heave_m,
+                metrics.peak_pitch_rad,
+                metrics.peak_heave_accel_m_s2,
+            ],
+            &metrics.struts,
+        ),
     }
 }
