@@ -590,21 +590,6 @@ impl Config {
         })
     }
 
-    /// How the plant is integrated under `coupling`, in a few words for a table's heading.
-    pub fn numerics_summary(&self, coupling: Coupling) -> String {
-        let period_ms = self.numerics.exchange_period_s * 1e3;
-        match coupling {
-            Coupling::Sampled => format!(
-                "exchange {period_ms} ms x {} RK4 sub-steps",
-                self.numerics.substeps_per_exchange
-            ),
-            Coupling::Continuous => format!(
-                "continuous, Dormand-Prince 5(4) at rtol {:e}, rows every {period_ms} ms",
-                self.numerics.relative_tolerance
-            ),
-        }
-    }
-
     /// Tolerances and step limits of the continuous coupling.
     pub fn continuous_settings(&self) -> ContinuousSettings {
         ContinuousSettings {

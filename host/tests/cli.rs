@@ -428,3 +428,69 @@ fn solver_bench_writes_every_peak_of_each_case() {
         }
     }
 }
+
+/// metrics.json and the summary line name the coupling with its own settings (a continuous
+/// run's tolerance, never sub-steps) and, in a field of its own, where the dampers ran.
+#[test]
+fn metrics_and_summary_name_the_coupling_and_where_the_dampers_ran() {
+    let cases: [(&[&str], &str, &str); 3] = [
+        (
+            &["simulate", "--coupling", "continuous"],
+            "continuous",
+            "in-process",
+        ),
+        (
+            &["simulate", "--coupling", "sampled"],
+            "sampled",
+            "in-process",
+        ),
+        (
+            &["run", "--bus", "loopback", "--lockstep"],
+            "sampled",
+            "loopback",
+        ),
+    ];
+    for (command, coupling, link) in cases {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().to_str().unwrap();
+        let mut args = command.to_vec();
+        args.extend([
+            "--scenario",
+            "half-round",
+            "--duration",
+            "0.5",
+            "--out",
+            out,
+        ]);
+        let output = damper_host(&args);
+        assert!(output.status.success(), "{args:?}");
+        let summary = stdout(&output);
+        let summary = summary.lines().find(|l| l.starts_with("half-car,"));
+        let summary = summary.unwrap_or_default();
+        assert!(
+            summary.contains(&format!("{coupling} coupling")),
+            "{summary}"
+        );
+        assert!(summary.contains(&format!("dampers {link}")), "{summary}");
+        let metrics = std::fs::read_to_string(dir.path().join("metrics.json")).unwrap();
+        let metrics: serde_json::Value = serde_json::from_str(&metrics).unwrap();
+        let record = &metrics["coupling"];
+        assert_eq!(record["kind"], coupling, "{metrics}");
+        assert!(
+            metrics["damper_link"].as_str().unwrap().starts_with(link),
+            "{metrics}"
+        );
+        for top_level in ["exchange_period_s", "substeps_per_exchange"] {
+            assert!(metrics.get(top_level).is_none(), "{top_level} in {metrics}");
+        }
+        if coupling == "continuous" {
+            assert_eq!(record["relative_tolerance"], 1e-5, "{record}");
+            assert!(record.get("substeps_per_exchange").is_none(), "{record}");
+            assert!(!summary.contains("sub-steps"), "{summary}");
+        } else {
+            assert_eq!(record["exchange_period_s"], 0.001, "{record}");
+            assert_eq!(record["substeps_per_exchange"], 10, "{record}");
+            assert!(record.get("relative_tolerance").is_none(), "{record}");
+        }
+    }
+}

@@ -1,6 +1,7 @@
 //! What a run leaves behind: the time series, the metrics, plots, and the output directory.
 
 pub mod comfort;
+pub mod coupling_record;
 pub mod html;
 pub mod metrics;
 pub mod output_dir;

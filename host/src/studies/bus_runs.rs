@@ -14,13 +14,14 @@ use super::half_car_outputs::{streaming_trace, write_outputs, LabelledRun, RunCo
 use super::half_car_run::HalfCarRun;
 use super::latency_plot::write_latency_histograms;
 use super::StudyError;
-use crate::config::{Config, DamperKind};
+use crate::config::{Config, Coupling, DamperKind};
 use crate::coupling::bus::budget::{Budget, BusFormat};
 use crate::coupling::bus::response_time::{
     format_us, highest_safe_rate_hz, ExchangeSpec, ExchangeVerdict,
 };
 use crate::coupling::bus::{BusChoice, FrameFormat, OpenBus, Pacing};
 use crate::model::road::Scenario;
+use crate::output::coupling_record::CouplingRecord;
 use crate::output::output_dir::OutputDir;
 use crate::output::trace::WriterPriority;
 
@@ -303,7 +304,7 @@ fn write_run_outputs(
             csv: r.csv.clone(),
         })
         .collect();
-    let coupling = match &spec.bus {
+    let damper_link = match &spec.bus {
         BusChoice::Loopback => "loopback test double (codec in the path, not SocketCAN)".into(),
         BusChoice::SocketCan(interface) => format!("SocketCAN {interface}, {}", mode_name(pacing)),
     };
@@ -311,7 +312,9 @@ fn write_run_outputs(
         config,
         scenario: spec.scenario,
         duration_s: spec.duration_s,
-        coupling: &coupling,
+        // Nodes on a bus answer once per exchange: a bus run is always sampled.
+        coupling: CouplingRecord::of(config, Coupling::Sampled),
+        damper_link: &damper_link,
     };
     write_outputs(out, output, &context, &labelled)?;
     for r in runs {

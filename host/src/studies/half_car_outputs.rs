@@ -6,9 +6,10 @@ use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 
 use super::half_car_run::HalfCarRun;
-use crate::config::{Config, Coupling, DamperKind};
+use crate::config::{Config, DamperKind};
 use crate::model::road::Scenario;
 use crate::model::{HalfCar, Plant};
+use crate::output::coupling_record::CouplingRecord;
 use crate::output::metrics::Metrics;
 use crate::output::output_dir::{write_json, OutputDir, WriteError};
 use crate::output::plot::{draw_panels, Panel, Series};
@@ -23,9 +24,8 @@ struct MetricsFile<'a, E: Serialize> {
     scenario: Scenario,
     duration_s: f64,
     tuning_factor: f64,
-    exchange_period_s: f64,
-    substeps_per_exchange: u32,
-    coupling: &'a str,
+    coupling: CouplingRecord,
+    damper_link: &'a str,
     runs: Vec<RunMetrics<'a, E>>,
 }
 
@@ -103,8 +103,10 @@ pub struct RunContext<'a> {
     pub scenario: Scenario,
     /// Simulated duration [s].
     pub duration_s: f64,
-    /// How the dampers were reached ("in-process", "SocketCAN vcan0, lockstep", ...).
-    pub coupling: &'a str,
+    /// How the plant and the dampers were coupled, with its settings.
+    pub coupling: CouplingRecord,
+    /// Where the dampers ran ("in-process", "SocketCAN vcan0, lockstep", ...).
+    pub damper_link: &'a str,
 }
 
 /// Prints the table and writes metrics.json and the PNG into `output` (the CSVs were streamed
@@ -128,6 +130,7 @@ pub fn write_outputs<E: Serialize>(
         scenario,
         duration_s,
         coupling,
+        damper_link,
     } = *context;
     let json = output.file("metrics.json")?;
     write_json(
@@ -136,9 +139,8 @@ pub fn write_outputs<E: Serialize>(
             scenario,
             duration_s,
             tuning_factor: config.relief.tuning_factor,
-            exchange_period_s: config.numerics.exchange_period_s,
-            substeps_per_exchange: config.numerics.substeps_per_exchange,
             coupling,
+            damper_link,
             runs: runs
                 .iter()
                 .zip(not_reached)
@@ -184,12 +186,12 @@ fn print_table<E>(
         .collect();
     writeln!(
         out,
-        "half-car, {} input, {} s, tf = {}, {}, {}",
+        "half-car, {} input, {} s, tf = {}, {}, dampers {}",
         context.scenario.name(),
         context.duration_s,
         config.relief.tuning_factor,
-        config.numerics_summary(config.coupling_or(Coupling::Sampled)),
-        context.coupling
+        context.coupling.summary(),
+        context.damper_link
     )?;
     write!(out, "{}", metrics_table(&columns))?;
     for (run, not_reached) in runs.iter().zip(not_reached) {

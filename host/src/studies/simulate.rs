@@ -8,9 +8,10 @@ use super::half_car_outputs::{streaming_trace, write_outputs, LabelledRun, RunCo
 use super::half_car_run::{simulate_half_car_partial, HalfCarRun};
 use super::StudyError;
 use crate::cancel::CancelToken;
-use crate::config::{Config, DamperKind};
+use crate::config::{Config, Coupling, DamperKind};
 use crate::coupling::integrator::SimError;
 use crate::model::road::Scenario;
+use crate::output::coupling_record::CouplingRecord;
 use crate::output::output_dir::{OutputDir, WriteError};
 use crate::output::trace::WriterPriority;
 
@@ -76,7 +77,8 @@ pub fn simulate(
         config,
         scenario: spec.scenario,
         duration_s: spec.duration_s,
-        coupling: "in-process",
+        coupling: CouplingRecord::of(config, config.coupling_or(Coupling::Sampled)),
+        damper_link: "in-process",
     };
     write_outputs(out, output, &context, &labelled)
 }
