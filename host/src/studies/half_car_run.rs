@@ -15,7 +15,8 @@ use crate::model::iso8608::{check_road_covers, RoadTooShort};
 use crate::model::road::Scenario;
 use crate::model::{HalfCar, Plant};
 use crate::output::metrics::{Metrics, PeakTracker};
-use crate::output::segment_metrics::{Peaks, SegmentMetrics, SegmentPeaks};
+use crate::output::segment_metrics::SegmentMetrics;
+use crate::output::segment_peaks::{Peaks, SegmentPeaks};
 use crate::output::trace::Trace;
 use crate::output::trace_grid::GridRecorder;
 
@@ -252,7 +253,7 @@ pub fn continuous_half_car(
 }
 
 /// The peaks alone of a continuous half-car run, and its cost: the fast path of the solver
-/// benchmark, which times what every peer computes (the integration and the three peaks).
+/// benchmark, which times the integration and every peak metrics.json reports.
 pub fn continuous_half_car_peaks(
     config: &Config,
     scenario: Scenario,
