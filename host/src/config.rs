@@ -8,6 +8,7 @@ use damper_firmware::{DamperGeometry, DamperMode, ReliefTuning, StrutConfig, Val
 use damper_protocol::NodeId;
 use serde::{Deserialize, Serialize};
 
+use crate::coupling::bus::exchange_period::{ExchangePeriod, PeriodError};
 use crate::coupling::continuous::{ContinuousSettings, Tolerances};
 use crate::coupling::integrator::StepSizes;
 use crate::model::iso8608::{RandomRoad, RoadClass};
@@ -620,6 +621,16 @@ impl Config {
             tolerances: Tolerances::relative(self.numerics.relative_tolerance),
             ..ContinuousSettings::DEFAULT
         }
+    }
+
+    /// The exchange period of a run against nodes, from `numerics.exchange_period_s`: refused
+    /// unless it is a whole number of microseconds, as the nodes step.
+    pub fn bus_exchange_period(&self) -> Result<ExchangePeriod, PeriodError> {
+        let period_s = self.numerics.exchange_period_s;
+        ExchangePeriod::from_secs(
+            period_s,
+            &format!("numerics.exchange_period_s = {period_s}"),
+        )
     }
 
     /// Step sizes of the sampled coupling.

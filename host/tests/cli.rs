@@ -265,6 +265,72 @@ fn timing_reports_the_exchange_bound_and_run_refuses_a_rate_past_it() {
 }
 
 #[test]
+fn a_rate_whose_period_is_not_whole_microseconds_is_refused_in_one_line() {
+    let refused = damper_host(&[
+        "run",
+        "--bus",
+        "loopback",
+        "--rate",
+        "3000",
+        "--ignore-budget",
+        "--duration",
+        "0.05",
+    ]);
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success(), "{stderr}");
+    assert_eq!(
+        stderr.trim_end(),
+        "error: --rate 3000: the exchange period 333.333 us is not a whole number of \
+         microseconds, the unit the nodes step in (damper-node --period-us); take e.g. \
+         --rate 2500 Hz (400 us) or --rate 3125 Hz (320 us)"
+    );
+    // The same in lockstep, from the configuration's period.
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("third.toml");
+    std::fs::write(
+        &config,
+        "[numerics]\nexchange_period_s = 0.00033333333333333\n",
+    )
+    .unwrap();
+    assert_fails_with(
+        &[
+            "run",
+            "--bus",
+            "loopback",
+            "--duration",
+            "0.05",
+            "--config",
+            config.to_str().unwrap(),
+        ],
+        "the exchange period 333.333 us is not a whole number of microseconds",
+    );
+    // A period of whole microseconds runs, the nodes stepping at it.
+    let out = dir.path().join("out");
+    let ran = damper_host(&[
+        "run",
+        "--bus",
+        "loopback",
+        "--rate",
+        "3125",
+        "--ignore-budget",
+        "--duration",
+        "0.05",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        ran.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ran.stderr)
+    );
+    let metrics = std::fs::read_to_string(out.join("metrics.json")).unwrap();
+    assert!(
+        metrics.contains("\"exchange_period_s\": 0.00032,"),
+        "{metrics}"
+    );
+}
+
+#[test]
 fn timing_names_each_bound_with_its_verdict_and_its_highest_rate() {
     let output = damper_host(&["timing", "--rate", "1000", "--nodes", "2"]);
     let text = stdout(&output);

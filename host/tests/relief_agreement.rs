@@ -7,6 +7,7 @@ use std::process::Command;
 use std::time::Duration;
 
 use damper_host::config::Config;
+use damper_host::coupling::bus::exchange_period::ExchangePeriod;
 use damper_host::coupling::bus::loopback::LoopbackBus;
 use damper_host::coupling::bus::param_client::ParamClient;
 use damper_host::coupling::bus::FrameFormat;
@@ -47,8 +48,12 @@ fn pressures(value: &serde_json::Value) -> Vec<f64> {
 /// The relief pressure `node set --tf TF` leaves on each node of a loopback bus.
 fn node_set_pressures(config: &Config, tf: f64) -> Vec<f64> {
     let nodes = [NodeId::FRONT, NodeId::REAR];
-    let mut bus =
-        LoopbackBus::paper_nodes(&nodes, Duration::from_millis(1), FrameFormat::Classic).unwrap();
+    let mut bus = LoopbackBus::paper_nodes(
+        &nodes,
+        ExchangePeriod::from_micros(1000).unwrap(),
+        FrameFormat::Classic,
+    )
+    .unwrap();
     let mut client = ParamClient::new(Duration::from_millis(100));
     nodes
         .iter()

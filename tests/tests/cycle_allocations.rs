@@ -26,6 +26,7 @@ fn allocations_of_a_run(pacing: Pacing, duration_s: f64) -> u64 {
         scenario: Scenario::HalfRound,
         kind: DamperKind::Sequential,
         duration_s,
+        exchange_period: config.bus_exchange_period().unwrap(),
     };
     let csv = Box::new(BufWriter::new(file));
     let trace = Trace::streaming(HalfCar::STRUT_NAMES, csv, WriterPriority::Ordinary).unwrap();

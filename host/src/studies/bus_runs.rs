@@ -16,6 +16,7 @@ use super::latency_plot::write_latency_histograms;
 use super::StudyError;
 use crate::config::{Config, DamperKind};
 use crate::coupling::bus::budget::{Budget, BusFormat};
+use crate::coupling::bus::exchange_period::ExchangePeriod;
 use crate::coupling::bus::response_time::{
     format_us, highest_safe_rate_hz, ExchangeSpec, ExchangeVerdict,
 };
@@ -129,46 +130,71 @@ pub fn check_geometry(config: &Config) -> Result<(), StudyError> {
     }
 }
 
-/// The pacing of `spec`, after its schedulability checks (printed to `out`). In real time the
-/// exchange period of `config` is set from the rate here, once; the pacing follows it.
+/// How a run against nodes is paced, at which exchange period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunPlan {
+    /// Lockstep or real time.
+    pub pacing: Pacing,
+    /// The exchange period, made once here: the plant's step, the nodes' step, the pacing's
+    /// period and the checks' rate.
+    pub exchange_period: ExchangePeriod,
+}
+
+/// The pacing and exchange period of `spec`, after its schedulability checks (printed to
+/// `out`). The period is made here, once, from the rate in real time (the configuration's
+/// `numerics.exchange_period_s` is set to it) or from the configuration in lockstep; either
+/// is refused unless it is a whole number of microseconds, as the nodes step.
 pub fn plan_pacing(
     spec: &BusRunSpec,
     config: &mut Config,
     out: &mut impl Write,
-) -> Result<Pacing, StudyError> {
+) -> Result<RunPlan, StudyError> {
     let nodes = NODES.len() as u32;
     match spec.timing {
         Timing::RealTime { rate_hz } => {
             // The plant's step follows the rate: check it before anything else.
-            config.numerics.exchange_period_s = 1.0 / rate_hz;
+            let exchange_period = ExchangePeriod::from_rate_hz(rate_hz)?;
+            config.numerics.exchange_period_s = exchange_period.secs_f64();
             config.validate(&format!("command line (--rate {rate_hz})"))?;
-            check_schedule(spec, rate_hz, out)?;
-            Ok(Pacing::RealTime {
-                period: Duration::from_secs_f64(config.numerics.exchange_period_s),
-                max_held_steps: spec.max_held_steps.unwrap_or(50),
+            check_schedule(spec, rate_hz, exchange_period, out)?;
+            Ok(RunPlan {
+                pacing: Pacing::RealTime {
+                    period: exchange_period.duration(),
+                    max_held_steps: spec.max_held_steps.unwrap_or(50),
+                },
+                exchange_period,
             })
         }
         Timing::Lockstep { timeout } => {
-            let rate_hz = 1.0 / config.numerics.exchange_period_s;
+            let exchange_period = config.bus_exchange_period()?;
+            let rate_hz = exchange_period.rate_hz();
             let budget = Budget::with_format(spec.format, spec.bitrate_bit_s, rate_hz, nodes);
             writeln!(
                 out,
                 "schedulability (lockstep, for reference): {}",
                 budget.report()
             )?;
-            Ok(Pacing::Lockstep {
-                timeout,
-                max_held_steps: spec.max_held_steps.unwrap_or(0),
+            Ok(RunPlan {
+                pacing: Pacing::Lockstep {
+                    timeout,
+                    max_held_steps: spec.max_held_steps.unwrap_or(0),
+                },
+                exchange_period,
             })
         }
     }
 }
 
-/// The bus-time budget and the response-time bound at `rate_hz`, printed; an error if either
-/// fails and `spec` does not say to run anyway.
-fn check_schedule(spec: &BusRunSpec, rate_hz: f64, out: &mut impl Write) -> Result<(), StudyError> {
+/// The bus-time budget and the response-time bound at `period` (`--rate rate_hz`, named in
+/// the errors), printed; an error if either fails and `spec` does not say to run anyway.
+fn check_schedule(
+    spec: &BusRunSpec,
+    rate_hz: f64,
+    period: ExchangePeriod,
+    out: &mut impl Write,
+) -> Result<(), StudyError> {
     let (bitrate_bit_s, nodes) = (spec.bitrate_bit_s, NODES.len() as u32);
-    let budget = Budget::with_format(spec.format, bitrate_bit_s, rate_hz, nodes);
+    let budget = Budget::with_format(spec.format, bitrate_bit_s, period.rate_hz(), nodes);
     writeln!(out, "schedulability: {}", budget.report())?;
     if !budget.fits() && !spec.ignore_budget {
         return Err(ScheduleError::OverBudget {
@@ -182,7 +208,7 @@ fn check_schedule(spec: &BusRunSpec, rate_hz: f64, out: &mut impl Write) -> Resu
     let exchange_spec = ExchangeSpec {
         node_clock_hz: spec.node_clock_hz,
         format: spec.format,
-        ..ExchangeSpec::new(bitrate_bit_s, rate_hz, nodes)
+        ..ExchangeSpec::new(bitrate_bit_s, period.rate_hz(), nodes)
     };
     let exchange = exchange_spec.exchange_bound()?;
     writeln!(out, "response time: {}", exchange.summary())?;
@@ -214,20 +240,23 @@ struct BusRun {
 pub fn run_on_nodes(
     spec: &BusRunSpec,
     config: &Config,
-    pacing: Pacing,
+    plan: RunPlan,
     applied: &AppliedRealTime,
     output: &mut OutputDir,
     out: &mut impl Write,
 ) -> Result<Option<String>, StudyError> {
     let log = output.file("traffic.log")?;
-    let period = Duration::from_secs_f64(config.numerics.exchange_period_s);
+    let RunPlan {
+        pacing,
+        exchange_period,
+    } = plan;
     let mut bus = spec
         .bus
-        .open_as(spec.frame_format(), &NODES, period, Some(&log))?;
+        .open_as(spec.frame_format(), &NODES, exchange_period, Some(&log))?;
     let mut runs = Vec::new();
     let mut stopped = None;
     for &kind in &spec.dampers {
-        let run = run_one(spec, config, pacing, applied, output, kind, &mut bus)?;
+        let run = run_one(spec, config, plan, applied, output, kind, &mut bus)?;
         if let Some(e) = &run.bus.stopped_early {
             stopped = Some(format!(
                 "{} run stopped early: {e}; its time series up to then is in {}",
@@ -241,7 +270,7 @@ pub fn run_on_nodes(
             break;
         }
     }
-    bus.close(config.numerics.exchange_period_s)?;
+    bus.close(exchange_period)?;
     if matches!(spec.bus, BusChoice::SocketCan(_)) {
         writeln!(out, "wrote {}", log.display())?;
     }
@@ -256,7 +285,10 @@ pub fn run_on_nodes(
 fn run_one(
     spec: &BusRunSpec,
     config: &Config,
-    pacing: Pacing,
+    RunPlan {
+        pacing,
+        exchange_period,
+    }: RunPlan,
     applied: &AppliedRealTime,
     output: &mut OutputDir,
     kind: DamperKind,
@@ -271,6 +303,7 @@ fn run_one(
         scenario: spec.scenario,
         kind,
         duration_s: spec.duration_s,
+        exchange_period,
     };
     let interface = spec.bus.interface();
     let mut result = run_on_bus(config, experiment, pacing, bus, interface, trace)?;

@@ -12,6 +12,7 @@ use serde::Serialize;
 use crate::cancel::CancelToken;
 use crate::config::{Config, DamperKind};
 use crate::coupling::bus::bus_link::LATE_AFTER_PERIOD_FRACTION;
+use crate::coupling::bus::exchange_period::ExchangePeriod;
 use crate::coupling::bus::param_client::{ParamClient, ParamError};
 use crate::coupling::bus::{BusLink, ExchangeStats, FrameFormat, Pacing, Transport};
 use crate::model::road::Scenario;
@@ -96,6 +97,9 @@ pub struct Experiment {
     pub kind: DamperKind,
     /// Simulated duration [s].
     pub duration_s: f64,
+    /// The exchange period, made once for the run (the configuration's
+    /// `numerics.exchange_period_s` is this period); the nodes must step at it.
+    pub exchange_period: ExchangePeriod,
 }
 
 /// A closed-loop run: what it recorded, its bus figures, the transport handed back, and why it
@@ -126,6 +130,7 @@ pub fn run_on_bus<T: Transport>(
         scenario,
         kind,
         duration_s,
+        exchange_period,
     } = experiment;
     let struts: [StrutConfig; 2] = config.half_car_struts(kind);
     let springs = [
@@ -133,7 +138,7 @@ pub fn run_on_bus<T: Transport>(
         config.half_car.rear_spring_n_per_m as f32,
     ];
     let (mut client, steps_before) =
-        configure_nodes(config, pacing, &mut transport, &struts, springs)?;
+        configure_nodes(exchange_period, pacing, &mut transport, &struts, springs)?;
     let frame_set = frame_set_name(transport.format());
     let link = BusLink::new(transport, NODES, struts, pacing)?;
     let started = Instant::now();
@@ -179,7 +184,7 @@ pub fn run_on_bus<T: Transport>(
 /// Sets each node up for the run (strut, spring, watchdog), resyncs its Motion sequence and
 /// reads its step count; the parameter client for the run and the step counts.
 fn configure_nodes<T: Transport>(
-    config: &Config,
+    exchange_period: ExchangePeriod,
     pacing: Pacing,
     transport: &mut T,
     struts: &[StrutConfig; 2],
@@ -188,7 +193,7 @@ fn configure_nodes<T: Transport>(
     let (watchdog, ack_timeout) = match pacing {
         // In lockstep the host may pause (e.g. a slow VM); the watchdog covers the timeout.
         Pacing::Lockstep { timeout, .. } => (
-            (timeout.as_secs_f64() / config.numerics.exchange_period_s)
+            (timeout.as_secs_f64() / exchange_period.secs_f64())
                 .ceil()
                 .clamp(10.0, 60_000.0) as u32,
             timeout.max(Duration::from_millis(200)),
@@ -197,7 +202,6 @@ fn configure_nodes<T: Transport>(
     };
     let mut client = ParamClient::new(ack_timeout);
     let mut steps_before = [0u32; 2];
-    let exchange_period = Duration::from_secs_f64(config.numerics.exchange_period_s);
     for (i, node) in NODES.iter().enumerate() {
         client.check_exchange_period(transport, *node, exchange_period)?;
         client.configure_strut(transport, *node, &struts[i])?;

@@ -65,6 +65,9 @@ pub enum StudyError {
     /// exchanges at the rate asked for.
     #[error("{0}")]
     Schedule(#[from] bus_runs::ScheduleError),
+    /// The exchange period is not one the nodes can step at.
+    #[error("{0}")]
+    Period(#[from] crate::coupling::bus::exchange_period::PeriodError),
     /// The frame set could not be analysed.
     #[error("{0}")]
     FrameSet(#[from] crate::coupling::bus::response_time::SetError),

@@ -63,14 +63,14 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
         node_clock_hz: args.pacing.node_clock_hz,
         ignore_budget: args.pacing.ignore_budget,
     };
-    let pacing = plan_pacing(&spec, &mut config, &mut out)?;
+    let plan = plan_pacing(&spec, &mut config, &mut out)?;
     config.check_run_size(args.duration, "command line (--duration)")?;
     let applied = damper_realtime::apply(&args.realtime)?;
     writeln!(out, "real time: {applied}")?;
     let stopped = args.output.run_study(
         &args.out,
         "run",
-        |output, out| run_on_nodes(&spec, &config, pacing, &applied, output, out),
+        |output, out| run_on_nodes(&spec, &config, plan, &applied, output, out),
         Clone::clone,
     )?;
     match stopped {

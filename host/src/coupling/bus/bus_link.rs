@@ -636,7 +636,7 @@ mod tests {
     fn a_tuning_factor_set_by_another_client_caps_the_force_as_the_node_derived_it() {
         let bus = LoopbackBus::paper_nodes(
             &[NodeId::FRONT],
-            Duration::from_millis(1),
+            crate::coupling::bus::exchange_period::ExchangePeriod::from_micros(1000).unwrap(),
             FrameFormat::Classic,
         )
         .expect("paper node");

@@ -7,6 +7,7 @@ use std::time::{Duration, Instant, UNIX_EPOCH};
 
 use damper_protocol::{FrameId, NodeId};
 
+use super::exchange_period::ExchangePeriod;
 use super::loopback::LoopbackBus;
 use super::socket::SocketTransport;
 use super::{candump, BusFrame, FrameFormat, Received, Transport};
@@ -69,7 +70,7 @@ impl BusChoice {
     pub fn open(
         &self,
         nodes: &[NodeId],
-        exchange_period: Duration,
+        exchange_period: ExchangePeriod,
         traffic_log: Option<&Path>,
     ) -> Result<OpenBus, OpenBusError> {
         self.open_as(FrameFormat::Classic, nodes, exchange_period, traffic_log)
@@ -81,7 +82,7 @@ impl BusChoice {
         &self,
         format: FrameFormat,
         nodes: &[NodeId],
-        exchange_period: Duration,
+        exchange_period: ExchangePeriod,
         traffic_log: Option<&Path>,
     ) -> Result<OpenBus, OpenBusError> {
         Ok(match self {
@@ -118,13 +119,13 @@ pub enum OpenBus {
 
 impl OpenBus {
     /// Closes the bus; afterwards its traffic log is complete on disk. The loopback has no wall
-    /// clock: each frame is stamped with the exchange it belongs to, `exchange_period_s` apart.
-    pub fn close(self, exchange_period_s: f64) -> Result<(), OpenBusError> {
+    /// clock: each frame is stamped with the exchange it belongs to, `exchange_period` apart.
+    pub fn close(self, exchange_period: ExchangePeriod) -> Result<(), OpenBusError> {
         match self {
             Self::Loopback {
                 bus,
                 traffic_log: Some(path),
-            } => write_loopback_log(&path, bus.traffic(), exchange_period_s),
+            } => write_loopback_log(&path, bus.traffic(), exchange_period.secs_f64()),
             Self::Loopback { .. } => Ok(()),
             // Closing joins the logger thread.
             Self::SocketCan(transport) => Ok(transport.close()?),
@@ -184,6 +185,10 @@ fn write_loopback_log(
 mod tests {
     use super::*;
 
+    fn millisecond() -> ExchangePeriod {
+        ExchangePeriod::from_micros(1000).unwrap()
+    }
+
     #[test]
     fn loopback_names_the_test_double_and_anything_else_an_interface() {
         assert_eq!(BusChoice::parse("loopback"), Ok(BusChoice::Loopback));
@@ -200,14 +205,15 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let log = dir.path().join("traffic.log");
         let mut bus = BusChoice::Loopback
-            .open(&[NodeId::FRONT], Duration::from_millis(1), Some(&log))
+            .open(&[NodeId::FRONT], millisecond(), Some(&log))
             .unwrap();
         let motion = BusFrame::new_standard(FrameId::Motion(NodeId::FRONT).raw(), &[0; 8]).unwrap();
         let other = BusFrame::new_standard(0x7ff, &[1]).unwrap();
         for frame in [motion, other, motion] {
             bus.send(&frame).unwrap();
         }
-        bus.close(0.5).unwrap();
+        bus.close(ExchangePeriod::from_micros(500_000).unwrap())
+            .unwrap();
         let text = std::fs::read_to_string(&log).unwrap();
         let stamps: Vec<f64> = text
             .lines()
@@ -225,8 +231,8 @@ mod tests {
     #[test]
     fn without_a_log_the_loopback_writes_nothing_when_closed() {
         let bus = BusChoice::Loopback
-            .open(&[NodeId::FRONT], Duration::from_millis(1), None)
+            .open(&[NodeId::FRONT], millisecond(), None)
             .unwrap();
-        assert!(bus.close(0.001).is_ok());
+        assert!(bus.close(millisecond()).is_ok());
     }
 }

@@ -11,13 +11,13 @@
 //! frame crosses as an FD frame, as on SocketCAN with `run --fd`.
 
 use std::collections::VecDeque;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use damper_firmware::node::{Node, NodeConfig};
 use damper_firmware::recording::{RecordingPin, RecordingValve};
 use damper_protocol::{FrameId, NodeId};
 
-use super::param_client::whole_microseconds;
+use super::exchange_period::ExchangePeriod;
 use super::{BusFrame, FrameFormat, Received, Transport};
 use crate::coupling::LinkError;
 
@@ -65,13 +65,13 @@ impl LoopbackBus {
     /// speaking `format`.
     pub fn paper_nodes(
         nodes: &[NodeId],
-        exchange_period: Duration,
+        exchange_period: ExchangePeriod,
         format: FrameFormat,
     ) -> Result<Self, damper_firmware::ConfigError> {
         let configs: Vec<NodeConfig> = nodes
             .iter()
             .map(|node| NodeConfig {
-                exchange_period_us: whole_microseconds(exchange_period),
+                exchange_period_us: exchange_period.micros(),
                 format,
                 ..NodeConfig::paper(*node)
             })

@@ -7,6 +7,7 @@ pub mod budget;
 pub mod bus_link;
 pub mod candump;
 pub mod choice;
+pub mod exchange_period;
 pub mod fault;
 pub mod frame;
 pub mod latency;

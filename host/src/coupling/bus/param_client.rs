@@ -10,6 +10,7 @@ use damper_protocol::frame::param::{
 };
 use damper_protocol::{AliveCounter, FrameId, NodeId};
 
+use super::exchange_period::ExchangePeriod;
 use super::{BusFrame, Transport};
 use crate::coupling::LinkError;
 
@@ -172,14 +173,15 @@ impl ParamClient {
 
     /// Checks at connect that `node` steps at the host's `exchange_period`: its integrator
     /// step is its own (set when it starts, `damper-node --period-us`), and a node that
-    /// integrates over another step than the host exchanges at computes wrong forces.
+    /// integrates over another step than the host exchanges at computes wrong forces. Both
+    /// are whole microseconds ([`ExchangePeriod`]), so equal means equal.
     pub fn check_exchange_period(
         &mut self,
         transport: &mut impl Transport,
         node: NodeId,
-        exchange_period: Duration,
+        exchange_period: ExchangePeriod,
     ) -> Result<(), ParamError> {
-        let host_period_us = whole_microseconds(exchange_period);
+        let host_period_us = exchange_period.micros();
         let node_period_us = match self.get(transport, node, ParamId::ExchangePeriodUs)? {
             ParamValue::Count(us) => us,
             ParamValue::Float(us) => us as u32,
@@ -225,12 +227,6 @@ impl ParamClient {
     }
 }
 
-/// A period in whole microseconds, rounded to the nearest, as a node's
-/// [`ParamId::ExchangePeriodUs`] carries it (`u32::MAX` if longer).
-pub fn whole_microseconds(period: Duration) -> u32 {
-    u32::try_from(period.as_nanos().saturating_add(500) / 1000).unwrap_or(u32::MAX)
-}
-
 #[cfg(test)]
 mod tests {
     use damper_firmware::node::NodeConfig;
@@ -239,19 +235,19 @@ mod tests {
     use crate::coupling::bus::loopback::LoopbackBus;
     use crate::coupling::bus::FrameFormat;
 
+    fn micros(us: u32) -> ExchangePeriod {
+        ExchangePeriod::from_micros(us).unwrap()
+    }
+
     fn client() -> ParamClient {
         ParamClient::new(Duration::from_millis(100))
     }
 
     #[test]
     fn a_node_at_the_hosts_period_passes_the_check() {
-        let mut bus = LoopbackBus::paper_nodes(
-            &[NodeId::FRONT],
-            Duration::from_micros(500),
-            FrameFormat::Classic,
-        )
-        .expect("paper node");
-        let period = Duration::from_micros(500);
+        let mut bus = LoopbackBus::paper_nodes(&[NodeId::FRONT], micros(500), FrameFormat::Classic)
+            .expect("paper node");
+        let period = micros(500);
         assert!(client()
             .check_exchange_period(&mut bus, NodeId::FRONT, period)
             .is_ok());
@@ -264,7 +260,7 @@ mod tests {
             ..NodeConfig::paper(NodeId::REAR)
         };
         let mut bus = LoopbackBus::new(&[NodeConfig::paper(NodeId::FRONT), rear]).expect("nodes");
-        let period = Duration::from_millis(1);
+        let period = micros(1000);
         let mut client = client();
         assert!(client
             .check_exchange_period(&mut bus, NodeId::FRONT, period)
@@ -280,23 +276,10 @@ mod tests {
     }
 
     #[test]
-    fn periods_round_to_the_nearest_microsecond() {
-        assert_eq!(
-            whole_microseconds(Duration::from_secs_f64(1.0 / 3000.0)),
-            333
-        );
-        assert_eq!(whole_microseconds(Duration::from_nanos(999_500)), 1000);
-        assert_eq!(whole_microseconds(Duration::from_secs(1 << 33)), u32::MAX);
-    }
-
-    #[test]
     fn configure_strut_sends_the_mode_the_node_then_runs() {
-        let mut bus = LoopbackBus::paper_nodes(
-            &[NodeId::FRONT],
-            Duration::from_millis(1),
-            FrameFormat::Classic,
-        )
-        .expect("paper node");
+        let mut bus =
+            LoopbackBus::paper_nodes(&[NodeId::FRONT], micros(1000), FrameFormat::Classic)
+                .expect("paper node");
         let mut client = client();
         let strut = StrutConfig::constant_orifice();
         client

@@ -14,6 +14,7 @@ use serde::Serialize;
 use super::{drive, peaks, DynoPeak, DynoSample};
 use crate::cancel::CancelToken;
 use crate::config::{Config, DamperKind};
+use crate::coupling::bus::exchange_period::ExchangePeriod;
 use crate::coupling::bus::param_client::ParamClient;
 use crate::coupling::bus::{BusChoice, BusLink, Pacing, Transport};
 use crate::coupling::{DamperLink, DirectLink};
@@ -166,11 +167,7 @@ fn run_dampers(
     cancel: &CancelToken,
 ) -> Result<Vec<DynoRun>, StudyError> {
     let node = spec.node;
-    let spring = if node == NodeId::REAR {
-        config.half_car.rear_spring_n_per_m
-    } else {
-        config.half_car.front_spring_n_per_m
-    };
+    let spring = config.axle_spring_n_per_m(node);
     let period = config.numerics.exchange_period_s;
     let mut runs = Vec::new();
     for &kind in &spec.dampers {
@@ -186,8 +183,9 @@ fn run_dampers(
         let samples = match &spec.bus {
             None => drive.sweep(&mut DirectLink::new(&[strut], period)?)?,
             Some(choice) => {
-                let bus = choice.open(&[node], Duration::from_secs_f64(period), None)?;
-                drive.on_bus(bus, node, strut)?
+                let exchange_period = config.bus_exchange_period()?;
+                let bus = choice.open(&[node], exchange_period, None)?;
+                drive.on_bus(bus, node, strut, exchange_period)?
             }
         };
         let peaks = spec
@@ -273,9 +271,10 @@ impl Drive<'_> {
         mut transport: T,
         node: NodeId,
         strut: StrutConfig,
+        exchange_period: ExchangePeriod,
     ) -> Result<Vec<DynoSample>, StudyError> {
         let mut client = ParamClient::new(Duration::from_secs(1));
-        client.check_exchange_period(&mut transport, node, Duration::from_secs_f64(self.period))?;
+        client.check_exchange_period(&mut transport, node, exchange_period)?;
         client.configure_strut(&mut transport, node, &strut)?;
         client.resync(&mut transport, node)?;
         let pacing = Pacing::Lockstep {

@@ -14,6 +14,7 @@ use super::{
 };
 use crate::cancel::{CancelToken, Interruption};
 use crate::config::{Config, DamperKind, ReliefSetting};
+use crate::coupling::bus::exchange_period::ExchangePeriod;
 use crate::coupling::bus::{BusChoice, OpenBus, Pacing};
 use crate::model::{HalfCar, Plant};
 use crate::output::output_dir::{write_json, OutputDir};
@@ -156,12 +157,17 @@ fn evaluate_all(
             })
             .collect(),
         Some(choice) => {
-            let period = Duration::from_secs_f64(config.numerics.exchange_period_s);
+            let period = config.bus_exchange_period()?;
             let mut bus = choice.open(&NODES, period, None)?;
             let interface = choice.interface();
             let mut on_bus = |s| {
                 let bus = &mut bus;
-                evaluate_on_bus(config, s, spec, &frequencies, bus, interface, cancel)
+                let on = OnBus {
+                    bus,
+                    interface,
+                    exchange_period: period,
+                };
+                evaluate_on_bus(config, s, spec, &frequencies, on, cancel)
             };
             evaluate_in_turn(&spec.settings, &progress, &mut on_bus)
         }
@@ -240,16 +246,27 @@ fn evaluate_in_turn(
     results
 }
 
-/// One setting with its road inputs run against the nodes on `bus`.
+/// The open bus of a tune against nodes, its name and its exchange period.
+struct OnBus<'a> {
+    bus: &'a mut OpenBus,
+    interface: &'a str,
+    exchange_period: ExchangePeriod,
+}
+
+/// One setting with its road inputs run against the nodes on `on.bus`.
 fn evaluate_on_bus(
     config: &Config,
     setting: ReliefSetting,
     spec: &TuneSpec,
     frequencies: &[f64],
-    bus: &mut OpenBus,
-    interface: &str,
+    on: OnBus<'_>,
     cancel: &CancelToken,
 ) -> Result<SettingResult, Interruption> {
+    let OnBus {
+        bus,
+        interface,
+        exchange_period,
+    } = on;
     let config = config.with_relief(setting);
     let pacing = Pacing::Lockstep {
         timeout: Duration::from_secs(1),
@@ -263,6 +280,7 @@ fn evaluate_on_bus(
                     scenario,
                     kind: DamperKind::Sequential,
                     duration_s: spec.duration_s,
+                    exchange_period,
                 };
                 let trace = Trace::new(HalfCar::STRUT_NAMES);
                 match run_on_bus(&config, experiment, pacing, &mut *bus, interface, trace) {
