@@ -19,6 +19,29 @@
 //!
 //! Nothing here allocates or panics: every fallible operation returns a `Result`, and the
 //! strut reports bottoming-out as a status instead of producing a NaN.
+//!
+//! # Example
+//!
+//! A node's damper core for the front strut at tf = 1, stepping at 1 kHz: a slow stroke
+//! meets the orifice, a fast one the relief valve's cap.
+//!
+//! ```
+//! use damper_firmware::{DamperCore, DamperGeometry, MotionSample, ReliefTuning, StrutConfig};
+//!
+//! let relief_pa = ReliefTuning::PAPER.relief_pressure_pa(1.0, 19960.0, &DamperGeometry::PAPER);
+//! let mut core = DamperCore::new(&StrutConfig::sequential(relief_pa), 0.001).expect("valid");
+//! let at = |dz| MotionSample {
+//!     relative_velocity_m_s: dz,
+//!     relative_displacement_m: Some(0.0),
+//! };
+//! let (slow, _) = core.step(Some(at(0.2)));
+//! assert!(slow.force_n > 0.0 && slow.slope_n_s_per_m > 0.0);
+//! let (fast, _) = core.step(Some(at(5.0)));
+//! let cap_n = core.strut().force_cap_n();
+//! assert!((fast.force_n - fast.gas_force_n - cap_n).abs() < 1e-3 * cap_n);
+//! assert_eq!(fast.slope_n_s_per_m, 0.0);
+//! assert_eq!(core.steps(), 2);
+//! ```
 #![cfg_attr(not(test), no_std)]
 
 pub mod config;

@@ -33,6 +33,26 @@
 //! [`Trace`](output::trace::Trace), a [`PeakTracker`](output::metrics::PeakTracker)) see
 //! every step. The study then writes the trace, metrics and plots through [`output`].
 //!
+//! # Example
+//!
+//! What `simulate` does for one damper, in-process: the half-car over the half-round
+//! obstacle with the paper's parameters, the sequential damper on both struts.
+//!
+//! ```
+//! use damper_host::config::{Config, DamperKind};
+//! use damper_host::model::road::Scenario;
+//! use damper_host::studies::half_car_run::simulate_half_car;
+//!
+//! let config = Config::default();
+//! let run = simulate_half_car(&config, Scenario::HalfRound, DamperKind::Sequential, 1.0)
+//!     .expect("the paper's configuration runs");
+//! let metrics = &run.metrics;
+//! assert!(metrics.peak_heave_m > 0.0 && metrics.peak_heave_m < 0.1);
+//! let [front, rear] = config.half_car_relief_pressures_pa();
+//! assert!(front > rear, "the stiffer front spring gets the higher relief pressure");
+//! assert_eq!(metrics.struts[0].name, "front");
+//! ```
+//!
 //! # Dependency order
 //!
 //! `cancel` -> `model` -> `coupling` -> `config`, `output` -> `studies` -> `cli`: a room

@@ -18,6 +18,30 @@
 //! Every payload starts with the same two bytes: byte 0 is the CRC, byte 1 holds the alive
 //! counter in its low nibble and four frame-specific flags in its high nibble (covered by the
 //! CRC). Nothing here allocates or panics.
+//!
+//! # Example
+//!
+//! The host encodes a Motion for the front node; the node reads it back, and a payload with a
+//! flipped bit fails its CRC:
+//!
+//! ```
+//! use damper_protocol::frame::motion::Motion;
+//! use damper_protocol::{AliveCounter, CanFrame, FrameId, NodeId};
+//!
+//! let motion = Motion::new(AliveCounter::for_step(3), 0.5, -0.01);
+//! let (payload, as_sent) = motion.emit(NodeId::FRONT);
+//! let frame = CanFrame::of(FrameId::Motion(NodeId::FRONT), &payload);
+//! assert_eq!(frame.raw_id(), 0x100);
+//!
+//! let received = Motion::parse(NodeId::FRONT, &payload).expect("a valid Motion");
+//! assert_eq!(received, as_sent);
+//! assert!((received.relative_velocity_m_s - 0.5).abs() < 1e-4);
+//! assert!(!received.saturated && !received.invalid);
+//!
+//! let mut corrupted = payload;
+//! corrupted[4] ^= 0x01;
+//! assert!(Motion::parse(NodeId::FRONT, &corrupted).is_err());
+//! ```
 #![cfg_attr(not(test), no_std)]
 
 pub mod can;
