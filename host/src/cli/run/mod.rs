@@ -64,7 +64,7 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
         node_clock_hz: args.pacing.node_clock_hz,
         ignore_budget: args.pacing.ignore_budget,
     };
-    let pacing = plan_pacing(&spec, &mut config, &mut out)?;
+    let plan = plan_pacing(&spec, &mut config, &mut out)?;
     config.check_run_size(args.duration, "command line (--duration)")?;
     check_on_the_road(&config, args.scenario, args.duration).map_err(StudyError::from)?;
     let applied = damper_realtime::apply(&args.realtime)?;
@@ -72,7 +72,7 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
     let stopped = args.output.run_study(
         &args.out,
         "run",
-        |output, out| run_on_nodes(&spec, &config, pacing, &applied, output, out),
+        |output, out| run_on_nodes(&spec, &config, plan, &applied, output, out),
         Clone::clone,
     )?;
     match stopped {
