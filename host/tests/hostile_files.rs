@@ -491,10 +491,23 @@ fn every_input_is_a_regular_file_within_its_cap_and_a_fifo_never_hangs() {
         stderr.contains("metrics.json is listed in manifest.json but is a FIFO"),
         "{stderr}"
     );
-    std::fs::remove_file(run.join("metrics.json")).unwrap();
+    let run = top.path().join("run2");
+    let made = damper_host(&["simulate", "--duration", "0.1", "--out", s(&run)]);
+    assert!(
+        made.status.success(),
+        "{}",
+        String::from_utf8_lossy(&made.stderr)
+    );
     mkfifo(&run.join("traffic.log"));
     let output = damper_host(&["report", s(&run)]);
-    assert!(!run.join("report.html").exists() || output.status.code() == Some(1));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("traffic.log is a FIFO, not a regular file: left out"),
+        "{stderr}"
+    );
+    let page = std::fs::read_to_string(run.join("report.html")).unwrap();
+    assert!(!page.contains("Bus traffic"), "the FIFO was read");
 }
 
 /// Runs `damper-host args` with stdout closed (`>&-`).

@@ -78,16 +78,22 @@ pub const TRAFFIC_LOG_INPUT: InputKind = InputKind {
 /// Longest line of a candump log [bytes] (an FD frame's is under 200).
 pub const MAX_LOG_LINE_BYTES: usize = 4096;
 
-/// The file `path` of the run as `kind`, or `None` if there is none.
-fn read_if_there(path: &Path, kind: InputKind) -> Result<Option<InputFile>, HtmlError> {
-    match open_input(path, kind) {
-        Ok(file) => Ok(Some(file)),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-        Err(source) => Err(HtmlError::Read {
+/// The file `path` of the run as `kind`, if it is one of the directory's regular `files`
+/// (anything else there was left out with a warning by the checks).
+fn read_if_listed(
+    path: &Path,
+    files: &[PathBuf],
+    kind: InputKind,
+) -> Result<Option<InputFile>, HtmlError> {
+    if !files.iter().any(|f| f == path) {
+        return Ok(None);
+    }
+    open_input(path, kind)
+        .map(Some)
+        .map_err(|source| HtmlError::Read {
             path: path.to_path_buf(),
             source,
-        }),
-    }
+        })
 }
 
 /// The page of the run in `dir` (its `files`, its `manifest` if it has one, and the
@@ -121,7 +127,7 @@ pub fn html_page(
         html.push_str(&manifest_section(manifest));
     }
     let metrics_path = dir.join("metrics.json");
-    if let Some(file) = read_if_there(&metrics_path, METRICS_INPUT)? {
+    if let Some(file) = read_if_listed(&metrics_path, files, METRICS_INPUT)? {
         let text = file.read_text().map_err(|source| HtmlError::Read {
             path: metrics_path.clone(),
             source,
@@ -163,7 +169,7 @@ pub fn html_page(
             escape_html(&name)
         );
     }
-    html.push_str(&traffic_section(&dir.join("traffic.log"))?);
+    html.push_str(&traffic_section(&dir.join("traffic.log"), files)?);
     let others: Vec<String> = files
         .iter()
         .filter(|p| p.extension().is_some_and(|e| e == "csv"))
@@ -178,9 +184,9 @@ pub fn html_page(
 
 /// A summary of the candump log at `log`, read line by line: frames per id and the time it
 /// spans (nothing if there is no log).
-fn traffic_section(log: &Path) -> Result<String, HtmlError> {
+fn traffic_section(log: &Path, files: &[PathBuf]) -> Result<String, HtmlError> {
     let mut html = String::new();
-    if let Some(file) = read_if_there(log, TRAFFIC_LOG_INPUT)? {
+    if let Some(file) = read_if_listed(log, files, TRAFFIC_LOG_INPUT)? {
         let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
         let (mut first, mut last, mut bad) = (f64::INFINITY, f64::NEG_INFINITY, 0u64);
         for line in file.lines(MAX_LOG_LINE_BYTES) {
