@@ -260,11 +260,11 @@ fn timing_reports_the_exchange_bound_and_run_refuses_a_rate_past_it() {
             "--bus",
             "loopback",
             "--rate",
-            "1500",
+            "1600",
             "--duration",
             "0.1",
         ],
-        "--rate 1500: worst-case Motion-to-Force latency 675 us exceeds 0.8 T = 533.332 us; \
+        "--rate 1600: worst-case Motion-to-Force latency 675 us exceeds 0.8 T = 500 us; \
          lower the rate (highest safe: 1185 Hz)",
     );
 }
