@@ -32,6 +32,13 @@ pub const NODE_ID: NodeId = match NodeId::new(NODE_ID_RAW as u8) {
     None => NodeId::FRONT,
 };
 
+/// The other strut's node (used only by the test-only `fault-foreign-filter` build).
+#[cfg(feature = "fault-foreign-filter")]
+pub const OTHER_NODE_ID: NodeId = match NodeId::new(1 - NODE_ID_RAW as u8) {
+    Some(id) => id,
+    None => NodeId::REAR,
+};
+
 /// CAN bitrate [bit/s].
 pub const BITRATE: u32 = match option_env!("DAMPER_CAN_BITRATE") {
     Some(text) => parse_u32(text),

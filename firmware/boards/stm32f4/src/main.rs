@@ -88,8 +88,12 @@ fn main() -> ! {
             accept(FrameId::Motion(node)),
             accept(FrameId::ParamRequest(node)),
         ) {
+            #[cfg(not(feature = "fault-foreign-filter"))]
+            let last = param;
+            #[cfg(feature = "fault-foreign-filter")]
+            let last = accept(FrameId::Motion(config::OTHER_NODE_ID)).unwrap_or(param);
             can.modify_filters()
-                .enable_bank(0, Fifo::Fifo0, [motion, param, motion, param]);
+                .enable_bank(0, Fifo::Fifo0, [motion, param, motion, last]);
         }
     }
     can.enable_interrupt(CanInterrupt::Fifo0MessagePending);
@@ -156,6 +160,7 @@ fn halt() -> ! {
 
 #[interrupt]
 fn CAN1_RX0() {
+    #[cfg(not(feature = "fault-no-fifo-release"))]
     cortex_m::interrupt::free(|cs| {
         // try_borrow_mut: the critical section makes a second borrow impossible, and unlike
         // borrow_mut it has no panicking path.
