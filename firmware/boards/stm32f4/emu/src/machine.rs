@@ -100,7 +100,8 @@ pub struct Machine<'a> {
     vectors: (u32, u32),
     options: Options,
     sleeping: bool,
-    tim2_masked: bool,
+    /// The `mask_tim2_at` hook has fired (once per run; the reset after it unmasks TIM2).
+    tim2_hook_fired: bool,
 }
 
 #[track_caller]
@@ -225,7 +226,7 @@ impl<'a> Machine<'a> {
             vectors,
             options,
             sleeping: false,
-            tim2_masked: false,
+            tim2_hook_fired: false,
         };
         machine.reset_cpu()?;
         Ok(machine)
@@ -272,7 +273,6 @@ impl<'a> Machine<'a> {
         board.log.reset();
         let rcc = board.periph.rcc.after_watchdog_reset();
         board.periph = Peripherals::new(rcc, self.options.bus_bps);
-        self.tim2_masked = false;
         self.reset_cpu()
     }
 
@@ -282,7 +282,7 @@ impl<'a> Machine<'a> {
         let hook = self
             .options
             .mask_tim2_at
-            .filter(|&at| at > board.now && !self.tim2_masked);
+            .filter(|&at| at > board.now && !self.tim2_hook_fired);
         [board.periph.next_event(), hook, self.options.stop_after]
             .into_iter()
             .flatten()
@@ -316,8 +316,8 @@ impl<'a> Machine<'a> {
             self.board_mut().periph = Peripherals::new(Rcc::default(), self.options.bus_bps);
             self.reset_cpu()?;
         }
-        if self.options.mask_tim2_at.is_some_and(|at| now >= at) && !self.tim2_masked {
-            self.tim2_masked = true;
+        if self.options.mask_tim2_at.is_some_and(|at| now >= at) && !self.tim2_hook_fired {
+            self.tim2_hook_fired = true;
             self.board_mut().periph.scs.hook_mask(TIM2_IRQ);
         }
         self.exchange_frames(bus)?;

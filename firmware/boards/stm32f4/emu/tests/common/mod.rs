@@ -6,6 +6,7 @@
 use std::path::PathBuf;
 use std::process::Command;
 use std::sync::atomic::AtomicBool;
+use std::sync::OnceLock;
 
 use stm32f4_emu::bus::ScriptedBus;
 use stm32f4_emu::bxcan::Frame;
@@ -47,6 +48,11 @@ pub fn parse_candump(line: &str) -> Option<Frame> {
 /// The frames of the host's `traffic.log` for a 1 s lockstep loopback run of the half-round
 /// (sequential damper), in order.
 pub fn loopback_traffic() -> Vec<Frame> {
+    static TRAFFIC: OnceLock<Vec<Frame>> = OnceLock::new();
+    TRAFFIC.get_or_init(record_loopback_traffic).clone()
+}
+
+fn record_loopback_traffic() -> Vec<Frame> {
     let root = crate_dir().join("../../../..");
     let host = root.join("target/release/damper-host");
     assert!(
@@ -54,9 +60,9 @@ pub fn loopback_traffic() -> Vec<Frame> {
         "{} missing: cargo build --release -p damper-host",
         host.display()
     );
-    let out = crate_dir().join("target/loopback-run");
+    let out = crate_dir().join(format!("target/loopback-run-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
-    let status = Command::new(&host)
+    let output = Command::new(&host)
         .args([
             "run",
             "--bus",
@@ -67,10 +73,15 @@ pub fn loopback_traffic() -> Vec<Frame> {
         ])
         .args(["--damper", "sequential", "--duration", "1", "--out"])
         .arg(&out)
-        .status()
+        .output()
         .expect("damper-host runs");
-    assert!(status.success(), "damper-host run failed");
+    assert!(
+        output.status.success(),
+        "damper-host run failed: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
     let log = std::fs::read_to_string(out.join("traffic.log")).expect("traffic.log");
+    let _ = std::fs::remove_dir_all(&out);
     log.lines().filter_map(parse_candump).collect()
 }
 
@@ -119,4 +130,31 @@ pub fn run_board(
 /// Cycles of `ms` milliseconds.
 pub fn ms(ms: u64) -> Cycles {
     clock::from_ms(ms)
+}
+
+/// The host frames to node 0 of the loopback run (with `params`, its parameter requests too),
+/// one per 1 ms from `first_ms`, the first `count` of them.
+pub fn motion_schedule(first_ms: u64, count: usize) -> Vec<(Cycles, Frame)> {
+    host_frames(first_ms, count, true)
+}
+
+/// As [`motion_schedule`]; `params` false leaves out the parameter requests (which set, among
+/// others, the node's watchdog periods for the lockstep host).
+pub fn host_frames(first_ms: u64, count: usize, params: bool) -> Vec<(Cycles, Frame)> {
+    let ids: &[u32] = if params { &[0x100, 0x600] } else { &[0x100] };
+    loopback_traffic()
+        .into_iter()
+        .filter(|f| ids.contains(&f.id))
+        .take(count)
+        .enumerate()
+        .map(|(i, f)| (ms(first_ms + i as u64), f))
+        .collect()
+}
+
+/// The node state a heartbeat frame carries.
+pub fn heartbeat_state(frame: &Frame) -> damper_protocol::frame::heartbeat::NodeState {
+    let node = damper_protocol::NodeId::new((frame.id - 0x700) as u8).expect("node id");
+    damper_protocol::frame::heartbeat::Heartbeat::parse(node, frame.payload())
+        .expect("heartbeat parses")
+        .state
 }
