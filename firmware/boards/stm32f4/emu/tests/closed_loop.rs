@@ -34,7 +34,10 @@ fn force_frames_equal_the_loopback_nodes_byte_for_byte() {
         .map(|(i, f)| (ms(FIRST_FRAME_MS + i as u64), *f))
         .collect();
     let end = ms(FIRST_FRAME_MS + to_node.len() as u64 + 2);
+    let started = std::time::Instant::now();
     let run = run_board(&board_elf("node0-1M"), 1_000_000, incoming, end, None);
+    let wall_s = started.elapsed().as_secs_f64();
+    eprintln!("1,000 exchanges ({} ms emulated) in {wall_s:.3} s of wall time: {:.0} exchanges/s", end / 168_000, 1000.0 / wall_s);
     assert_eq!(run.outcome, Outcome::Stopped);
     let answers: Vec<_> = run
         .sent
