@@ -29,6 +29,11 @@ pub trait Bus {
     fn idle(&mut self, now: Cycles, until: Cycles) -> Result<Cycles, BusError>;
     /// Puts `frame` on the bus at cycle `now`.
     fn send(&mut self, frame: &Frame, now: Cycles) -> Result<(), BusError>;
+    /// The cycle the next frame arrives at, when the bus knows it in advance (a scripted bus;
+    /// a real interface does not): execution stops there to deliver it on time.
+    fn next_arrival(&self) -> Option<Cycles> {
+        None
+    }
 }
 
 /// A SocketCAN interface, classic frames. Emulated time never runs ahead of the monotonic
@@ -106,10 +111,37 @@ fn to_socketcan(frame: &Frame) -> Option<CanFrame> {
     }
 }
 
+impl SocketCanBus {
+    /// Waits up to `timeout` for a frame (error frames are skipped); None when none came or
+    /// a signal interrupted the wait.
+    fn wait_for_frame(&mut self, timeout: Duration) -> Result<Option<Frame>, BusError> {
+        match self.socket.read_frame_timeout(timeout) {
+            Ok(frame) => Ok(from_socketcan(&frame)),
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    ErrorKind::TimedOut | ErrorKind::WouldBlock | ErrorKind::Interrupted
+                ) =>
+            {
+                Ok(None)
+            }
+            Err(e) => Err(self.error(e)),
+        }
+    }
+}
+
 impl Bus for SocketCanBus {
-    fn poll(&mut self, _now: Cycles) -> Result<Option<Frame>, BusError> {
+    fn poll(&mut self, now: Cycles) -> Result<Option<Frame>, BusError> {
         if let Some(frame) = self.early.take() {
             return Ok(Some(frame));
+        }
+        // Never run ahead of the monotonic clock: wait for it (or for a frame) when ahead.
+        let elapsed = self.elapsed_cycles();
+        if now > elapsed {
+            let ahead = Duration::from_nanos(clock::to_ns(now - elapsed));
+            if let Some(frame) = self.wait_for_frame(ahead)? {
+                return Ok(Some(frame));
+            }
         }
         loop {
             match self.socket.read_frame() {
@@ -117,8 +149,9 @@ impl Bus for SocketCanBus {
                     Some(frame) => return Ok(Some(frame)),
                     None => continue, // error frames are not bus traffic
                 },
-                Err(e) if e.kind() == ErrorKind::WouldBlock => return Ok(None),
-                Err(e) if e.kind() == ErrorKind::Interrupted => return Ok(None),
+                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::Interrupted) => {
+                    return Ok(None)
+                }
                 Err(e) => return Err(self.error(e)),
             }
         }
@@ -128,23 +161,18 @@ impl Bus for SocketCanBus {
         if self.early.is_some() {
             return Ok(now);
         }
-        loop {
-            let elapsed = self.elapsed_cycles();
-            if elapsed >= until {
-                return Ok(until);
+        let elapsed = self.elapsed_cycles();
+        if elapsed >= until {
+            return Ok(until);
+        }
+        let wait = Duration::from_nanos(clock::to_ns(until - elapsed));
+        match self.wait_for_frame(wait)? {
+            Some(frame) => {
+                self.early = Some(frame);
+                Ok(self.elapsed_cycles().clamp(now, until))
             }
-            let wait = Duration::from_nanos(clock::to_ns(until - elapsed));
-            match self.socket.read_frame_timeout(wait) {
-                Ok(frame) => {
-                    if let Some(frame) = from_socketcan(&frame) {
-                        self.early = Some(frame);
-                        return Ok(self.elapsed_cycles().clamp(now, until));
-                    }
-                }
-                Err(e) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock) => {}
-                Err(e) if e.kind() == ErrorKind::Interrupted => return Ok(now),
-                Err(e) => return Err(self.error(e)),
-            }
+            // Timed out, or a signal: resume where the clock is (the loop looks at the signal).
+            None => Ok(self.elapsed_cycles().clamp(now, until)),
         }
     }
 
@@ -196,5 +224,46 @@ impl Bus for ScriptedBus {
     fn send(&mut self, frame: &Frame, now: Cycles) -> Result<(), BusError> {
         self.sent.push((now, *frame));
         Ok(())
+    }
+
+    fn next_arrival(&self) -> Option<Cycles> {
+        self.incoming.front().map(|&(at, _)| at)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frames_convert_to_socketcan_and_back_unchanged() {
+        let frames = [
+            Frame::standard(0x181, &[1, 2, 3, 4, 5, 6, 7, 8]),
+            Frame::standard(0x7ff, &[]),
+            Frame {
+                id: 0x1234_5678,
+                extended: true,
+                ..Frame::standard(0, &[9])
+            },
+            Frame {
+                remote: true,
+                dlc: 4,
+                ..Frame::standard(0x100, &[])
+            },
+        ];
+        for frame in frames {
+            let converted = to_socketcan(&frame).expect("valid frame");
+            assert_eq!(from_socketcan(&converted), Some(frame));
+        }
+    }
+
+    #[test]
+    fn scripted_bus_delivers_at_the_scheduled_cycle_and_wakes_the_idle_core() {
+        let mut bus = ScriptedBus::default();
+        bus.push(1000, Frame::standard(0x100, &[1]));
+        assert_eq!(bus.poll(999).unwrap(), None);
+        assert_eq!(bus.idle(10, 5000).unwrap(), 1000);
+        assert_eq!(bus.poll(1000).unwrap(), Some(Frame::standard(0x100, &[1])));
+        assert_eq!(bus.idle(1000, 5000).unwrap(), 5000);
     }
 }

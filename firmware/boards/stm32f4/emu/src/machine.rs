@@ -341,7 +341,11 @@ impl<'a> Machine<'a> {
         let slice_end = if self.board().periph.scs.any_pending() {
             now + MASKED_SLICE
         } else {
-            self.next_event().min(now + MAX_SLICE)
+            let arrival = bus
+                .next_arrival()
+                .filter(|&at| at > now)
+                .unwrap_or(Cycles::MAX);
+            self.next_event().min(now + MAX_SLICE).min(arrival)
         };
         self.run_slice(slice_end)
     }
@@ -434,16 +438,20 @@ fn map_peripherals(uc: &mut Unicorn<Board>) -> Result<(), RunError> {
 }
 
 fn add_hooks(uc: &mut Unicorn<Board>, flash: &[u8]) -> Result<(), RunError> {
+    // A block that starts at or after the slice's end is not executed (Unicorn leaves the
+    // block when a stop is requested in its hook) and not counted; every other block runs
+    // whole. The first block of a slice always runs, so each slice makes progress.
     cpu(uc.add_block_hook(1, 0, |uc, address, size| {
+        if uc.get_data().now >= uc.get_data().slice_end {
+            let _ = uc.emu_stop();
+            return;
+        }
         let key = (address, size);
         let cached = uc.get_data().block_instructions.get(&key).copied();
         let count = cached.unwrap_or_else(|| count_instructions(uc, address, size));
         let board = uc.get_data_mut();
         board.block_instructions.insert(key, count);
         board.now += u64::from(count);
-        if board.now >= board.slice_end {
-            let _ = uc.emu_stop();
-        }
     }))?;
     // A code hook on every halfword that encodes wfi: only real instructions ever trigger it.
     for at in (0..flash.len() - 1).step_by(2) {
