@@ -10,7 +10,7 @@
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use unicorn_engine::{Arch, HookType, MemType, Mode, Prot, RegisterARM, Unicorn};
+use unicorn_engine::{Arch, ControlType, HookType, MemType, Mode, Prot, RegisterARM, Unicorn};
 
 use crate::bus::{Bus, BusError};
 use crate::clock::Cycles;
@@ -34,6 +34,9 @@ const PERIPH_BASE: u64 = 0x4000_0000;
 const PERIPH_SIZE: u64 = 0x8_0000;
 const BITBAND_BASE: u64 = 0x4200_0000;
 const WFI: u16 = 0xbf30;
+/// Unicorn's translated-code buffer [bytes]. Its default, 1 GiB, is reserved up front and
+/// fails in a small VM without overcommit; the board's code is 12 KiB.
+const TRANSLATION_BUFFER_BYTES: u32 = 32 << 20;
 
 /// Why a slice of execution ended early.
 #[derive(Debug)]
@@ -199,6 +202,7 @@ impl<'a> Machine<'a> {
             Mode::THUMB | Mode::MCLASS,
             board,
         ))?;
+        set_translation_buffer(&mut uc, TRANSLATION_BUFFER_BYTES)?;
         cpu(uc.ctl_set_cpu_model(unicorn_engine::ArmCpuModel::CORTEX_M4 as i32))?;
         let mut flash = vec![0xffu8; FLASH_SIZE as usize];
         for (address, bytes) in &image.segments {
@@ -393,6 +397,16 @@ impl<'a> Machine<'a> {
             }
         }
     }
+}
+
+/// Sets the size of Unicorn's translation buffer; only before the engine's first use.
+fn set_translation_buffer(uc: &mut Unicorn<Board>, bytes: u32) -> Result<(), RunError> {
+    let control = ControlType(ControlType::TCG_BUFFER_SIZE.0 | ControlType::IO_WRITE.0);
+    // SAFETY: the handle is the live engine `uc` owns; UC_CTL_TCG_BUFFER_SIZE with IO_WRITE
+    // takes one uint32_t argument, passed here (uc.c, uc_ctl).
+    #[allow(unsafe_code)]
+    let result = unsafe { unicorn_engine::uc_ctl(uc.get_handle(), control, bytes) };
+    cpu(result.into())
 }
 
 fn map_peripherals(uc: &mut Unicorn<Board>) -> Result<(), RunError> {
