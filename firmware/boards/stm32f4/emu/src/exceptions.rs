@@ -90,12 +90,12 @@ pub fn enter(uc: &mut Unicorn<Board>, irq: u32) -> CpuResult<()> {
     let fp = control & CONTROL_FPCA != 0;
     let sp = reg(uc, RegisterARM::SP)?;
     let size = if fp { FRAME_FP } else { FRAME_BASIC };
-    let frame = (sp - size) & !7;
+    let frame = sp.wrapping_sub(size) & !7;
     let mut words = Vec::with_capacity(26);
     for r in BASIC {
         words.push(reg(uc, r)?);
     }
-    let aligned = if (sp - size) & 4 != 0 {
+    let aligned = if sp.wrapping_sub(size) & 4 != 0 {
         XPSR_ALIGNED
     } else {
         0

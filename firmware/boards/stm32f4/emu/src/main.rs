@@ -2,7 +2,7 @@
 //! interface. See the crate README for the command line contract.
 
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::{LineWriter, Write};
 use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
@@ -54,7 +54,8 @@ fn create(path: &str) -> Result<File, String> {
 fn run(cli: &Cli) -> Result<Outcome, String> {
     let image = elf::load(&cli.elf, cli.elf_sha256.as_deref()).map_err(|e| e.to_string())?;
     let events: Option<Box<dyn Write>> = match &cli.events {
-        Some(path) => Some(Box::new(BufWriter::new(create(path)?))),
+        // One line per event, written as it happens, so the file can be followed during a run.
+        Some(path) => Some(Box::new(LineWriter::new(create(path)?))),
         None => None,
     };
     let stats_file = cli.stats.as_deref().map(create).transpose()?;
