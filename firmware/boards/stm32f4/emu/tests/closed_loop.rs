@@ -7,28 +7,37 @@ use common::*;
 use stm32f4_emu::clock::Cycles;
 use stm32f4_emu::machine::Outcome;
 
-const MOTION_0: u32 = 0x100;
-const PARAM_REQUEST_0: u32 = 0x600;
-const FORCE_0: u32 = 0x180;
-const PARAM_ACK_0: u32 = 0x580;
+const MOTION: u32 = 0x100;
+const PARAM_REQUEST: u32 = 0x600;
+const FORCE: u32 = 0x180;
+const PARAM_ACK: u32 = 0x580;
 /// When the first host frame arrives: the board has long finished its start-up by then.
 const FIRST_FRAME_MS: u64 = 5;
 
-/// Feeds the loopback run's host frames for node 0, frame `i` at `arrival(i)`, and checks
-/// that the board's Force frames and parameter acks equal the loopback node's.
-fn assert_answers_equal_the_loopback(arrival: impl Fn(u64) -> Cycles) -> Run {
+/// Feeds the loopback run's host frames for `node` to the board ELF `variant`, frame `i` at
+/// `arrival(i)`, and checks that its Force frames and parameter acks equal the loopback node's.
+fn assert_answers_equal_the_loopback(
+    variant: &str,
+    node: u32,
+    arrival: impl Fn(u64) -> Cycles,
+) -> Run {
+    let to_ids = [MOTION + node, PARAM_REQUEST + node];
+    let from_ids = [FORCE + node, PARAM_ACK + node];
     let traffic = loopback_traffic();
     let to_node: Vec<_> = traffic
         .iter()
-        .filter(|f| [MOTION_0, PARAM_REQUEST_0].contains(&f.id))
+        .filter(|f| to_ids.contains(&f.id))
         .copied()
         .collect();
     let expected: Vec<_> = traffic
         .iter()
-        .filter(|f| [FORCE_0, PARAM_ACK_0].contains(&f.id))
+        .filter(|f| from_ids.contains(&f.id))
         .copied()
         .collect();
-    assert_eq!(to_node.iter().filter(|f| f.id == MOTION_0).count(), 1000);
+    assert_eq!(
+        to_node.iter().filter(|f| f.id == MOTION + node).count(),
+        1000
+    );
     let incoming: Vec<_> = to_node
         .iter()
         .enumerate()
@@ -36,7 +45,7 @@ fn assert_answers_equal_the_loopback(arrival: impl Fn(u64) -> Cycles) -> Run {
         .collect();
     let end = incoming.last().map_or(0, |(at, _)| *at) + ms(2);
     let started = std::time::Instant::now();
-    let run = run_board(&board_elf("node0-1M"), 1_000_000, incoming, end, None);
+    let run = run_board(&board_elf(variant), 1_000_000, incoming, end, None);
     let wall_s = started.elapsed().as_secs_f64();
     eprintln!(
         "1,000 exchanges ({} ms emulated) in {wall_s:.3} s of wall time: {:.0} exchanges/s",
@@ -48,7 +57,7 @@ fn assert_answers_equal_the_loopback(arrival: impl Fn(u64) -> Cycles) -> Run {
         .sent
         .iter()
         .map(|(_, f)| *f)
-        .filter(|f| [FORCE_0, PARAM_ACK_0].contains(&f.id))
+        .filter(|f| from_ids.contains(&f.id))
         .collect();
     assert_eq!(
         answers.len(),
@@ -67,7 +76,7 @@ fn assert_answers_equal_the_loopback(arrival: impl Fn(u64) -> Cycles) -> Run {
 #[test]
 fn force_frames_equal_the_loopback_nodes_byte_for_byte() {
     // One host frame per 1 ms exchange period, as the lockstep host sends them.
-    let run = assert_answers_equal_the_loopback(|i| ms(FIRST_FRAME_MS + i));
+    let run = assert_answers_equal_the_loopback("node0-1M", 0, |i| ms(FIRST_FRAME_MS + i));
     eprintln!("closed loop stats: {}", run.log.stats());
     assert_eq!(run.log.foreign_passed(), 0);
 }
@@ -78,7 +87,7 @@ fn frames_arriving_during_the_tick_handler_are_answered_after_it_and_still_equal
     // arrival sweeps the first 100 us of the tick period, where TIM2 fires (about 2 us after
     // the period starts, as the board set its timer going at boot), so some land while TIM2's
     // handler holds the node in its critical section (PRIMASK) and CAN1_RX0 is taken after.
-    let run = assert_answers_equal_the_loopback(|i| ms(FIRST_FRAME_MS + i) + i * 17);
+    let run = assert_answers_equal_the_loopback("node0-1M", 0, |i| ms(FIRST_FRAME_MS + i) + i * 17);
     let response = &run.log.stats()["response_cycles"];
     eprintln!("response with the sweep: {response}");
     let (p50, max) = (
@@ -90,4 +99,11 @@ fn frames_arriving_during_the_tick_handler_are_answered_after_it_and_still_equal
         max > p99,
         "a few answers waited for the tick handler: p50 {p50}, p99 {p99}, max {max}"
     );
+}
+
+#[test]
+fn the_rear_board_answers_node_1s_frames_like_the_loopback() {
+    let run = assert_answers_equal_the_loopback("node1-1M", 1, |i| ms(FIRST_FRAME_MS + i));
+    assert_eq!(run.log.node, Some(1));
+    assert_eq!(run.log.foreign_passed(), 0);
 }
