@@ -58,6 +58,8 @@ pub struct Board {
     pub log: Recorder,
     stop: Option<Stop>,
     block_instructions: HashMap<(u64, u32), u32>,
+    /// PC of the current peripheral access (memory-mapped callbacks see only the block's).
+    access_pc: u64,
 }
 
 impl Board {
@@ -129,8 +131,7 @@ fn count_instructions(uc: &Unicorn<Board>, address: u64, size: u32) -> u32 {
     count.max(1)
 }
 
-fn access_line(uc: &Unicorn<Board>, write: bool, size: usize, address: u64) -> String {
-    let pc = uc.reg_read(RegisterARM::PC).unwrap_or(0);
+fn access_line(pc: u64, write: bool, size: usize, address: u64) -> String {
     let kind = if write { "write" } else { "read" };
     format!("unmodelled: {kind} {size} at {address:#010x} pc {pc:#010x}")
 }
@@ -149,7 +150,7 @@ fn mmio_read(uc: &mut Unicorn<Board>, address: u32, size: usize) -> u64 {
     match board.periph.read(address & !3, now) {
         Ok(word) => u64::from((word >> (8 * (address & 3))) & size_mask(size)),
         Err(_) => {
-            let line = access_line(uc, false, size, u64::from(address));
+            let line = access_line(uc.get_data().access_pc, false, size, u64::from(address));
             uc.get_data_mut().fault(line);
             let _ = uc.emu_stop();
             0
@@ -172,7 +173,7 @@ fn mmio_write(uc: &mut Unicorn<Board>, address: u32, size: usize, value: u64) {
     };
     let result = word.and_then(|word| board.periph.write(aligned, word, now, &mut board.log));
     if result.is_err() {
-        let line = access_line(uc, true, size, u64::from(address));
+        let line = access_line(uc.get_data().access_pc, true, size, u64::from(address));
         uc.get_data_mut().fault(line);
         let _ = uc.emu_stop();
     }
@@ -196,6 +197,7 @@ impl<'a> Machine<'a> {
             log,
             stop: None,
             block_instructions: HashMap::new(),
+            access_pc: 0,
         };
         let mut uc = cpu(Unicorn::new_with_data(
             Arch::ARM,
@@ -490,6 +492,21 @@ fn add_hooks(uc: &mut Unicorn<Board>, flash: &[u8]) -> Result<(), RunError> {
         }
         let _ = uc.emu_stop();
     }))?;
+    // Memory hooks see the exact PC: note it for the peripherals' unmodelled-access line.
+    for (begin, end) in [
+        (PERIPH_BASE, BITBAND_BASE + PERIPH_SIZE * 32 - 1),
+        (u64::from(SCS_BASE), u64::from(SCS_BASE) + 0xfff),
+    ] {
+        cpu(uc.add_mem_hook(
+            HookType::MEM_READ | HookType::MEM_WRITE,
+            begin,
+            end,
+            |uc, _, _, _, _| {
+                uc.get_data_mut().access_pc = uc.reg_read(RegisterARM::PC).unwrap_or(0);
+                true
+            },
+        ))?;
+    }
     let invalid = HookType::MEM_READ_UNMAPPED
         | HookType::MEM_WRITE_UNMAPPED
         | HookType::MEM_FETCH_UNMAPPED
@@ -498,7 +515,8 @@ fn add_hooks(uc: &mut Unicorn<Board>, flash: &[u8]) -> Result<(), RunError> {
     cpu(
         uc.add_mem_hook(invalid, 1, 0, |uc, kind, address, size, _| {
             let write = matches!(kind, MemType::WRITE_UNMAPPED | MemType::WRITE_PROT);
-            let line = access_line(uc, write, size, address);
+            let pc = uc.reg_read(RegisterARM::PC).unwrap_or(0);
+            let line = access_line(pc, write, size, address);
             uc.get_data_mut().fault(line);
             false
         }),
