@@ -157,7 +157,10 @@ pub fn exception_return(uc: &mut Unicorn<Board>) -> CpuResult<()> {
     board.periph.update_lines(now);
     let priority = execution_priority(uc)?;
     if let Some(next) = uc.get_data().periph.scs.next_to_take(priority) {
+        // Tail-chain: the frame stays; the new handler starts with FPCA clear, as on entry.
         set(uc, RegisterARM::LR, exc_return)?;
+        let control = reg(uc, RegisterARM::CONTROL)?;
+        set(uc, RegisterARM::CONTROL, control & !(CONTROL_FPCA as u32))?;
         return jump_to_handler(uc, next);
     }
     unstack(uc, exc_return)
