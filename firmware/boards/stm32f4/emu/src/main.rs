@@ -90,11 +90,15 @@ fn main() -> ExitCode {
             return ExitCode::SUCCESS;
         }
         Err(e) => {
-            let first = e.to_string();
-            eprintln!(
-                "stm32f4-emu: {}",
-                first.lines().next().unwrap_or("bad arguments")
-            );
+            // clap's message in one line: what is wrong, without the usage and help hint.
+            let text = e.to_string();
+            let message: Vec<&str> = text
+                .lines()
+                .take_while(|line| !line.starts_with("Usage:"))
+                .map(str::trim)
+                .filter(|line| !line.is_empty())
+                .collect();
+            eprintln!("stm32f4-emu: {}", message.join(" "));
             return ExitCode::from(1);
         }
     };
