@@ -172,6 +172,12 @@ fn mmio_write(uc: &mut Unicorn<Board>, address: u32, size: usize, value: u64) {
         Ok(old & !mask | ((value as u32) << shift) & mask)
     };
     let result = word.and_then(|word| board.periph.write(aligned, word, now, &mut board.log));
+    // A write that makes an interrupt pending (ISPR, a flag with its enable) ends the slice
+    // after this block, so that the interrupt preempts within a few instructions.
+    board.periph.update_lines(now);
+    if board.periph.scs.any_pending() {
+        board.slice_end = board.slice_end.min(now);
+    }
     if result.is_err() {
         let line = access_line(uc.get_data().access_pc, true, size, u64::from(address));
         uc.get_data_mut().fault(line);
@@ -246,6 +252,11 @@ impl<'a> Machine<'a> {
     /// The board's state, mutable (its recorder).
     pub fn board_mut(&mut self) -> &mut Board {
         self.uc.get_data_mut()
+    }
+
+    /// `len` bytes of the board's memory at `address` (None where nothing is mapped).
+    pub fn memory(&self, address: u32, len: usize) -> Option<Vec<u8>> {
+        self.uc.mem_read_as_vec(u64::from(address), len).ok()
     }
 
     fn reset_cpu(&mut self) -> Result<(), RunError> {
