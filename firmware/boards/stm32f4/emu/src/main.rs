@@ -69,9 +69,11 @@ fn run(cli: &Cli) -> Result<Outcome, String> {
         signal_hook::flag::register(signal, Arc::clone(&stop))
             .map_err(|e| format!("signal handler: {e}"))?;
     }
-    let mut bus = SocketCanBus::open(&cli.can).map_err(|e| e.to_string())?;
     let mut machine = Machine::new(&image, options, Recorder::new(events, false, cli.node))
         .map_err(|e| e.to_string())?;
+    // The bus's clock, which emulated time never runs ahead of, starts here: after the
+    // engine's set-up (hundreds of ms in a VM), so that the board does not start behind.
+    let mut bus = SocketCanBus::open(&cli.can).map_err(|e| e.to_string())?;
     let outcome = machine.run(&mut bus, &stop).map_err(|e| e.to_string());
     let log = &mut machine.board_mut().log;
     let flushed = log.finish().map_err(|e| format!("events: {e}"));
