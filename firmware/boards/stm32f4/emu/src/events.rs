@@ -261,3 +261,43 @@ impl Recorder {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_are_nearest_rank() {
+        let values: Vec<Cycles> = (1..=200).collect();
+        let s = summary(&values);
+        assert_eq!(
+            (s["p50"].clone(), s["p99"].clone(), s["max"].clone()),
+            (json!(100), json!(198), json!(200))
+        );
+        assert_eq!(summary(&[])["p50"], Value::Null);
+    }
+
+    #[test]
+    fn a_force_request_pairs_with_its_nodes_oldest_motion() {
+        let mut log = Recorder::new(None, true, None);
+        let motion = |id| Frame::standard(id, &[0; 8]);
+        let stored = Reception::Stored {
+            fifo: 0,
+            filter_index: 0,
+        };
+        log.frame_received(&motion(0x101), stored, 50);
+        log.frame_received(&motion(0x100), stored, 100);
+        log.transmit_requested(0x180, 1100);
+        log.transmit_requested(0x181, 1200);
+        log.transmit_requested(0x180, 1300); // no Motion left for node 0: not an exchange
+        assert_eq!(log.response_cycles, [1000, 1150]);
+        let sent = Frame::standard(0x700, &[0; 8]);
+        log.frame_sent(&sent);
+        assert_eq!(log.node, Some(0), "node from the heartbeat's id");
+        assert_eq!(
+            log.foreign_passed(),
+            1,
+            "node 1's Motion is foreign to node 0"
+        );
+    }
+}
