@@ -1,7 +1,7 @@
 //! What the emulator reports: the events log (`--events`, JSON lines) and the statistics
 //! written at exit (`--stats`), gathered by one [`Recorder`] as the machine runs.
 
-use std::collections::{HashMap, VecDeque};
+use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::io::Write;
 
 use serde_json::{json, Value};
@@ -56,18 +56,50 @@ impl Event {
     }
 }
 
-/// Percentiles of a set of cycle counts.
-fn summary(values: &[Cycles]) -> Value {
-    let mut sorted = values.to_vec();
-    sorted.sort_unstable();
-    let at = |q: f64| -> Value {
-        if sorted.is_empty() {
-            return Value::Null;
-        }
-        let index = ((sorted.len() as f64 * q).ceil() as usize).clamp(1, sorted.len()) - 1;
-        json!(sorted[index])
-    };
-    json!({"p50": at(0.5), "p99": at(0.99), "max": sorted.last(), "count": sorted.len()})
+/// Cycle counts as a histogram: memory bounded by the distinct values, not by the run's length.
+#[derive(Clone, Debug, Default)]
+pub struct Histogram {
+    counts: BTreeMap<Cycles, u64>,
+    total: u64,
+}
+
+impl Histogram {
+    /// Adds one value.
+    pub fn add(&mut self, value: Cycles) {
+        *self.counts.entry(value).or_default() += 1;
+        self.total += 1;
+    }
+
+    /// Values added.
+    pub fn count(&self) -> u64 {
+        self.total
+    }
+
+    /// The nearest-rank `q` quantile (0 < q <= 1), None when empty.
+    pub fn quantile(&self, q: f64) -> Option<Cycles> {
+        let rank = ((self.total as f64 * q).ceil() as u64).clamp(1, self.total.max(1));
+        let mut seen = 0;
+        self.counts.iter().find_map(|(&value, &n)| {
+            seen += n;
+            (seen >= rank).then_some(value)
+        })
+    }
+
+    /// `{p50, p99, max, count}`.
+    fn summary(&self) -> Value {
+        json!({
+            "p50": self.quantile(0.5), "p99": self.quantile(0.99),
+            "max": self.counts.keys().next_back(), "count": self.total
+        })
+    }
+}
+
+/// Motion arrivals kept for pairing with their Force: more are never pending on a FIFO of 3.
+const ARRIVALS_KEPT: usize = 64;
+/// Ids a node may own: Motion and parameter request of nodes 0..=63.
+fn may_be_owned(id: u32) -> bool {
+    (MOTION_BASE..MOTION_BASE + 0x40).contains(&id)
+        || (PARAM_REQUEST_BASE..PARAM_REQUEST_BASE + 0x40).contains(&id)
 }
 
 /// Collects events and statistics.
@@ -79,7 +111,9 @@ pub struct Recorder {
     pub node: Option<u32>,
     /// Frames read off the bus.
     pub bus_frames: u64,
-    passed_by_id: HashMap<u32, u64>,
+    /// Frames accepted into a FIFO, and of them those on ids a node may own, by id.
+    passed: u64,
+    passed_ownable: HashMap<u32, u64>,
     /// Frames that overran a full FIFO.
     pub fifo_overruns: u64,
     /// Frames the board put on the bus.
@@ -90,9 +124,9 @@ pub struct Recorder {
     pub iwdg_resets: u64,
     motion_arrivals: VecDeque<(u32, Cycles)>,
     /// Cycles from a Motion's arrival to its Force's transmit request, per exchange.
-    pub response_cycles: Vec<Cycles>,
+    pub response_cycles: Histogram,
     /// Cycles the CAN1_RX0 activation that answered a Motion took, entry included.
-    pub cycles_per_exchange: Vec<Cycles>,
+    pub cycles_per_exchange: Histogram,
     rx_handler: Option<(Cycles, u32)>,
     /// The unmodelled access that stopped the emulator.
     pub unmodelled_access: Option<String>,
@@ -107,14 +141,15 @@ impl Recorder {
             kept: keep.then(Vec::new),
             node,
             bus_frames: 0,
-            passed_by_id: HashMap::new(),
+            passed: 0,
+            passed_ownable: HashMap::new(),
             fifo_overruns: 0,
             frames_sent: 0,
             force_frames_sent: 0,
             iwdg_resets: 0,
             motion_arrivals: VecDeque::new(),
-            response_cycles: Vec::new(),
-            cycles_per_exchange: Vec::new(),
+            response_cycles: Histogram::default(),
+            cycles_per_exchange: Histogram::default(),
             rx_handler: None,
             unmodelled_access: None,
             write_error: None,
@@ -138,16 +173,26 @@ impl Recorder {
         self.bus_frames += 1;
         match reception {
             Reception::Stored { .. } => {
-                *self.passed_by_id.entry(frame.id).or_default() += 1;
+                self.count_passed(frame);
                 if !frame.extended && (MOTION_BASE..MOTION_BASE + 0x40).contains(&frame.id) {
+                    if self.motion_arrivals.len() == ARRIVALS_KEPT {
+                        self.motion_arrivals.pop_front();
+                    }
                     self.motion_arrivals.push_back((frame.id, at));
                 }
             }
             Reception::Overrun { .. } => {
-                *self.passed_by_id.entry(frame.id).or_default() += 1;
+                self.count_passed(frame);
                 self.fifo_overruns += 1;
             }
             Reception::NotListening | Reception::Rejected => {}
+        }
+    }
+
+    fn count_passed(&mut self, frame: &Frame) {
+        self.passed += 1;
+        if !frame.extended && may_be_owned(frame.id) {
+            *self.passed_ownable.entry(frame.id).or_default() += 1;
         }
     }
 
@@ -180,7 +225,7 @@ impl Recorder {
         // Arrivals before this one that were never answered are dropped.
         self.motion_arrivals
             .retain(|&(m, at)| m != motion || at > rx_cycles);
-        self.response_cycles.push(at - rx_cycles);
+        self.response_cycles.add(at - rx_cycles);
         self.event(
             at,
             Event::Exchange {
@@ -203,7 +248,7 @@ impl Recorder {
         if let Some((entered, forces)) = self.rx_handler.take() {
             if forces > 0 {
                 self.cycles_per_exchange
-                    .push((at - entered) / u64::from(forces));
+                    .add((at - entered) / u64::from(forces));
             }
         }
     }
@@ -214,22 +259,19 @@ impl Recorder {
         self.rx_handler = None;
     }
 
-    /// Frames accepted into a FIFO whose id the node does not own.
+    /// Frames accepted into a FIFO whose id the node does not own (all, while the node is
+    /// not known).
     pub fn foreign_passed(&self) -> u64 {
-        let owned = |id: u32| match self.node {
-            Some(node) => id == MOTION_BASE + node || id == PARAM_REQUEST_BASE + node,
-            None => false,
-        };
-        self.passed_by_id
-            .iter()
-            .filter(|(&id, _)| !owned(id))
-            .map(|(_, n)| n)
-            .sum()
+        let owned = |id: u32| self.passed_ownable.get(&id).copied().unwrap_or(0);
+        let owned = self.node.map_or(0, |node| {
+            owned(MOTION_BASE + node) + owned(PARAM_REQUEST_BASE + node)
+        });
+        self.passed - owned
     }
 
-    /// Frames accepted into a FIFO.
+    /// Frames accepted into a FIFO (an overrunning one included, stored or not).
     pub fn passed_filters(&self) -> u64 {
-        self.passed_by_id.values().sum()
+        self.passed
     }
 
     /// Flushes the events file; an earlier write error is returned.
@@ -242,7 +284,7 @@ impl Recorder {
 
     /// The statistics object of `--stats`.
     pub fn stats(&self) -> Value {
-        let mut per_exchange = summary(&self.cycles_per_exchange);
+        let mut per_exchange = self.cycles_per_exchange.summary();
         if let Value::Object(map) = &mut per_exchange {
             map.remove("p99");
         }
@@ -255,7 +297,7 @@ impl Recorder {
             "frames_sent": self.frames_sent,
             "force_frames_sent": self.force_frames_sent,
             "iwdg_resets": self.iwdg_resets,
-            "response_cycles": summary(&self.response_cycles),
+            "response_cycles": self.response_cycles.summary(),
             "cycles_per_exchange": per_exchange,
             "unmodelled_access": self.unmodelled_access,
         })
@@ -268,13 +310,16 @@ mod tests {
 
     #[test]
     fn percentiles_are_nearest_rank() {
-        let values: Vec<Cycles> = (1..=200).collect();
-        let s = summary(&values);
+        let mut histogram = Histogram::default();
+        for value in (1..=200).rev() {
+            histogram.add(value);
+        }
+        let s = histogram.summary();
         assert_eq!(
             (s["p50"].clone(), s["p99"].clone(), s["max"].clone()),
             (json!(100), json!(198), json!(200))
         );
-        assert_eq!(summary(&[])["p50"], Value::Null);
+        assert_eq!(Histogram::default().summary()["p50"], Value::Null);
     }
 
     #[test]
@@ -290,7 +335,14 @@ mod tests {
         log.transmit_requested(0x180, 1100);
         log.transmit_requested(0x181, 1200);
         log.transmit_requested(0x180, 1300); // no Motion left for node 0: not an exchange
-        assert_eq!(log.response_cycles, [1000, 1150]);
+        assert_eq!(log.response_cycles.count(), 2);
+        assert_eq!(
+            (
+                log.response_cycles.quantile(0.5),
+                log.response_cycles.quantile(1.0)
+            ),
+            (Some(1000), Some(1150))
+        );
         let sent = Frame::standard(0x700, &[0; 8]);
         log.frame_sent(&sent);
         assert_eq!(log.node, Some(0), "node from the heartbeat's id");
