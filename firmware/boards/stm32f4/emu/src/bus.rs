@@ -197,6 +197,9 @@ pub struct ScriptedBus {
     pub incoming: VecDeque<(Cycles, Frame)>,
     /// Frames the board put on the bus, with the cycle they went out.
     pub sent: Vec<(Cycles, Frame)>,
+    /// Lockstep: frames delivered one per answer, each `delay` after the board's answer.
+    lockstep: VecDeque<Frame>,
+    lockstep_delay: Cycles,
 }
 
 impl ScriptedBus {
@@ -204,6 +207,25 @@ impl ScriptedBus {
     pub fn push(&mut self, at: Cycles, frame: Frame) {
         self.incoming.push_back((at, frame));
     }
+
+    /// A lockstep host: `frames[0]` arrives at `first`, each next one `delay` after the board
+    /// sends an answer (a Force or a parameter ack, ids 0x180-0x1bf, 0x580-0x5bf).
+    pub fn lockstep(first: Cycles, delay: Cycles, frames: impl IntoIterator<Item = Frame>) -> Self {
+        let mut lockstep: VecDeque<Frame> = frames.into_iter().collect();
+        let mut bus = Self {
+            lockstep_delay: delay,
+            ..Self::default()
+        };
+        if let Some(frame) = lockstep.pop_front() {
+            bus.push(first, frame);
+        }
+        bus.lockstep = lockstep;
+        bus
+    }
+}
+
+fn is_answer(frame: &Frame) -> bool {
+    !frame.extended && matches!(frame.id, 0x180..=0x1bf | 0x580..=0x5bf)
 }
 
 impl Bus for ScriptedBus {
@@ -223,6 +245,11 @@ impl Bus for ScriptedBus {
 
     fn send(&mut self, frame: &Frame, now: Cycles) -> Result<(), BusError> {
         self.sent.push((now, *frame));
+        if is_answer(frame) {
+            if let Some(next) = self.lockstep.pop_front() {
+                self.push(now + self.lockstep_delay, next);
+            }
+        }
         Ok(())
     }
 

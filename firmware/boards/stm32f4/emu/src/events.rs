@@ -66,8 +66,13 @@ pub struct Histogram {
 impl Histogram {
     /// Adds one value.
     pub fn add(&mut self, value: Cycles) {
-        *self.counts.entry(value).or_default() += 1;
-        self.total += 1;
+        self.add_times(value, 1);
+    }
+
+    /// Adds `value` `times` times.
+    pub fn add_times(&mut self, value: Cycles, times: u64) {
+        *self.counts.entry(value).or_default() += times;
+        self.total += times;
     }
 
     /// Values added.
@@ -125,7 +130,8 @@ pub struct Recorder {
     motion_arrivals: VecDeque<(u32, Cycles)>,
     /// Cycles from a Motion's arrival to its Force's transmit request, per exchange.
     pub response_cycles: Histogram,
-    /// Cycles the CAN1_RX0 activation that answered a Motion took, entry included.
+    /// Per answered Motion: the cycles of the CAN1_RX0 activation that answered it, entry
+    /// included, shared among the Motions it answered (one, unless frames queued up).
     pub cycles_per_exchange: Histogram,
     rx_handler: Option<(Cycles, u32)>,
     /// The unmodelled access that stopped the emulator.
@@ -248,7 +254,7 @@ impl Recorder {
         if let Some((entered, forces)) = self.rx_handler.take() {
             if forces > 0 {
                 self.cycles_per_exchange
-                    .add((at - entered) / u64::from(forces));
+                    .add_times((at - entered) / u64::from(forces), u64::from(forces));
             }
         }
     }
@@ -351,5 +357,27 @@ mod tests {
             1,
             "node 1's Motion is foreign to node 0"
         );
+    }
+
+    #[test]
+    fn an_activation_that_answers_two_motions_counts_for_both() {
+        let mut log = Recorder::new(None, false, Some(0));
+        let stored = Reception::Stored {
+            fifo: 0,
+            filter_index: 0,
+        };
+        log.frame_received(&Frame::standard(0x100, &[0; 8]), stored, 100);
+        log.rx_handler_entered(100);
+        log.frame_received(&Frame::standard(0x100, &[1; 8]), stored, 600);
+        log.transmit_requested(0x180, 1100);
+        log.transmit_requested(0x180, 1900);
+        log.rx_handler_returned(2100);
+        assert_eq!(log.cycles_per_exchange.count(), 2);
+        assert_eq!(
+            log.cycles_per_exchange.quantile(1.0),
+            Some(1000),
+            "2,000 cycles shared by two"
+        );
+        assert_eq!(log.response_cycles.quantile(1.0), Some(1300));
     }
 }

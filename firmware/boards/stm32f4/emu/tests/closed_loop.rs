@@ -107,3 +107,37 @@ fn the_rear_board_answers_node_1s_frames_like_the_loopback() {
     assert_eq!(run.log.node, Some(1));
     assert_eq!(run.log.foreign_passed(), 0);
 }
+
+#[test]
+fn a_lockstep_host_gets_the_loopbacks_answers_and_every_exchange_is_timed() {
+    let traffic = loopback_traffic();
+    let to_node: Vec<_> = traffic
+        .iter()
+        .filter(|f| [MOTION, PARAM_REQUEST].contains(&f.id))
+        .copied()
+        .collect();
+    let expected: Vec<_> = traffic
+        .iter()
+        .filter(|f| [FORCE, PARAM_ACK].contains(&f.id))
+        .copied()
+        .collect();
+    // The host answers within 2 us: several exchanges per tick, some in the tick handler.
+    let run = run_lockstep(
+        &board_elf("node0-1M"),
+        to_node,
+        ms(FIRST_FRAME_MS),
+        336,
+        ms(FIRST_FRAME_MS + 100),
+    );
+    let answers: Vec<_> = run
+        .sent
+        .iter()
+        .map(|(_, f)| *f)
+        .filter(|f| [FORCE, PARAM_ACK].contains(&f.id))
+        .collect();
+    assert_eq!(answers, expected);
+    let stats = run.log.stats();
+    eprintln!("lockstep stats: {stats}");
+    assert_eq!(stats["response_cycles"]["count"], 1000);
+    assert_eq!(stats["cycles_per_exchange"]["count"], 1000);
+}

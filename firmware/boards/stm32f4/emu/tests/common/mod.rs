@@ -127,6 +127,38 @@ pub fn run_board(
     }
 }
 
+/// Runs `elf` with a lockstep host: `frames` one at a time from `first`, each next one `delay`
+/// after the board's answer, until `stop_after`.
+pub fn run_lockstep(
+    elf_path: &str,
+    frames: Vec<Frame>,
+    first: Cycles,
+    delay: Cycles,
+    stop_after: Cycles,
+) -> Run {
+    let image = elf::load(elf_path, None).expect("board ELF loads");
+    let options = Options {
+        bus_bps: 1_000_000,
+        mask_tim2_at: None,
+        stop_after: Some(stop_after),
+    };
+    let mut machine =
+        Machine::new(&image, options, Recorder::new(None, true, None)).expect("machine");
+    let mut bus = ScriptedBus::lockstep(first, delay, frames);
+    let outcome = machine.run(&mut bus, &AtomicBool::new(false)).expect("run");
+    let mut log = std::mem::replace(
+        &mut machine.board_mut().log,
+        Recorder::new(None, false, None),
+    );
+    let events = log.kept.take().unwrap_or_default();
+    Run {
+        outcome,
+        sent: bus.sent,
+        events,
+        log,
+    }
+}
+
 /// Cycles of `ms` milliseconds.
 pub fn ms(ms: u64) -> Cycles {
     clock::from_ms(ms)
