@@ -7,7 +7,9 @@
 //!
 //! Not modelled (the board never uses them; a write that enables them is refused as unmodelled):
 //! the loop-back and silent test modes, time-triggered mode, error counters and bus-off.
-//! Transmission is instantaneous: a requested mailbox goes out at the next [`BxCan::take_transmit`].
+//! Transmission takes the frame's time on the wire: its unstuffed length plus the 3-bit
+//! intermission at the bus's bit rate ([`frame_bits`]); one frame at a time, the pending
+//! mailbox of highest priority next. There is no arbitration with other nodes (vcan has none).
 
 /// A classic CAN data or remote frame as it is on the bus.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -185,6 +187,18 @@ pub enum ModeChange {
     NotSynchronising(BitRateMismatch),
 }
 
+/// Bits a frame occupies the bus for, without stuffing: a standard data frame 44 + 8 x DLC, an
+/// extended one 64 + 8 x DLC (remote frames carry no data), plus the 3-bit intermission.
+pub fn frame_bits(frame: &Frame) -> u64 {
+    let header = if frame.extended { 64 } else { 44 };
+    let data = if frame.remote {
+        0
+    } else {
+        8 * u64::from(frame.dlc.min(8))
+    };
+    header + data + 3
+}
+
 /// A register access the model does not implement (the address offset within CAN1).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Unmodelled(pub u32);
@@ -202,6 +216,8 @@ pub struct BxCan {
     pending: [Option<TxMailbox>; 3],
     staged: [TxMailbox; 3],
     request_seq: u64,
+    /// The mailbox whose frame is on the wire, and the cycle its last bit is sent.
+    on_wire: Option<(usize, u64)>,
     fifos: [RxFifo; 2],
     ier: u32,
     btr: u32,
@@ -227,6 +243,7 @@ impl BxCan {
             pending: [None; 3],
             staged: [TxMailbox::default(); 3],
             request_seq: 0,
+            on_wire: None,
             fifos: Default::default(),
             ier: 0,
             btr: BTR_RESET_VALUE,
@@ -323,17 +340,42 @@ impl BxCan {
             .map(|(_, m)| m)
     }
 
-    /// Takes the next frame the controller puts on the bus, highest priority first; the
-    /// mailbox completes (RQCP, TXOK, TME set). None off the bus or with nothing pending.
-    pub fn take_transmit(&mut self) -> Option<Frame> {
+    /// Advances the transmitter to cycle `now` (`cycles_per_bit` at the bus's rate): when the
+    /// frame on the wire has been sent, its mailbox completes (RQCP, TXOK, TME) and the frame
+    /// is returned; then the pending mailbox of highest priority goes on the wire, right after
+    /// the previous frame if one just ended. Off the bus nothing is sent.
+    pub fn transmit(&mut self, now: u64, cycles_per_bit: u64) -> Option<Frame> {
         if !self.synchronised {
+            self.on_wire = None;
             return None;
         }
-        let mailbox = self.highest_priority_pending()?;
-        let sent = self.pending[mailbox].take()?;
-        self.rqcp[mailbox] = true;
-        self.txok[mailbox] = true;
-        Some(Frame::from_mailbox(sent.id, sent.dlc, sent.low, sent.high))
+        let mut sent = None;
+        let mut start = now;
+        if let Some((mailbox, done)) = self.on_wire {
+            if now < done {
+                return None;
+            }
+            self.on_wire = None;
+            start = done;
+            if let Some(mailbox_content) = self.pending[mailbox].take() {
+                self.rqcp[mailbox] = true;
+                self.txok[mailbox] = true;
+                let m = mailbox_content;
+                sent = Some(Frame::from_mailbox(m.id, m.dlc, m.low, m.high));
+            }
+        }
+        if let Some(mailbox) = self.highest_priority_pending() {
+            if let Some(m) = self.pending[mailbox] {
+                let frame = Frame::from_mailbox(m.id, m.dlc, m.low, m.high);
+                self.on_wire = Some((mailbox, start + frame_bits(&frame) * cycles_per_bit));
+            }
+        }
+        sent
+    }
+
+    /// The cycle the frame on the wire will have been sent, if one is.
+    pub fn transmit_done_at(&self) -> Option<u64> {
+        self.on_wire.map(|(_, done)| done)
     }
 
     /// Offers a frame seen on the bus: the filters decide which FIFO, if any, stores it.
@@ -553,6 +595,7 @@ impl BxCan {
         self.mcr = value & 0x0001_00ff;
         if self.mcr & (MCR_INRQ | MCR_SLEEP) != 0 {
             self.synchronised = false;
+            self.on_wire = None;
             return Ok(None);
         }
         if !was_init_or_sleep || self.synchronised {
@@ -585,7 +628,9 @@ impl BxCan {
                 self.txok[mailbox] = false;
             }
             // ABRQx: abort a pending request.
-            if value & (1 << (shift + 7)) != 0 && self.pending[mailbox].take().is_some() {
+            let on_wire = self.on_wire.is_some_and(|(m, _)| m == mailbox);
+            if value & (1 << (shift + 7)) != 0 && !on_wire && self.pending[mailbox].take().is_some()
+            {
                 self.rqcp[mailbox] = true;
                 self.txok[mailbox] = false;
             }
@@ -912,6 +957,17 @@ mod tests {
         assert!(!can.irq_lines()[1].1);
     }
 
+    /// Everything the controller sends, with the cycle each frame's last bit went out.
+    fn drain(can: &mut BxCan) -> Vec<(u64, Frame)> {
+        let mut sent = vec![];
+        for now in 0..2_000 {
+            if let Some(frame) = can.transmit(now * 10, 1) {
+                sent.push((now * 10, frame));
+            }
+        }
+        sent
+    }
+
     fn request(can: &mut BxCan, mailbox: u32, id: u16) {
         let base = 0x180 + 0x10 * mailbox;
         can.write(base + 4, 2).unwrap();
@@ -933,17 +989,17 @@ mod tests {
             "CODE: the lowest-priority pending mailbox"
         );
         assert_eq!(tsr >> 29, 0b001, "LOW: mailbox 0");
-        let ids: Vec<u32> = std::iter::from_fn(|| can.take_transmit())
-            .map(|f| f.id)
-            .collect();
-        assert_eq!(ids, [0x100, 0x200, 0x300]);
+        // 2 data bytes: 47 + 16 = 63 bits each, back to back from cycle 0, 1 cycle per bit.
+        let sent = drain(&mut can);
+        let ids: Vec<(u64, u32)> = sent.iter().map(|(at, f)| (*at, f.id)).collect();
+        assert_eq!(ids, [(70, 0x100), (130, 0x200), (190, 0x300)]);
         let tsr = can.read(0x008).unwrap();
         assert_eq!(
             tsr & 0x1c03_0303,
             0x1c03_0303,
             "all empty, RQCP and TXOK set"
         );
-        assert_eq!(can.take_transmit(), None);
+        assert_eq!(can.transmit(10_000, 1), None);
     }
 
     #[test]
@@ -952,9 +1008,7 @@ mod tests {
         can.write(0x000, MCR_TXFP).unwrap();
         request(&mut can, 2, 0x300);
         request(&mut can, 0, 0x100);
-        let ids: Vec<u32> = std::iter::from_fn(|| can.take_transmit())
-            .map(|f| f.id)
-            .collect();
+        let ids: Vec<u32> = drain(&mut can).iter().map(|(_, f)| f.id).collect();
         assert_eq!(ids, [0x300, 0x100]);
     }
 
@@ -962,10 +1016,19 @@ mod tests {
     fn transmitted_frame_is_the_mailbox_content() {
         let mut can = pass_all();
         request(&mut can, 1, 0x181);
+        assert_eq!(can.transmit(0, 1), None, "goes on the wire");
         assert_eq!(
-            can.take_transmit(),
+            can.read(0x008).unwrap() & (1 << 27),
+            0,
+            "TME1 clear while sending"
+        );
+        assert_eq!(can.transmit_done_at(), Some(63));
+        assert_eq!(can.transmit(62, 1), None);
+        assert_eq!(
+            can.transmit(63, 1),
             Some(Frame::standard(0x181, &[0xbb, 0xaa]))
         );
+        assert_eq!(frame_bits(&Frame::standard(0x181, &[0; 8])), 111);
     }
 
     #[test]
@@ -973,7 +1036,7 @@ mod tests {
         let mut can = BxCan::new(APB1_HZ, 1_000_000);
         can.write(0x000, MCR_INRQ).unwrap();
         request(&mut can, 0, 0x100);
-        assert_eq!(can.take_transmit(), None);
+        assert_eq!(drain(&mut can), []);
         can.write(0x008, 1 << 7).unwrap();
         assert_eq!(
             can.read(0x008).unwrap() & 0x0400_0003,

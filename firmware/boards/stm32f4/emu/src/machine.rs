@@ -300,12 +300,18 @@ impl<'a> Machine<'a> {
             .options
             .mask_tim2_at
             .filter(|&at| at > board.now && !self.tim2_hook_fired);
-        [board.periph.next_event(), hook, self.options.stop_after]
-            .into_iter()
-            .flatten()
-            .min()
-            .unwrap_or(Cycles::MAX)
-            .min(board.now + crate::clock::from_ms(10))
+        let on_wire = board.periph.can.transmit_done_at();
+        [
+            board.periph.next_event(),
+            on_wire,
+            hook,
+            self.options.stop_after,
+        ]
+        .into_iter()
+        .flatten()
+        .min()
+        .unwrap_or(Cycles::MAX)
+        .min(board.now + crate::clock::from_ms(10))
     }
 
     /// Runs until the time limit, `stop` is set, or an unmodelled access.
@@ -370,7 +376,8 @@ impl<'a> Machine<'a> {
     fn exchange_frames(&mut self, bus: &mut dyn Bus) -> Result<(), RunError> {
         let board = self.uc.get_data_mut();
         let now = board.now;
-        while let Some(frame) = board.periph.can.take_transmit() {
+        let cycles_per_bit = (crate::clock::CPU_HZ / u64::from(self.options.bus_bps.max(1))).max(1);
+        while let Some(frame) = board.periph.can.transmit(now, cycles_per_bit) {
             board.log.frame_sent(&frame);
             bus.send(&frame, now)?;
         }

@@ -121,13 +121,14 @@ fn a_lockstep_host_gets_the_loopbacks_answers_and_every_exchange_is_timed() {
         .filter(|f| [FORCE, PARAM_ACK].contains(&f.id))
         .copied()
         .collect();
-    // The host answers within 2 us: several exchanges per tick, some in the tick handler.
+    // The host sends the next frame 2 us after it has received the answer (the answer takes
+    // its 111 us on the wire): about 8 exchanges per tick, some of them in the tick handler.
     let run = run_lockstep(
         &board_elf("node0-1M"),
         to_node,
         ms(FIRST_FRAME_MS),
         336,
-        ms(FIRST_FRAME_MS + 100),
+        ms(FIRST_FRAME_MS + 400),
     );
     let answers: Vec<_> = run
         .sent
