@@ -8,14 +8,16 @@
 //! | PC1 | status LED, on while running |
 //! | TIM2 update interrupt | the 1 kHz tick: watchdog of Motion frames, heartbeat, feeds the IWDG |
 //! | CAN1_RX0 interrupt | answers each Motion frame as it arrives |
+//! | CAN1_TX interrupt | a mailbox completed: frames waiting in the transmit queue go |
 //! | IWDG | resets the MCU if the tick stops for 20 ms |
 //!
-//! Interrupt priorities: CAN1_RX0 0x10 (higher), TIM2 0x20. Both take the node inside a
+//! Interrupt priorities: CAN1_RX0 and CAN1_TX 0x10 (higher), TIM2 0x20. All take the node inside a
 //! critical section, so they never interleave; a frame is answered within one ISR.
 #![no_std]
 #![no_main]
 
 mod config;
+mod tx_queue;
 
 use core::cell::RefCell;
 
@@ -32,7 +34,7 @@ use stm32f4xx_hal::rcc::Config as ClockConfig;
 use stm32f4xx_hal::timer::{CounterHz, Event, PwmChannel};
 use stm32f4xx_hal::watchdog::IndependentWatchdog;
 
-type Bus = bxcan::Can<stm32f4xx_hal::can::Can<CAN1>>;
+type Bus = tx_queue::QueuedCan<stm32f4xx_hal::can::Can<CAN1>>;
 type Valve = PwmChannel<TIM3, 0>;
 type StatusLed = PC1<Output<PushPull>>;
 type BoardNode = Node<Bus, Valve, StatusLed>;
@@ -97,6 +99,7 @@ fn main() -> ! {
         }
     }
     can.enable_interrupt(CanInterrupt::Fifo0MessagePending);
+    can.enable_interrupt(CanInterrupt::TransmitMailboxEmpty);
     if can.enable_non_blocking().is_err() {
         // Not yet synchronised to the bus: it completes in hardware once it is.
     }
@@ -108,7 +111,12 @@ fn main() -> ! {
 
     let mut node_config = NodeConfig::paper(config::NODE_ID);
     node_config.exchange_period_us = config::PERIOD_US;
-    let Ok(mut node) = Node::new(node_config, can, valve, status_led) else {
+    let Ok(mut node) = Node::new(
+        node_config,
+        tx_queue::QueuedCan::new(can),
+        valve,
+        status_led,
+    ) else {
         halt()
     };
     if node.start().is_err() {
@@ -143,8 +151,10 @@ fn set_priorities(nvic: &mut cortex_m::peripheral::NVIC) {
     // SAFETY: called once before unmasking, with no critical section depending on priority.
     unsafe {
         nvic.set_priority(Interrupt::CAN1_RX0, 0x10);
+        nvic.set_priority(Interrupt::CAN1_TX, 0x10);
         nvic.set_priority(Interrupt::TIM2, 0x20);
         cortex_m::peripheral::NVIC::unmask(Interrupt::CAN1_RX0);
+        cortex_m::peripheral::NVIC::unmask(Interrupt::CAN1_TX);
         cortex_m::peripheral::NVIC::unmask(Interrupt::TIM2);
     }
 }
@@ -168,6 +178,18 @@ fn CAN1_RX0() {
             if let Some(node) = node.as_mut() {
                 // Errors (a full transmit mailbox, an overrun) are counted by the node.
                 let _ = node.poll();
+            }
+        }
+    });
+}
+
+#[interrupt]
+fn CAN1_TX() {
+    // A mailbox completed: frames that waited for one go now.
+    cortex_m::interrupt::free(|cs| {
+        if let Ok(mut node) = NODE.borrow(cs).try_borrow_mut() {
+            if let Some(node) = node.as_mut() {
+                node.bus().flush();
             }
         }
     });
