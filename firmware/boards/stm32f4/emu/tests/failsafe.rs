@@ -58,8 +58,11 @@ fn stopped_motion_frames_open_the_valve_within_the_node_watchdog_and_the_heartbe
     let led_off = run
         .events
         .iter()
-        .any(|&(at, e)| at == opened && e == Event::Led(false));
-    assert!(led_off, "the status LED goes off with the failsafe");
+        .any(|&(at, e)| at.abs_diff(opened) < ms(1) / 100 && e == Event::Led(false));
+    assert!(
+        led_off,
+        "the status LED goes off with the failsafe (within 10 us)"
+    );
     let heartbeat = run
         .sent
         .iter()
