@@ -1,6 +1,8 @@
 //! Helpers for the system tests: finding and starting the `damper-node` and `damper-host`
 //! binaries, and reading what a run left behind.
 
+pub mod board;
+
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};

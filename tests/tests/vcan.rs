@@ -18,6 +18,8 @@ use damper_protocol::frame::motion::Motion;
 use damper_protocol::{AliveCounter, FrameId, NodeId};
 use system_tests::{host, interface_exists, metrics, FaultProxy, NodeProcess};
 
+#[path = "vcan/board.rs"]
+mod board;
 #[path = "vcan/exchange_period.rs"]
 mod exchange_period;
 #[path = "vcan/fd.rs"]
