@@ -6,6 +6,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
+use damper_host::coupling::bus::socket::SocketTransport;
+use damper_host::coupling::bus::Transport;
+use damper_protocol::{FrameId, NodeId};
+
 use crate::{bin, bin_dir};
 
 /// Where the board ELFs are: `$DAMPER_BOARD_ELFS`, else `board-elfs` beside the binaries'
@@ -92,11 +96,35 @@ pub fn event_time_ns(event: &serde_json::Value) -> u64 {
 }
 
 impl EmulatedBoard {
-    /// Starts the emulator on `elf` joining `interface`, with further emulator arguments
-    /// (`--mask-tim2-at-ms`, ...), and waits up to 20 s (the emulator runs under emulation in
-    /// the VM) until the board has synchronised to the bus (its `can_sync` event), or has
-    /// exited or said it will not (`not synchronising`); the test then checks which.
-    pub fn start(elf: &BoardElf, interface: &str, extra: &[&str]) -> Self {
+    /// Starts the emulator on `elf`, the board of node `node`, joining `interface`, with
+    /// further emulator arguments (`--mask-tim2-at-ms`, ...), and waits until the board has
+    /// joined the bus: its first heartbeat on `interface` (sent from init, every 100 ms; the
+    /// events file is written as the emulator goes, so the bus is the live sign). Panics if
+    /// none comes within 20 s (the emulator runs under emulation in the VM).
+    pub fn start(elf: &BoardElf, node: NodeId, interface: &str, extra: &[&str]) -> Self {
+        let mut listener = SocketTransport::open(interface, None)
+            .unwrap_or_else(|e| panic!("cannot listen on {interface}: {e}"));
+        let board = Self::spawn(elf, interface, extra);
+        let heartbeat = FrameId::Heartbeat(node).raw();
+        let deadline = Instant::now() + Duration::from_secs(20);
+        while let Ok(Some(received)) = listener.receive_until(deadline) {
+            if received.frame.raw_id() == heartbeat {
+                return board;
+            }
+        }
+        let run = board.stop();
+        panic!(
+            "the emulated board of node {} sent no heartbeat on {interface} in 20 s: exit {}, \
+             stderr {:?}, stats {}",
+            node.value(),
+            run.status,
+            run.stderr.trim(),
+            run.stats
+        );
+    }
+
+    /// Starts the emulator on `elf` joining `interface`, without waiting for anything.
+    pub fn spawn(elf: &BoardElf, interface: &str, extra: &[&str]) -> Self {
         let files = tempfile::tempdir().expect("a temporary directory");
         let (events, stats) = (files.path().join("events"), files.path().join("stats"));
         let child = Command::new(bin("stm32f4-emu"))
@@ -116,43 +144,11 @@ impl EmulatedBoard {
                     bin_dir().display()
                 )
             });
-        let mut board = Self {
+        Self {
             child: Some(child),
             events,
             stats,
             _files: files,
-        };
-        board.wait_until(Duration::from_secs(20), |events| {
-            events.iter().any(|e| e["event"] == "can_sync")
-        });
-        board
-    }
-
-    /// The events written so far.
-    pub fn events(&self) -> Vec<serde_json::Value> {
-        read_events(&self.events)
-    }
-
-    /// Waits up to `timeout` until `done` holds for the events so far or the emulator has
-    /// exited; returns whether `done` held.
-    pub fn wait_until(
-        &mut self,
-        timeout: Duration,
-        done: impl Fn(&[serde_json::Value]) -> bool,
-    ) -> bool {
-        let deadline = Instant::now() + timeout;
-        loop {
-            if done(&self.events()) {
-                return true;
-            }
-            let exited = self
-                .child
-                .as_mut()
-                .is_none_or(|c| c.try_wait().ok().flatten().is_some());
-            if exited || Instant::now() >= deadline {
-                return false;
-            }
-            std::thread::sleep(Duration::from_millis(20));
         }
     }
 
@@ -193,11 +189,11 @@ impl Drop for EmulatedBoard {
     }
 }
 
-/// The complete lines of an events file (a line being written is left for the next read).
+/// The lines of an events file.
 fn read_events(path: &Path) -> Vec<serde_json::Value> {
     let text = std::fs::read_to_string(path).unwrap_or_default();
-    text.split_inclusive('\n')
-        .filter(|line| line.ends_with('\n') && !line.trim().is_empty())
+    text.lines()
+        .filter(|line| !line.trim().is_empty())
         .map(|line| {
             serde_json::from_str(line).unwrap_or_else(|e| panic!("event line {line:?}: {e}"))
         })

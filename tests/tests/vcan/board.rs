@@ -7,12 +7,13 @@
 
 use std::path::Path;
 use std::process::Command;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use damper_host::coupling::bus::param_client::ParamClient;
 use damper_host::coupling::bus::socket::SocketTransport;
+use damper_host::coupling::bus::Transport;
 use damper_protocol::frame::heartbeat::{Heartbeat, NodeState};
-use damper_protocol::NodeId;
+use damper_protocol::{FrameId, NodeId};
 use system_tests::board::{artefacts_dir, event_time_ns, BoardElf, BoardRun, EmulatedBoard};
 use system_tests::{host, Capture, NodeProcess};
 
@@ -41,26 +42,31 @@ const WATCHDOG_NS: u64 = 10_000_000;
 const IWDG_NS: u64 = 20_000_000;
 const MS: u64 = 1_000_000;
 
-/// Asserts the emulator stopped cleanly, touched nothing unmodelled and was never reset by
-/// its watchdog.
+/// What is wrong with an emulator run: an unclean exit, an unmodelled access, an IWDG
+/// reset, a FIFO overrun, a foreign frame passed by the filter (empty if nothing).
+fn faults_of(run: &BoardRun, what: &str) -> Vec<String> {
+    let mut faults = Vec::new();
+    if !run.status.success() {
+        faults.push(format!(
+            "{what}: exit {} ({})",
+            run.status,
+            run.stderr.trim()
+        ));
+    }
+    if !run.stats["unmodelled_access"].is_null() {
+        faults.push(format!("{what}: {}", run.stats["unmodelled_access"]));
+    }
+    for counter in ["iwdg_resets", "fifo_overruns", "foreign_passed"] {
+        if run.stats[counter] != 0 {
+            faults.push(format!("{what}: {counter} {}", run.stats[counter]));
+        }
+    }
+    faults
+}
+
 fn assert_clean(run: &BoardRun, what: &str) {
-    assert!(
-        run.status.success(),
-        "{what}: stm32f4-emu exited with {} ({})",
-        run.status,
-        run.stderr.trim()
-    );
-    assert!(
-        run.stats["unmodelled_access"].is_null(),
-        "{what}: {}",
-        run.stats["unmodelled_access"]
-    );
-    assert_eq!(run.stats["iwdg_resets"], 0, "{what}: IWDG resets");
-    assert_eq!(run.stats["fifo_overruns"], 0, "{what}: FIFO overruns");
-    assert_eq!(
-        run.stats["foreign_passed"], 0,
-        "{what}: foreign frames passed"
-    );
+    let faults = faults_of(run, what);
+    assert!(faults.is_empty(), "{faults:?}");
 }
 
 fn loopback_run(dir: &Path) {
@@ -80,59 +86,92 @@ fn count_on(frames: &[(&str, &str)], ids: &[&str]) -> u64 {
     frames.iter().filter(|(id, _)| ids.contains(id)).count() as u64
 }
 
-/// Leaves the run's outputs and the candump log for protocol/check_log.py (run on the
-/// machine that booted the VM: python-can and cantools are not in the VM).
-fn keep_for_the_log_check(name: &str, out: &Path, candump: &str) {
-    let Some(artefacts) = artefacts_dir() else {
-        return;
-    };
-    let dir = artefacts.join(name);
-    std::fs::create_dir_all(&dir).unwrap();
-    for file in [CSV, "metrics.json"] {
-        std::fs::copy(out.join(file), dir.join(file)).unwrap();
-    }
-    std::fs::write(dir.join("candump.log"), candump).unwrap();
+/// A closed loop on vcan0 with emulated boards (node 0 first) and damper-node for the
+/// nodes without one.
+struct BoardLoop {
+    /// What went wrong: the host's run failed, the CSV differs from the loopback's, an
+    /// exchange was missed, a board run was not clean (empty if nothing).
+    faults: Vec<String>,
+    runs: Vec<BoardRun>,
+    out: tempfile::TempDir,
+    candump: String,
 }
 
-/// The closed loop on vcan0 with the given boards (node 0 first) and damper-node for the
-/// nodes without one; its CSV must equal the loopback's, byte for byte.
-fn closed_loop_with_boards(boards: &[&str], artefact: &str) -> Vec<BoardRun> {
+fn closed_loop_with_boards(boards: &[&str]) -> BoardLoop {
     let work = tempfile::tempdir().unwrap();
     let (out, loopback) = (work.path().join("vcan"), work.path().join("loopback"));
     let capture = Capture::start(BUS, &work.path().join("candump.log"));
     let emulated: Vec<EmulatedBoard> = boards
         .iter()
-        .map(|name| EmulatedBoard::start(&BoardElf::named(name), BUS, &[]))
+        .zip([NodeId::FRONT, NodeId::REAR])
+        .map(|(name, node)| EmulatedBoard::start(&BoardElf::named(name), node, BUS, &[]))
         .collect();
     let linux_nodes: Vec<NodeProcess> = (boards.len()..2)
         .map(|node| NodeProcess::start(node as u8, BUS))
         .collect();
-    let mut args = vec!["run", "--bus", BUS, "--out", out.to_str().unwrap()];
-    args.extend_from_slice(&CLOSED_LOOP);
-    let output = host(&args);
+    let output = Command::new(system_tests::bin("damper-host"))
+        .args(["run", "--bus", BUS, "--out", out.to_str().unwrap()])
+        .args(CLOSED_LOOP)
+        .output()
+        .unwrap();
     println!("{}", String::from_utf8_lossy(&output.stdout));
     for node in linux_nodes {
         println!("{}", node.stop());
     }
     let runs: Vec<BoardRun> = emulated.into_iter().map(EmulatedBoard::stop).collect();
     let candump = capture.stop();
-    loopback_run(&loopback);
-    assert!(
-        read(&out.join(CSV)) == read(&loopback.join(CSV)),
-        "{CSV}: the emulated board{} and the loopback differ",
-        if boards.len() > 1 { "s" } else { "" }
-    );
-    let stats = super::bus_stats(&out, 0);
-    assert_eq!(stats["exchanges"], EXCHANGES);
-    assert_eq!(stats["late_held"], 0);
-    for (node, run) in runs.iter().enumerate() {
-        println!("board {node}: {}", run.stats);
-        assert_clean(run, boards[node]);
-        assert_eq!(run.stats["force_frames_sent"], EXCHANGES, "node {node}");
-        assert_eq!(run.stats["response_cycles"]["count"], EXCHANGES);
+    let mut faults = Vec::new();
+    if output.status.success() {
+        loopback_run(&loopback);
+        if read(&out.join(CSV)) != read(&loopback.join(CSV)) {
+            faults.push(format!(
+                "{CSV}: the emulated boards' and the loopback's differ"
+            ));
+        }
+        let stats = super::bus_stats(&out, 0);
+        if stats["exchanges"] != EXCHANGES || stats["late_held"] != 0 {
+            faults.push(format!("the host's bus statistics: {stats}"));
+        }
+    } else {
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        faults.push(format!("the host's run failed: {}", stderr.trim()));
     }
-    keep_for_the_log_check(artefact, &out, &candump);
-    runs
+    for (run, name) in runs.iter().zip(boards) {
+        println!("{name}: {}", run.stats);
+        faults.extend(faults_of(run, name));
+        if run.stats["force_frames_sent"] != EXCHANGES {
+            faults.push(format!(
+                "{name}: {} Force frames",
+                run.stats["force_frames_sent"]
+            ));
+        }
+    }
+    BoardLoop {
+        faults,
+        runs,
+        out: work,
+        candump,
+    }
+}
+
+/// Runs the closed loop, requires it faultless, and leaves its outputs and candump log for
+/// protocol/check_log.py (run on the machine that booted the VM: python-can and cantools
+/// are not in the VM).
+fn faultless_closed_loop(boards: &[&str], artefact: &str) -> Vec<BoardRun> {
+    let run = closed_loop_with_boards(boards);
+    assert!(run.faults.is_empty(), "{:?}", run.faults);
+    for board in &run.runs {
+        assert_eq!(board.stats["response_cycles"]["count"], EXCHANGES);
+    }
+    if let Some(artefacts) = artefacts_dir() {
+        let dir = artefacts.join(artefact);
+        std::fs::create_dir_all(&dir).unwrap();
+        for file in [CSV, "metrics.json"] {
+            std::fs::copy(run.out.path().join("vcan").join(file), dir.join(file)).unwrap();
+        }
+        std::fs::write(dir.join("candump.log"), &run.candump).unwrap();
+    }
+    run.runs
 }
 
 /// Also the board's response time (the last check, from the same run): cycles
@@ -141,7 +180,7 @@ fn closed_loop_with_boards(boards: &[&str], artefact: &str) -> Vec<BoardRun> {
 fn board_as_node_0_beside_damper_node_1_is_bit_identical_to_loopback_and_fits_the_timing() {
     let _bus = lock();
     require(BUS);
-    let runs = closed_loop_with_boards(&["node0-1M"], "board-and-node");
+    let runs = faultless_closed_loop(&["node0-1M"], "board-and-node");
     response_time_fits_the_timing_analysis(&runs[0].stats);
 }
 
@@ -149,7 +188,7 @@ fn board_as_node_0_beside_damper_node_1_is_bit_identical_to_loopback_and_fits_th
 fn two_emulated_boards_are_bit_identical_to_loopback() {
     let _bus = lock();
     require(BUS);
-    closed_loop_with_boards(&["node0-1M", "node1-1M"], "two-boards");
+    faultless_closed_loop(&["node0-1M", "node1-1M"], "two-boards");
 }
 
 /// Frames on ids node 0 does not own, sent with can-utils' cansend: neighbours of its
@@ -173,18 +212,25 @@ const FOREIGN_FRAMES: [&str; 14] = [
     "600#R",
 ];
 
-#[test]
-fn the_boards_filter_passes_only_its_own_ids_reconciled_with_the_bus() {
-    let _bus = lock();
-    require(BUS);
+/// Times each of [`FOREIGN_FRAMES`] goes on the bus in the filter check.
+const FOREIGN_ROUNDS: u64 = 5;
+
+/// How many of the foreign frames cansend put on the bus are on `ids`.
+fn foreign_on(ids: &[&str]) -> u64 {
+    let on = |f: &&&str| f.split_once('#').is_some_and(|(id, _)| ids.contains(&id));
+    FOREIGN_ROUNDS * FOREIGN_FRAMES.iter().filter(on).count() as u64
+}
+
+/// The filter check on board `elf` (node 0) during a closed loop with damper-node as node 1
+/// and the foreign frames: what it found wrong (empty if nothing).
+fn filter_faults(elf: &str) -> Vec<String> {
     let work = tempfile::tempdir().unwrap();
     let out = work.path().join("vcan");
     let capture = Capture::start(BUS, &work.path().join("candump.log"));
-    let board = EmulatedBoard::start(&BoardElf::named("node0-1M"), BUS, &[]);
+    let board = EmulatedBoard::start(&BoardElf::named(elf), NodeId::FRONT, BUS, &[]);
     let rear = NodeProcess::start(1, BUS);
-    // The foreign frames while the closed loop runs (node 1's frames are foreign too).
     let sender = std::thread::spawn(|| {
-        for round in 0..5 {
+        for round in 0..FOREIGN_ROUNDS {
             std::thread::sleep(Duration::from_millis(100 + 50 * round));
             for frame in FOREIGN_FRAMES {
                 let sent = Command::new("cansend").args([BUS, frame]).status();
@@ -192,35 +238,108 @@ fn the_boards_filter_passes_only_its_own_ids_reconciled_with_the_bus() {
             }
         }
     });
-    let mut args = vec!["run", "--bus", BUS, "--out", out.to_str().unwrap()];
-    args.extend_from_slice(&CLOSED_LOOP);
-    host(&args);
+    let run_status = Command::new(system_tests::bin("damper-host"))
+        .args(["run", "--bus", BUS, "--out", out.to_str().unwrap()])
+        .args(CLOSED_LOOP)
+        .status()
+        .unwrap();
     sender.join().unwrap();
     println!("{}", rear.stop());
     std::thread::sleep(Duration::from_millis(200));
     let run = board.stop();
     let candump = capture.stop();
-    println!("board: {}", run.stats);
-    assert_clean(&run, "filters");
+    println!("{elf}: {}", run.stats);
+    let mut faults = faults_of(&run, elf);
+    if !run_status.success() {
+        faults.push(format!("the host's run failed ({run_status})"));
+    }
     let frames = logged_frames(&candump);
-    let n = |v: &serde_json::Value| v.as_u64().unwrap();
-    // Every frame on the bus while the board ran, less its own, was read off the interface.
-    let own = count_on(&frames, &["180", "580", "700"]);
-    assert_eq!(n(&run.stats["frames_sent"]), own, "the board's frames");
-    assert_eq!(
-        n(&run.stats["bus_frames"]),
-        frames.len() as u64 - own,
-        "frames the board read against candump's {} (its own {own})",
+    let n = |name: &str| run.stats[name].as_u64().unwrap_or(u64::MAX);
+    let outgoing = ["180", "580", "700"];
+    let own = count_on(&frames, &outgoing) - foreign_on(&outgoing);
+    // Exactly node 0's Motion and parameter request data frames may pass the filter.
+    let mine = frames
+        .iter()
+        .filter(|(id, data)| ["100", "600"].contains(id) && !data.starts_with('R'))
+        .count() as u64;
+    let checks = [
+        ("frames sent, against candump's", n("frames_sent"), own),
+        (
+            "frames read off the bus, against candump's less the board's",
+            n("bus_frames"),
+            frames.len() as u64 - own,
+        ),
+        (
+            "frames passed, against node 0's data frames",
+            n("passed_filters"),
+            mine,
+        ),
+    ];
+    for (what, emulator, bus) in checks {
+        if emulator != bus {
+            faults.push(format!("{what}: {emulator} and {bus}"));
+        }
+    }
+    let foreign = FOREIGN_ROUNDS * FOREIGN_FRAMES.len() as u64;
+    assert!(
+        frames.len() as u64 >= mine + foreign + 2 * EXCHANGES,
+        "node 1's and the foreign frames were on the bus: {} frames",
         frames.len()
     );
-    // Exactly node 0's Motion and parameter request data frames passed the filter.
-    let mine = count_on(&frames, &["100", "600"]) - 10; // less the 5 x 2 remote frames
-    assert_eq!(n(&run.stats["passed_filters"]), mine);
-    let foreign_sent = 5 * FOREIGN_FRAMES.len() as u64;
+    faults
+}
+
+#[test]
+fn the_boards_filter_passes_only_its_own_ids_reconciled_with_the_bus() {
+    let _bus = lock();
+    require(BUS);
+    let faults = filter_faults("node0-1M");
+    assert!(faults.is_empty(), "{faults:?}");
+}
+
+/// Negative check: a board whose filter also passes a foreign id (`DAMPER_FAULT=foreign-filter`,
+/// a test-only build) fails the filter check.
+#[test]
+fn a_board_whose_filter_passes_a_foreign_id_is_caught() {
+    let _bus = lock();
+    require(BUS);
+    let faults = filter_faults("fault-foreign-filter");
+    println!("caught: {faults:?}");
     assert!(
-        n(&run.stats["bus_frames"]) >= mine + foreign_sent + 2 * EXCHANGES,
-        "node 1's and the foreign frames were on the bus"
+        faults.iter().any(|f| f.contains("foreign_passed")),
+        "the foreign-filter board passed the filter check: {faults:?}"
     );
+}
+
+/// Negative check: a board whose receive handler forgets to release its FIFO
+/// (`DAMPER_FAULT=no-fifo-release`, a test-only build) fails the closed loop.
+#[test]
+fn a_board_whose_handler_keeps_its_fifo_is_caught() {
+    let _bus = lock();
+    require(BUS);
+    let faults = closed_loop_with_boards(&["fault-no-fifo-release"]).faults;
+    println!("caught: {faults:?}");
+    assert!(
+        !faults.is_empty(),
+        "the no-fifo-release board passed the closed loop"
+    );
+}
+
+/// Waits up to 20 s for node 0's next heartbeat for which `wanted` holds.
+fn wait_for_heartbeat(
+    transport: &mut SocketTransport,
+    wanted: impl Fn(&Heartbeat) -> bool,
+) -> Option<Heartbeat> {
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while let Some(received) = transport.receive_until(deadline).unwrap() {
+        if received.frame.raw_id() == FrameId::Heartbeat(NodeId::FRONT).raw() {
+            let beat = Heartbeat::parse(NodeId::FRONT, received.frame.bytes()).unwrap();
+            if wanted(&beat) {
+                return Some(beat);
+            }
+        }
+    }
+    None
 }
 
 fn heartbeats(candump: &str) -> Vec<NodeState> {
@@ -248,14 +367,15 @@ fn motion_frames_stopping_open_the_valve_within_the_watchdog_and_the_heartbeat_s
     require(BUS);
     let work = tempfile::tempdir().unwrap();
     let capture = Capture::start(BUS, &work.path().join("candump.log"));
-    let board = EmulatedBoard::start(&BoardElf::named("node0-1M"), BUS, &[]);
+    let board = EmulatedBoard::start(&BoardElf::named("node0-1M"), NodeId::FRONT, BUS, &[]);
     let mut transport = SocketTransport::open(BUS, None).unwrap();
     for step in 0..300 {
         exchange(&mut transport, step, 0.2);
     }
     // No more Motion frames: the watchdog trips, and the next heartbeat (10 Hz) says so.
-    std::thread::sleep(Duration::from_millis(400));
+    let failsafe = wait_for_heartbeat(&mut transport, |beat| beat.state == NodeState::Failsafe);
     let run = board.stop();
+    assert!(failsafe.is_some(), "no failsafe heartbeat within 20 s");
     let candump = capture.stop();
     assert_clean(&run, "failsafe");
     let last_motion = run
@@ -290,22 +410,22 @@ fn a_stopped_tick_resets_the_board_by_its_iwdg_and_it_rejoins_in_init() {
     let _bus = lock();
     require(BUS);
     let mask_at_ms = 300;
-    let mut board = EmulatedBoard::start(
+    let board = EmulatedBoard::start(
         &BoardElf::named("node0-1M"),
+        NodeId::FRONT,
         BUS,
         &["--mask-tim2-at-ms", &mask_at_ms.to_string()],
     );
-    let reset_and_back = board.wait_until(Duration::from_secs(30), |events| {
-        let reset = events.iter().position(|e| e["event"] == "iwdg_reset");
-        reset.is_some_and(|at| events[at..].iter().any(|e| e["event"] == "can_sync"))
-    });
+    // The tick stops 300 ms into emulated time, the IWDG resets the MCU 20 ms later, it
+    // boots and joins again: its heartbeats, every 100 ms, start again at counter 0.
+    let mut transport = SocketTransport::open(BUS, None).unwrap();
+    let counted = wait_for_heartbeat(&mut transport, |beat| beat.counter.value() > 0);
+    let restarted = wait_for_heartbeat(&mut transport, |beat| beat.counter.value() == 0);
     assert!(
-        reset_and_back,
-        "no IWDG reset and rejoin: {:?}",
-        board.events()
+        counted.is_some() && restarted.is_some(),
+        "no heartbeats from a restarted board"
     );
     // Rejoined: it answers Motion frames again, from init.
-    let mut transport = SocketTransport::open(BUS, None).unwrap();
     for step in 0..20 {
         exchange(&mut transport, step, 0.2);
     }
@@ -348,7 +468,7 @@ fn a_stopped_tick_resets_the_board_by_its_iwdg_and_it_rejoins_in_init() {
 fn node_set_retunes_the_emulated_board_acknowledged_and_read_back() {
     let _bus = lock();
     require(BUS);
-    let board = EmulatedBoard::start(&BoardElf::named("node0-1M"), BUS, &[]);
+    let board = EmulatedBoard::start(&BoardElf::named("node0-1M"), NodeId::FRONT, BUS, &[]);
     let mut transport = SocketTransport::open(BUS, None).unwrap();
     let mut client = ParamClient::new(Duration::from_secs(2));
     client.resync(&mut transport, NodeId::FRONT).unwrap();
@@ -384,7 +504,10 @@ fn a_500_kbit_board_does_not_join_the_1_mbit_bus() {
     require(BUS);
     let work = tempfile::tempdir().unwrap();
     let capture = Capture::start(BUS, &work.path().join("candump.log"));
-    let board = EmulatedBoard::start(&BoardElf::named("node0-500k"), BUS, &[]);
+    let board = EmulatedBoard::spawn(&BoardElf::named("node0-500k"), BUS, &[]);
+    // Time to boot and to try to join (the 1 Mbit/s boards send their first heartbeat
+    // within 0.2 s).
+    std::thread::sleep(Duration::from_millis(1000));
     // A Motion for node 0 (the protocol crate's literal frame) and a host that connects.
     let sent = Command::new("cansend")
         .args([BUS, "100#7F0350C300F0D8FF"])
