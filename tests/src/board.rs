@@ -104,7 +104,10 @@ impl EmulatedBoard {
     pub fn start(elf: &BoardElf, node: NodeId, interface: &str, extra: &[&str]) -> Self {
         let mut listener = SocketTransport::open(interface, None)
             .unwrap_or_else(|e| panic!("cannot listen on {interface}: {e}"));
-        let board = Self::spawn(elf, interface, extra);
+        let node_arg = node.value().to_string();
+        let mut args = vec!["--node", node_arg.as_str()];
+        args.extend_from_slice(extra);
+        let board = Self::spawn(elf, interface, &args);
         let heartbeat = FrameId::Heartbeat(node).raw();
         let deadline = Instant::now() + Duration::from_secs(20);
         while let Ok(Some(received)) = listener.receive_until(deadline) {
@@ -164,13 +167,13 @@ impl EmulatedBoard {
         }
         let _ = child.kill();
         let output = child.wait_with_output().expect("the emulator's exit");
-        let stats = std::fs::read_to_string(&self.stats)
-            .ok()
-            .map(|text| {
-                serde_json::from_str(&text)
-                    .unwrap_or_else(|e| panic!("emulator stats {text:?}: {e}"))
-            })
-            .unwrap_or(serde_json::Value::Null);
+        // No statistics (an empty file: it did not get as far as writing them) are Null.
+        let text = std::fs::read_to_string(&self.stats).unwrap_or_default();
+        let stats = match text.trim() {
+            "" => serde_json::Value::Null,
+            json => serde_json::from_str(json)
+                .unwrap_or_else(|e| panic!("emulator stats {text:?}: {e}")),
+        };
         BoardRun {
             status: output.status,
             stderr: String::from_utf8_lossy(&output.stderr).into_owned(),

@@ -157,19 +157,25 @@ fn closed_loop_with_boards(boards: &[&str]) -> BoardLoop {
 /// Runs the closed loop, requires it faultless, and leaves its outputs and candump log for
 /// protocol/check_log.py (run on the machine that booted the VM: python-can and cantools
 /// are not in the VM).
+/// (The boards' events and statistics go with them, to look into a failure.)
 fn faultless_closed_loop(boards: &[&str], artefact: &str) -> Vec<BoardRun> {
     let run = closed_loop_with_boards(boards);
-    assert!(run.faults.is_empty(), "{:?}", run.faults);
-    for board in &run.runs {
-        assert_eq!(board.stats["response_cycles"]["count"], EXCHANGES);
-    }
     if let Some(artefacts) = artefacts_dir() {
         let dir = artefacts.join(artefact);
         std::fs::create_dir_all(&dir).unwrap();
         for file in [CSV, "metrics.json"] {
-            std::fs::copy(run.out.path().join("vcan").join(file), dir.join(file)).unwrap();
+            let _ = std::fs::copy(run.out.path().join("vcan").join(file), dir.join(file));
         }
         std::fs::write(dir.join("candump.log"), &run.candump).unwrap();
+        for (board, name) in run.runs.iter().zip(boards) {
+            let events: Vec<String> = board.events.iter().map(|e| e.to_string()).collect();
+            std::fs::write(dir.join(format!("{name}.events")), events.join("\n")).unwrap();
+            std::fs::write(dir.join(format!("{name}.stats")), board.stats.to_string()).unwrap();
+        }
+    }
+    assert!(run.faults.is_empty(), "{:?}", run.faults);
+    for board in &run.runs {
+        assert_eq!(board.stats["response_cycles"]["count"], EXCHANGES);
     }
     run.runs
 }
