@@ -10,7 +10,7 @@
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use unicorn_engine::{Arch, HookType, MemType, Mode, Prot, RegisterARM, Unicorn};
+use unicorn_engine::{Arch, ControlType, HookType, MemType, Mode, Prot, RegisterARM, Unicorn};
 
 use crate::bus::{Bus, BusError};
 use crate::clock::Cycles;
@@ -34,6 +34,9 @@ const PERIPH_BASE: u64 = 0x4000_0000;
 const PERIPH_SIZE: u64 = 0x8_0000;
 const BITBAND_BASE: u64 = 0x4200_0000;
 const WFI: u16 = 0xbf30;
+/// Unicorn's translated-code buffer [bytes]. Its default, 1 GiB, is reserved up front and
+/// fails in a small VM without overcommit; the board's code is 12 KiB.
+const TRANSLATION_BUFFER_BYTES: u32 = 32 << 20;
 
 /// Why a slice of execution ended early.
 #[derive(Debug)]
@@ -100,7 +103,8 @@ pub struct Machine<'a> {
     vectors: (u32, u32),
     options: Options,
     sleeping: bool,
-    tim2_masked: bool,
+    /// The `mask_tim2_at` hook has fired (once per run; the reset after it unmasks TIM2).
+    tim2_hook_fired: bool,
 }
 
 #[track_caller]
@@ -198,6 +202,7 @@ impl<'a> Machine<'a> {
             Mode::THUMB | Mode::MCLASS,
             board,
         ))?;
+        set_translation_buffer(&mut uc, TRANSLATION_BUFFER_BYTES)?;
         cpu(uc.ctl_set_cpu_model(unicorn_engine::ArmCpuModel::CORTEX_M4 as i32))?;
         let mut flash = vec![0xffu8; FLASH_SIZE as usize];
         for (address, bytes) in &image.segments {
@@ -225,7 +230,7 @@ impl<'a> Machine<'a> {
             vectors,
             options,
             sleeping: false,
-            tim2_masked: false,
+            tim2_hook_fired: false,
         };
         machine.reset_cpu()?;
         Ok(machine)
@@ -272,7 +277,6 @@ impl<'a> Machine<'a> {
         board.log.reset();
         let rcc = board.periph.rcc.after_watchdog_reset();
         board.periph = Peripherals::new(rcc, self.options.bus_bps);
-        self.tim2_masked = false;
         self.reset_cpu()
     }
 
@@ -282,7 +286,7 @@ impl<'a> Machine<'a> {
         let hook = self
             .options
             .mask_tim2_at
-            .filter(|&at| at > board.now && !self.tim2_masked);
+            .filter(|&at| at > board.now && !self.tim2_hook_fired);
         [board.periph.next_event(), hook, self.options.stop_after]
             .into_iter()
             .flatten()
@@ -316,8 +320,8 @@ impl<'a> Machine<'a> {
             self.board_mut().periph = Peripherals::new(Rcc::default(), self.options.bus_bps);
             self.reset_cpu()?;
         }
-        if self.options.mask_tim2_at.is_some_and(|at| now >= at) && !self.tim2_masked {
-            self.tim2_masked = true;
+        if self.options.mask_tim2_at.is_some_and(|at| now >= at) && !self.tim2_hook_fired {
+            self.tim2_hook_fired = true;
             self.board_mut().periph.scs.hook_mask(TIM2_IRQ);
         }
         self.exchange_frames(bus)?;
@@ -341,7 +345,11 @@ impl<'a> Machine<'a> {
         let slice_end = if self.board().periph.scs.any_pending() {
             now + MASKED_SLICE
         } else {
-            self.next_event().min(now + MAX_SLICE)
+            let arrival = bus
+                .next_arrival()
+                .filter(|&at| at > now)
+                .unwrap_or(Cycles::MAX);
+            self.next_event().min(now + MAX_SLICE).min(arrival)
         };
         self.run_slice(slice_end)
     }
@@ -391,6 +399,16 @@ impl<'a> Machine<'a> {
     }
 }
 
+/// Sets the size of Unicorn's translation buffer; only before the engine's first use.
+fn set_translation_buffer(uc: &mut Unicorn<Board>, bytes: u32) -> Result<(), RunError> {
+    let control = ControlType(ControlType::TCG_BUFFER_SIZE.0 | ControlType::IO_WRITE.0);
+    // SAFETY: the handle is the live engine `uc` owns; UC_CTL_TCG_BUFFER_SIZE with IO_WRITE
+    // takes one uint32_t argument, passed here (uc.c, uc_ctl).
+    #[allow(unsafe_code)]
+    let result = unsafe { unicorn_engine::uc_ctl(uc.get_handle(), control, bytes) };
+    cpu(result.into())
+}
+
 fn map_peripherals(uc: &mut Unicorn<Board>) -> Result<(), RunError> {
     let periph_read = |uc: &mut Unicorn<Board>, offset: u64, size: usize| {
         mmio_read(uc, PERIPH_BASE as u32 + offset as u32, size)
@@ -434,16 +452,20 @@ fn map_peripherals(uc: &mut Unicorn<Board>) -> Result<(), RunError> {
 }
 
 fn add_hooks(uc: &mut Unicorn<Board>, flash: &[u8]) -> Result<(), RunError> {
+    // A block that starts at or after the slice's end is not executed (Unicorn leaves the
+    // block when a stop is requested in its hook) and not counted; every other block runs
+    // whole. The first block of a slice always runs, so each slice makes progress.
     cpu(uc.add_block_hook(1, 0, |uc, address, size| {
+        if uc.get_data().now >= uc.get_data().slice_end {
+            let _ = uc.emu_stop();
+            return;
+        }
         let key = (address, size);
         let cached = uc.get_data().block_instructions.get(&key).copied();
         let count = cached.unwrap_or_else(|| count_instructions(uc, address, size));
         let board = uc.get_data_mut();
         board.block_instructions.insert(key, count);
         board.now += u64::from(count);
-        if board.now >= board.slice_end {
-            let _ = uc.emu_stop();
-        }
     }))?;
     // A code hook on every halfword that encodes wfi: only real instructions ever trigger it.
     for at in (0..flash.len() - 1).step_by(2) {
