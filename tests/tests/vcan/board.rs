@@ -395,8 +395,9 @@ fn motion_frames_stopping_open_the_valve_within_the_watchdog_and_the_heartbeat_s
         "failsafe: valve fully open {:.3} ms after the last Motion (emulated time)",
         after as f64 / 1e6
     );
+    // Within a tick (1 ms) of the watchdog's 10 periods: the tick counts the periods.
     assert!(
-        (WATCHDOG_NS..=WATCHDOG_NS + 2 * MS).contains(&after),
+        (WATCHDOG_NS - MS..=WATCHDOG_NS + MS).contains(&after),
         "duty 100 % {after} ns after the last Motion; the watchdog is {WATCHDOG_NS} ns"
     );
     let led_off = run
