@@ -303,8 +303,8 @@ fn the_boards_filter_passes_only_its_own_ids_reconciled_with_the_bus() {
     assert!(faults.is_empty(), "{faults:?}");
 }
 
-/// Negative check: a board whose filter also passes a foreign id (`DAMPER_FAULT=foreign-filter`,
-/// a test-only build) fails the filter check.
+/// Negative check: a board whose filter also passes a foreign id (node 1's Motion: the board
+/// crate's test-only `fault-foreign-filter` feature) fails the filter check.
 #[test]
 fn a_board_whose_filter_passes_a_foreign_id_is_caught() {
     let _bus = lock();
@@ -317,8 +317,8 @@ fn a_board_whose_filter_passes_a_foreign_id_is_caught() {
     );
 }
 
-/// Negative check: a board whose receive handler forgets to release its FIFO
-/// (`DAMPER_FAULT=no-fifo-release`, a test-only build) fails the closed loop.
+/// Negative check: a board whose receive handler never releases its FIFO (the board crate's
+/// test-only `fault-no-fifo-release` feature) fails the closed loop.
 #[test]
 fn a_board_whose_handler_keeps_its_fifo_is_caught() {
     let _bus = lock();
