@@ -287,11 +287,12 @@ fn filter_faults(elf: &str) -> Vec<String> {
         }
     }
     let foreign = FOREIGN_ROUNDS * FOREIGN_FRAMES.len() as u64;
-    assert!(
-        frames.len() as u64 >= mine + foreign + 2 * EXCHANGES,
-        "node 1's and the foreign frames were on the bus: {} frames",
-        frames.len()
-    );
+    if (frames.len() as u64) < mine + foreign + 2 * EXCHANGES {
+        faults.push(format!(
+            "{} frames on the bus: not the whole closed loop and the foreign frames",
+            frames.len()
+        ));
+    }
     faults
 }
 
@@ -375,8 +376,10 @@ fn motion_frames_stopping_open_the_valve_within_the_watchdog_and_the_heartbeat_s
     let capture = Capture::start(BUS, &work.path().join("candump.log"));
     let board = EmulatedBoard::start(&BoardElf::named("node0-1M"), NodeId::FRONT, BUS, &[]);
     let mut transport = SocketTransport::open(BUS, None).unwrap();
+    // 300 exchanges, one a millisecond: the 10 Hz heartbeat says run on the way.
     for step in 0..300 {
         exchange(&mut transport, step, 0.2);
+        std::thread::sleep(Duration::from_millis(1));
     }
     // No more Motion frames: the watchdog trips, and the next heartbeat (10 Hz) says so.
     let failsafe = wait_for_heartbeat(&mut transport, |beat| beat.state == NodeState::Failsafe);
@@ -495,13 +498,19 @@ fn node_set_retunes_the_emulated_board_acknowledged_and_read_back() {
         (after / before - 2.0).abs() < 1e-3,
         "cap at tf = 2: {after} N"
     );
+    // `--tf 2` goes to the node as its relief pressure: acknowledged with the value read
+    // back, and `node get` reads the same.
+    let pressure = set_text
+        .lines()
+        .find_map(|l| l.strip_suffix(" (read back, from tf = 2)"))
+        .unwrap_or_else(|| panic!("no acknowledged relief pressure: {set_text}"));
     assert!(
-        set_text.contains("node 0: TuningFactor = 2 (read back)"),
-        "acknowledged: {set_text}"
+        pressure.starts_with("node 0: ReliefPressurePa = "),
+        "{set_text}"
     );
     assert!(
-        get_text.lines().any(|l| l == "node 0: TuningFactor = 2"),
-        "read back by `node get`: {get_text}"
+        get_text.lines().any(|l| l == pressure),
+        "`node get` does not read back {pressure:?}: {get_text}"
     );
 }
 
