@@ -90,12 +90,12 @@ pub fn enter(uc: &mut Unicorn<Board>, irq: u32) -> CpuResult<()> {
     let fp = control & CONTROL_FPCA != 0;
     let sp = reg(uc, RegisterARM::SP)?;
     let size = if fp { FRAME_FP } else { FRAME_BASIC };
-    let frame = (sp - size) & !7;
+    let frame = sp.wrapping_sub(size) & !7;
     let mut words = Vec::with_capacity(26);
     for r in BASIC {
         words.push(reg(uc, r)?);
     }
-    let aligned = if (sp - size) & 4 != 0 {
+    let aligned = if sp.wrapping_sub(size) & 4 != 0 {
         XPSR_ALIGNED
     } else {
         0
@@ -157,7 +157,10 @@ pub fn exception_return(uc: &mut Unicorn<Board>) -> CpuResult<()> {
     board.periph.update_lines(now);
     let priority = execution_priority(uc)?;
     if let Some(next) = uc.get_data().periph.scs.next_to_take(priority) {
+        // Tail-chain: the frame stays; the new handler starts with FPCA clear, as on entry.
         set(uc, RegisterARM::LR, exc_return)?;
+        let control = reg(uc, RegisterARM::CONTROL)?;
+        set(uc, RegisterARM::CONTROL, control & !(CONTROL_FPCA as u32))?;
         return jump_to_handler(uc, next);
     }
     unstack(uc, exc_return)

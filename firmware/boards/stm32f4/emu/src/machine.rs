@@ -58,6 +58,8 @@ pub struct Board {
     pub log: Recorder,
     stop: Option<Stop>,
     block_instructions: HashMap<(u64, u32), u32>,
+    /// PC of the current peripheral access (memory-mapped callbacks see only the block's).
+    access_pc: u64,
 }
 
 impl Board {
@@ -129,8 +131,7 @@ fn count_instructions(uc: &Unicorn<Board>, address: u64, size: u32) -> u32 {
     count.max(1)
 }
 
-fn access_line(uc: &Unicorn<Board>, write: bool, size: usize, address: u64) -> String {
-    let pc = uc.reg_read(RegisterARM::PC).unwrap_or(0);
+fn access_line(pc: u64, write: bool, size: usize, address: u64) -> String {
     let kind = if write { "write" } else { "read" };
     format!("unmodelled: {kind} {size} at {address:#010x} pc {pc:#010x}")
 }
@@ -149,7 +150,7 @@ fn mmio_read(uc: &mut Unicorn<Board>, address: u32, size: usize) -> u64 {
     match board.periph.read(address & !3, now) {
         Ok(word) => u64::from((word >> (8 * (address & 3))) & size_mask(size)),
         Err(_) => {
-            let line = access_line(uc, false, size, u64::from(address));
+            let line = access_line(uc.get_data().access_pc, false, size, u64::from(address));
             uc.get_data_mut().fault(line);
             let _ = uc.emu_stop();
             0
@@ -171,8 +172,14 @@ fn mmio_write(uc: &mut Unicorn<Board>, address: u32, size: usize, value: u64) {
         Ok(old & !mask | ((value as u32) << shift) & mask)
     };
     let result = word.and_then(|word| board.periph.write(aligned, word, now, &mut board.log));
+    // A write that makes an interrupt pending (ISPR, a flag with its enable) ends the slice
+    // after this block, so that the interrupt preempts within a few instructions.
+    board.periph.update_lines(now);
+    if board.periph.scs.any_pending() {
+        board.slice_end = board.slice_end.min(now);
+    }
     if result.is_err() {
-        let line = access_line(uc, true, size, u64::from(address));
+        let line = access_line(uc.get_data().access_pc, true, size, u64::from(address));
         uc.get_data_mut().fault(line);
         let _ = uc.emu_stop();
     }
@@ -196,6 +203,7 @@ impl<'a> Machine<'a> {
             log,
             stop: None,
             block_instructions: HashMap::new(),
+            access_pc: 0,
         };
         let mut uc = cpu(Unicorn::new_with_data(
             Arch::ARM,
@@ -246,6 +254,11 @@ impl<'a> Machine<'a> {
         self.uc.get_data_mut()
     }
 
+    /// `len` bytes of the board's memory at `address` (None where nothing is mapped).
+    pub fn memory(&self, address: u32, len: usize) -> Option<Vec<u8>> {
+        self.uc.mem_read_as_vec(u64::from(address), len).ok()
+    }
+
     fn reset_cpu(&mut self) -> Result<(), RunError> {
         let (sp, pc) = self.vectors;
         for r in 0..13 {
@@ -287,12 +300,18 @@ impl<'a> Machine<'a> {
             .options
             .mask_tim2_at
             .filter(|&at| at > board.now && !self.tim2_hook_fired);
-        [board.periph.next_event(), hook, self.options.stop_after]
-            .into_iter()
-            .flatten()
-            .min()
-            .unwrap_or(Cycles::MAX)
-            .min(board.now + crate::clock::from_ms(10))
+        let on_wire = board.periph.can.transmit_done_at();
+        [
+            board.periph.next_event(),
+            on_wire,
+            hook,
+            self.options.stop_after,
+        ]
+        .into_iter()
+        .flatten()
+        .min()
+        .unwrap_or(Cycles::MAX)
+        .min(board.now + crate::clock::from_ms(10))
     }
 
     /// Runs until the time limit, `stop` is set, or an unmodelled access.
@@ -357,7 +376,8 @@ impl<'a> Machine<'a> {
     fn exchange_frames(&mut self, bus: &mut dyn Bus) -> Result<(), RunError> {
         let board = self.uc.get_data_mut();
         let now = board.now;
-        while let Some(frame) = board.periph.can.take_transmit() {
+        let cycles_per_bit = (crate::clock::CPU_HZ / u64::from(self.options.bus_bps.max(1))).max(1);
+        while let Some(frame) = board.periph.can.transmit(now, cycles_per_bit) {
             board.log.frame_sent(&frame);
             bus.send(&frame, now)?;
         }
@@ -490,6 +510,21 @@ fn add_hooks(uc: &mut Unicorn<Board>, flash: &[u8]) -> Result<(), RunError> {
         }
         let _ = uc.emu_stop();
     }))?;
+    // Memory hooks see the exact PC: note it for the peripherals' unmodelled-access line.
+    for (begin, end) in [
+        (PERIPH_BASE, BITBAND_BASE + PERIPH_SIZE * 32 - 1),
+        (u64::from(SCS_BASE), u64::from(SCS_BASE) + 0xfff),
+    ] {
+        cpu(uc.add_mem_hook(
+            HookType::MEM_READ | HookType::MEM_WRITE,
+            begin,
+            end,
+            |uc, _, _, _, _| {
+                uc.get_data_mut().access_pc = uc.reg_read(RegisterARM::PC).unwrap_or(0);
+                true
+            },
+        ))?;
+    }
     let invalid = HookType::MEM_READ_UNMAPPED
         | HookType::MEM_WRITE_UNMAPPED
         | HookType::MEM_FETCH_UNMAPPED
@@ -498,7 +533,8 @@ fn add_hooks(uc: &mut Unicorn<Board>, flash: &[u8]) -> Result<(), RunError> {
     cpu(
         uc.add_mem_hook(invalid, 1, 0, |uc, kind, address, size, _| {
             let write = matches!(kind, MemType::WRITE_UNMAPPED | MemType::WRITE_PROT);
-            let line = access_line(uc, write, size, address);
+            let pc = uc.reg_read(RegisterARM::PC).unwrap_or(0);
+            let line = access_line(pc, write, size, address);
             uc.get_data_mut().fault(line);
             false
         }),

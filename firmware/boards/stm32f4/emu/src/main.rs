@@ -2,7 +2,7 @@
 //! interface. See the crate README for the command line contract.
 
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::{LineWriter, Write};
 use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
@@ -54,7 +54,8 @@ fn create(path: &str) -> Result<File, String> {
 fn run(cli: &Cli) -> Result<Outcome, String> {
     let image = elf::load(&cli.elf, cli.elf_sha256.as_deref()).map_err(|e| e.to_string())?;
     let events: Option<Box<dyn Write>> = match &cli.events {
-        Some(path) => Some(Box::new(BufWriter::new(create(path)?))),
+        // One line per event, written as it happens, so the file can be followed during a run.
+        Some(path) => Some(Box::new(LineWriter::new(create(path)?))),
         None => None,
     };
     let stats_file = cli.stats.as_deref().map(create).transpose()?;
@@ -68,9 +69,11 @@ fn run(cli: &Cli) -> Result<Outcome, String> {
         signal_hook::flag::register(signal, Arc::clone(&stop))
             .map_err(|e| format!("signal handler: {e}"))?;
     }
-    let mut bus = SocketCanBus::open(&cli.can).map_err(|e| e.to_string())?;
     let mut machine = Machine::new(&image, options, Recorder::new(events, false, cli.node))
         .map_err(|e| e.to_string())?;
+    // The bus's clock, which emulated time never runs ahead of, starts here: after the
+    // engine's set-up (hundreds of ms in a VM), so that the board does not start behind.
+    let mut bus = SocketCanBus::open(&cli.can).map_err(|e| e.to_string())?;
     let outcome = machine.run(&mut bus, &stop).map_err(|e| e.to_string());
     let log = &mut machine.board_mut().log;
     let flushed = log.finish().map_err(|e| format!("events: {e}"));
@@ -89,11 +92,15 @@ fn main() -> ExitCode {
             return ExitCode::SUCCESS;
         }
         Err(e) => {
-            let first = e.to_string();
-            eprintln!(
-                "stm32f4-emu: {}",
-                first.lines().next().unwrap_or("bad arguments")
-            );
+            // clap's message in one line: what is wrong, without the usage and help hint.
+            let text = e.to_string();
+            let message: Vec<&str> = text
+                .lines()
+                .take_while(|line| !line.starts_with("Usage:"))
+                .map(str::trim)
+                .filter(|line| !line.is_empty())
+                .collect();
+            eprintln!("stm32f4-emu: {}", message.join(" "));
             return ExitCode::from(1);
         }
     };
