@@ -570,9 +570,10 @@ mod tests {
             delay,
             queue: Vec::new(),
         };
-        // A 20 ms period: the on-time answers stay on time however loaded the machine is.
+        // A 200 ms period: the on-time answers stay on time however loaded the machine is (at
+        // 20 ms, one was late under a load average of 10 on two cores).
         let pacing = Pacing::RealTime {
-            period: Duration::from_millis(20),
+            period: Duration::from_millis(200),
             max_held_steps: 100,
         };
         let strut = StrutConfig::constant_orifice();
@@ -581,7 +582,7 @@ mod tests {
 
     #[test]
     fn a_force_that_arrived_after_the_late_threshold_is_late_however_soon_it_is_read() {
-        let mut late = link(Duration::from_millis(100));
+        let mut late = link(Duration::from_millis(1000));
         let mut on_time = link(Duration::ZERO);
         for step in 0..3 {
             let motion = [StrutMotion::default()];
