@@ -19,6 +19,8 @@ use std::time::Duration;
 use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
 use signal_hook::iterator::Signals;
 
+use crate::warning::warn;
+
 /// How long a command has after the first signal to write its outputs and exit before the
 /// process exits without it. The work itself stops within a fraction of a second; writing a
 /// large partial run (its CSV and plot) can take a second or two.
@@ -126,29 +128,29 @@ pub fn cancel_on_signals() -> std::io::Result<CancelToken> {
             };
             let first = Interruption::by_signal(first);
             cancelled.cancel(first);
-            eprintln!(
+            warn(&format!(
                 "{first}: stopping, writing what was finished (a second signal exits at once)"
-            );
+            ));
             // The grace period runs on a thread of its own, so that this one waits for a
             // second signal without polling and acts on it at once.
             let backstop = std::thread::Builder::new()
                 .name("signal-grace".into())
                 .spawn(move || {
                     std::thread::sleep(GRACE);
-                    eprintln!(
+                    warn(&format!(
                         "{first}: still not stopped {} s later, exiting without the rest of its \
                          outputs",
                         GRACE.as_secs_f64()
-                    );
+                    ));
                     std::process::exit(i32::from(first.exit_status()));
                 });
             if backstop.is_err() {
-                eprintln!("{first}: no grace-period thread: exiting at once");
+                warn(&format!("{first}: no grace-period thread: exiting at once"));
                 std::process::exit(i32::from(first.exit_status()));
             }
             if let Some(second) = signals.forever().next() {
                 let second = Interruption::by_signal(second);
-                eprintln!("{second} again: exiting at once");
+                warn(&format!("{second} again: exiting at once"));
                 std::process::exit(i32::from(second.exit_status()));
             }
         })?;

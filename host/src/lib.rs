@@ -20,6 +20,7 @@
 //!   the studies built on them (simulate, the closed loop on a bus, transmissibility, tune,
 //!   dyno, bench, timing, live tuning); each study takes a typed spec.
 //! - [`cancel`]: the process-wide stop flag that SIGINT, SIGTERM and SIGHUP trip.
+//! - [`warning`]: diagnostics on stderr that a closed stderr cannot turn into a panic.
 //! - [`files`]: how every file is opened: an input as a regular file only, never blocking, up
 //!   to a size cap; an output never through a symbolic link, a whole file in one rename.
 //!
@@ -68,3 +69,4 @@ pub mod files;
 pub mod model;
 pub mod output;
 pub mod studies;
+pub mod warning;

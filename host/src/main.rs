@@ -132,5 +132,5 @@ fn argument_error(error: &clap::Error) -> ExitCode {
 
 /// A warning line on stderr (never a panic if stderr cannot be written).
 fn warn(message: &str) {
-    let _ = writeln!(std::io::stderr(), "warning: {message}");
+    damper_host::warning::warn(&format!("warning: {message}"));
 }

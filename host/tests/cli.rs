@@ -505,6 +505,13 @@ fn a_tf_flag_beats_the_relief_pressure_of_the_config_file() {
     );
 }
 
+/// `solver-bench` sweeps tolerances looser than a run accepts (the next test measures 1e-3,
+/// which a run refuses), and refuses one past its own range in one line.
+#[test]
+fn solver_bench_refuses_a_tolerance_past_its_own_range() {
+    assert_fails_with(&["solver-bench", "--rtol", "0.1"], "must be 1e-12 to 1e-2");
+}
+
 /// `solver-bench` writes every peak metrics.json reports for each case (7: heave, pitch, C.G.
 /// acceleration, each strut's |F_D| and |dZ|), by the keys `bench/fair.py` compares.
 #[test]

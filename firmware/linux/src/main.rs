@@ -15,6 +15,7 @@
 //! a CAN FD socket, so that a frame of the other format on its ids is refused and counted
 //! (`wrong_format` in the summary line).
 
+use std::io::Write;
 use std::os::fd::AsFd;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -63,7 +64,7 @@ fn main() -> ExitCode {
     match run(&args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(message) => {
-            eprintln!("error: {message}");
+            note(&format!("error: {message}"));
             ExitCode::FAILURE
         }
     }
@@ -103,11 +104,11 @@ fn run(args: &Args) -> Result<(), String> {
         .map_err(|e| format!("{}: {e}", args.bus))?;
     let mut waiter = Waiter::new(period).map_err(|e| format!("period timer: {e}"))?;
     let set = if args.fd { "CAN FD" } else { "classic CAN" };
-    eprintln!(
+    note(&format!(
         "damper-node {}: listening on {} ({set})",
         args.node, args.bus
-    );
-    eprintln!("damper-node {}: real time: {applied}", args.node);
+    ));
+    note(&format!("damper-node {}: real time: {applied}", args.node));
 
     // `bus_error`: the error was said (until a frame arrives again). `backoff`: leave the
     // socket alone until the next tick, so that a socket in error is retried once a period.
@@ -122,7 +123,7 @@ fn run(args: &Args) -> Result<(), String> {
                 Ok(frame) => {
                     bus_error = false;
                     if let Err(e) = node.handle_frame_as(&frame, frame.format()) {
-                        eprintln!("damper-node {}: {e:?}", args.node);
+                        note(&format!("damper-node {}: {e:?}", args.node));
                     }
                 }
                 Err(nb::Error::WouldBlock) => {}
@@ -130,7 +131,7 @@ fn run(args: &Args) -> Result<(), String> {
                     // E.g. the interface is down: say so once, then retry once a period
                     // until it is back.
                     if !bus_error {
-                        eprintln!("damper-node {}: bus: {e}", args.node);
+                        note(&format!("damper-node {}: bus: {e}", args.node));
                     }
                     bus_error = true;
                     backoff = true;
@@ -139,7 +140,7 @@ fn run(args: &Args) -> Result<(), String> {
         }
         for _ in 0..ready.ticks {
             if let Err(e) = node.tick() {
-                eprintln!("damper-node {}: tick: {e:?}", args.node);
+                note(&format!("damper-node {}: tick: {e:?}", args.node));
             }
         }
         if ready.ticks > 0 {
@@ -147,7 +148,8 @@ fn run(args: &Args) -> Result<(), String> {
         }
     }
     let c = node.counters();
-    println!(
+    writeln!(
+        std::io::stdout().lock(),
         "damper-node {}: steps {} answered {} corrupt {} lost {} repeated {} wrong_sequence {} \
          watchdog_trips {} rejected_params {} foreign {} wrong_format {} valve_duty {} missed_ticks {} {}",
         args.node,
@@ -164,6 +166,13 @@ fn run(args: &Args) -> Result<(), String> {
         node.valve().duty,
         waiter.missed_ticks(),
         applied
-    );
+    )
+    .map_err(|e| format!("stdout: {e}"))?;
     Ok(())
+}
+
+/// A line on stderr; a failed write is dropped (`eprintln!` would panic on a closed pipe, and
+/// there is nowhere left to report it).
+fn note(message: &str) {
+    let _ = writeln!(std::io::stderr().lock(), "{message}");
 }

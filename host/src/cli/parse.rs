@@ -65,6 +65,22 @@ pub fn parse_positive(text: &str) -> Result<f64, String> {
     }
 }
 
+/// Parses a relative tolerance `solver-bench` may sweep
+/// ([`SWEPT_RELATIVE_TOLERANCE_RANGE`](damper_host::config::SWEPT_RELATIVE_TOLERANCE_RANGE)).
+pub fn parse_swept_tolerance(text: &str) -> Result<f64, String> {
+    let value = parse_number(text)?;
+    let range = damper_host::config::SWEPT_RELATIVE_TOLERANCE_RANGE;
+    if range.contains(&value) {
+        Ok(value)
+    } else {
+        Err(format!(
+            "must be {:e} to {:e}, got {value}",
+            range.start(),
+            range.end()
+        ))
+    }
+}
+
 /// Parses a finite, strictly positive number the node's f32 arithmetic holds.
 pub fn parse_positive_f32(text: &str) -> Result<f64, String> {
     let value = parse_positive(text)?;

@@ -8,14 +8,15 @@ use damper_host::cancel::CancelToken;
 use damper_host::files::output::output_directory;
 use damper_host::studies::solver_bench::{solver_bench, SolverBenchSpec};
 
-use super::parse::parse_positive;
+use super::parse::parse_swept_tolerance;
 use super::{CommandError, ModelArgs};
 
 /// Arguments of `solver-bench`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Relative tolerances of the continuous coupling, comma-separated.
-    #[arg(long, value_delimiter = ',', value_parser = parse_positive,
+    /// Relative tolerances of the continuous coupling, comma-separated, 1e-12 to 1e-2 (wider
+    /// than a run accepts: the bench measures each one's error).
+    #[arg(long, value_delimiter = ',', value_parser = parse_swept_tolerance,
           default_value = "1e-3,1e-4,1e-5,1e-6,1e-7,1e-8")]
     rtol: Vec<f64>,
     /// Timed repetitions per case (the fastest is reported).

@@ -22,7 +22,7 @@ pub mod validation;
 
 pub use validation::{
     MAX_EXCHANGES_PER_RUN, MAX_EXCHANGE_PERIOD_OMEGA, MAX_SUBSTEPS_PER_EXCHANGE, MAX_SUBSTEP_OMEGA,
-    RELATIVE_TOLERANCE_RANGE,
+    RELATIVE_TOLERANCE_RANGE, SWEPT_RELATIVE_TOLERANCE_RANGE,
 };
 
 /// How the relief valve is set and behaves.

@@ -10,6 +10,11 @@ use crate::model::iso8608::{LOWEST_FREQUENCY, MIN_ROAD_LENGTH_M};
 /// (damper forces) at 1e-4 (docs/design.md §4.6).
 pub const RELATIVE_TOLERANCE_RANGE: std::ops::RangeInclusive<f64> = 1e-12..=1e-4;
 
+/// The relative tolerances `solver-bench` may sweep: wider than a run accepts
+/// ([`RELATIVE_TOLERANCE_RANGE`]), because the bench measures how far off each one is and the
+/// fair comparison needs the tolerances where the error grows past its bound.
+pub const SWEPT_RELATIVE_TOLERANCE_RANGE: std::ops::RangeInclusive<f64> = 1e-12..=1e-2;
+
 /// Most RK4 sub-steps per exchange period.
 pub const MAX_SUBSTEPS_PER_EXCHANGE: u32 = 1000;
 

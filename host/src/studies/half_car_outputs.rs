@@ -18,6 +18,7 @@ use crate::output::trace::{Trace, TraceRow, WriterPriority};
 use serde::Serialize;
 
 use super::StudyError;
+use crate::warning::warn;
 
 #[derive(Serialize)]
 struct MetricsFile<'a, E: Serialize> {
@@ -164,7 +165,7 @@ pub fn write_outputs<E: Serialize>(
     let traces: Vec<&HalfCarRun> = runs.iter().map(|r| r.run).collect();
     match draw_panels(&png, &panels(&labels, &traces), "time [s]", false) {
         Ok(()) => writeln!(out, "wrote {}", png.display())?,
-        Err(err) => eprintln!("warning: no plot: {err}"),
+        Err(err) => warn(&format!("warning: no plot: {err}")),
     }
     Ok(())
 }

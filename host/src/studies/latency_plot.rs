@@ -9,6 +9,7 @@ use crate::output::plot::{draw_histograms, HistogramPanel};
 use crate::studies::closed_loop::BusFigures;
 
 use super::StudyError;
+use crate::warning::warn;
 
 /// Draws `latency-<scenario>-<damper>.png` in `dir`: Motion-to-Force latency and, in real
 /// time, the host's wake-up lateness, both in 1 us bins on a log count axis. A missing font
@@ -53,7 +54,7 @@ pub fn write_latency_histograms(
     let png: PathBuf = dir.join(format!("latency-{}-{}.png", scenario.name(), kind.name()));
     match draw_histograms(&png, &panels) {
         Ok(()) => writeln!(out, "wrote {}", png.display())?,
-        Err(err) => eprintln!("warning: no latency plot: {err}"),
+        Err(err) => warn(&format!("warning: no latency plot: {err}")),
     }
     Ok(())
 }

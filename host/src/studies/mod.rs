@@ -105,6 +105,10 @@ pub enum StudyError {
     /// A timed half-car run of the bench failed.
     #[error("bench: a half-car run failed")]
     BenchRunFailed,
+    /// A tolerance to sweep outside
+    /// [`SWEPT_RELATIVE_TOLERANCE_RANGE`](crate::config::SWEPT_RELATIVE_TOLERANCE_RANGE).
+    #[error("solver-bench: relative tolerance {0:e} is outside 1e-12 to 1e-2")]
+    BenchTolerance(f64),
     /// The bench's output directory could not be created.
     #[error("bench: cannot create {}: {source}", path.display())]
     BenchDirectory {

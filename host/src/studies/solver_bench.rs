@@ -13,7 +13,7 @@ use super::bench::stop_if_cancelled;
 use super::half_car_run::{continuous_half_car_peaks, simulate_half_car_partial};
 use super::StudyError;
 use crate::cancel::CancelToken;
-use crate::config::{Config, Coupling, DamperKind};
+use crate::config::{Config, Coupling, DamperKind, SWEPT_RELATIVE_TOLERANCE_RANGE};
 use crate::model::road::Scenario;
 use crate::model::{HalfCar, Plant};
 use crate::output::metrics::{Metrics, StrutMetrics};
@@ -120,8 +120,13 @@ fn continuous_figures(
 ) -> Result<SettingFigures, StudyError> {
     let mut continuous = *config;
     continuous.numerics.coupling = Some(Coupling::Continuous);
+    continuous.validate("bench")?;
+    if !SWEPT_RELATIVE_TOLERANCE_RANGE.contains(&rtol) {
+        return Err(StudyError::BenchTolerance(rtol));
+    }
+    // Set after validation: a swept tolerance may be looser than a run accepts (the CLI holds
+    // it to SWEPT_RELATIVE_TOLERANCE_RANGE), since the bench measures its error.
     continuous.numerics.relative_tolerance = rtol;
-    continuous.validate("bench (--rtol)")?;
     let tolerances = continuous.continuous_settings().tolerances;
     let runs = cases(|scenario, kind| {
         let mut best = f64::INFINITY;

@@ -41,10 +41,10 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
         duration: args.duration.map(Duration::from_secs_f64),
     };
     let sockets = open_proxy(&spec)?;
-    eprintln!(
+    damper_host::warning::warn(&format!(
         "faultproxy: {} <-> {}, seed {}",
         spec.host_side, spec.node_side, spec.seed
-    );
+    ));
     let (summary, outcome) = run_proxy(&spec, sockets)?;
     let json = serde_json::to_string(&summary)?;
     writeln!(crate::cli::console::stdout(), "{json}")?;

@@ -16,6 +16,7 @@ use crate::output::output_dir::{write_json, OutputDir, WriteError};
 use crate::output::plot::{draw_panels, Panel, Series};
 use crate::output::tables::number_cell;
 use crate::studies::tune::Criterion;
+use crate::warning::warn;
 
 /// The mean of the criterion over one road class's runs of a setting.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -214,7 +215,7 @@ pub fn write_outputs(
         false,
     ) {
         Ok(()) => writeln!(out, "wrote {}", png.display())?,
-        Err(err) => eprintln!("warning: no plot: {err}"),
+        Err(err) => warn(&format!("warning: no plot: {err}")),
     }
     Ok(results.stopped_early.is_some() || best.is_some())
 }

@@ -23,6 +23,7 @@ use crate::output::output_dir::{write_json, OutputDir, WriteError};
 use crate::output::plot::{draw_panels, Panel, Series};
 use crate::output::tables::shortened_number;
 use crate::studies::StudyError;
+use crate::warning::warn;
 
 /// What `dyno` drives.
 #[derive(Debug, Clone, PartialEq)]
@@ -229,7 +230,7 @@ fn write_files(
     let png = output.file("dyno.png")?;
     match draw_panels(&png, &panels(runs), "see panel titles", false) {
         Ok(()) => writeln!(out, "wrote {}", png.display())?,
-        Err(err) => eprintln!("warning: no plot: {err}"),
+        Err(err) => warn(&format!("warning: no plot: {err}")),
     }
     Ok(())
 }

@@ -19,6 +19,7 @@ use crate::files::output::create_new;
 use crate::output::output_dir::{write_json, OutputDir, WriteError};
 use crate::output::plot::{draw_panels, Panel, Series};
 use crate::studies::StudyError;
+use crate::warning::warn;
 
 /// Where each point of a sweep starts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
@@ -222,7 +223,7 @@ fn write_files(
     };
     match draw_panels(&png, &[panel], "frequency [Hz]", true) {
         Ok(()) => writeln!(out, "wrote {}", png.display())?,
-        Err(err) => eprintln!("warning: no plot: {err}"),
+        Err(err) => warn(&format!("warning: no plot: {err}")),
     }
     Ok(())
 }

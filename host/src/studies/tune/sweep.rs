@@ -25,6 +25,7 @@ use crate::studies::closed_loop::{run_on_bus, Experiment, NODES};
 use crate::studies::half_car_run::check_on_the_road;
 use crate::studies::transmissibility::log_frequencies;
 use crate::studies::StudyError;
+use crate::warning::warn;
 
 /// What `tune` sweeps and how it judges.
 #[derive(Debug, Clone, PartialEq)]
@@ -247,7 +248,7 @@ fn write_files(
     let panels = panels(file.settings, &spec.inputs);
     match draw_panels(&png, &panels, sweep_label(&spec.settings), false) {
         Ok(()) => writeln!(out, "wrote {}", png.display())?,
-        Err(err) => eprintln!("warning: no plot: {err}"),
+        Err(err) => warn(&format!("warning: no plot: {err}")),
     }
     Ok(())
 }
