@@ -20,6 +20,8 @@
 //!   the studies built on them (simulate, the closed loop on a bus, transmissibility, tune,
 //!   dyno, bench, timing, live tuning); each study takes a typed spec.
 //! - [`cancel`]: the process-wide stop flag that SIGINT, SIGTERM and SIGHUP trip.
+//! - [`files`]: how every file is opened: an input as a regular file only, never blocking, up
+//!   to a size cap; an output never through a symbolic link, a whole file in one rename.
 //!
 //! The binary's `cli` module holds one thin file per command: arguments to a spec, the spec to
 //! a study, the study's error to one line for the user.
@@ -33,15 +35,36 @@
 //! [`Trace`](output::trace::Trace), a [`PeakTracker`](output::metrics::PeakTracker)) see
 //! every step. The study then writes the trace, metrics and plots through [`output`].
 //!
+//! # Example
+//!
+//! What `simulate` does for one damper, in-process: the half-car over the half-round
+//! obstacle with the paper's parameters, the sequential damper on both struts.
+//!
+//! ```
+//! use damper_host::config::{Config, DamperKind};
+//! use damper_host::model::road::Scenario;
+//! use damper_host::studies::half_car_run::simulate_half_car;
+//!
+//! let config = Config::default();
+//! let run = simulate_half_car(&config, Scenario::HalfRound, DamperKind::Sequential, 1.0)
+//!     .expect("the paper's configuration runs");
+//! let metrics = &run.metrics;
+//! assert!(metrics.peak_heave_m > 0.0 && metrics.peak_heave_m < 0.1);
+//! let [front, rear] = config.half_car_relief_pressures_pa();
+//! assert!(front > rear, "the stiffer front spring gets the higher relief pressure");
+//! assert_eq!(metrics.struts[0].name, "front");
+//! ```
+//!
 //! # Dependency order
 //!
-//! `cancel` -> `model` -> `coupling` -> `config`, `output` -> `studies` -> `cli`: a room
+//! `cancel`, `files` -> `model` -> `coupling` -> `config`, `output` -> `studies` -> `cli`: a room
 //! imports only rooms before it (`config` and `output` do not import each other), so `model`
 //! uses nothing of the crate and nothing below `studies` calls a study.
 
 pub mod cancel;
 pub mod config;
 pub mod coupling;
+pub mod files;
 pub mod model;
 pub mod output;
 pub mod studies;

@@ -178,9 +178,15 @@ fn bad_config_values_name_file_key_and_reason() {
 #[test]
 fn sigterm_ends_a_run_with_its_outputs_written() {
     let dir = tempfile::tempdir().unwrap();
+    // An hour at 11.11 m/s drives 40 km: the random road must be that long.
+    let config = dir.path().join("long-road.toml");
+    std::fs::write(&config, "[road]\nrandom_length_m = 40000\n").unwrap();
+    let out = dir.path().join("out");
     let child = Command::new(env!("CARGO_BIN_EXE_damper-host"))
         .args([
             "run",
+            "--config",
+            config.to_str().unwrap(),
             "--bus",
             "loopback",
             "--damper",
@@ -191,7 +197,7 @@ fn sigterm_ends_a_run_with_its_outputs_written() {
             "3600",
             "--out",
         ])
-        .arg(dir.path())
+        .arg(&out)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -208,15 +214,14 @@ fn sigterm_ends_a_run_with_its_outputs_written() {
     );
     assert!(stderr.contains("interrupted at t ="), "{stderr}");
     for file in ["random-sequential.csv", "metrics.json", "traffic.log"] {
-        let path = dir.path().join(file);
+        let path = out.join(file);
         assert!(
             path.metadata().map(|m| m.len() > 0).unwrap_or(false),
             "{file} missing or empty"
         );
     }
     let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("metrics.json")).unwrap())
-            .unwrap();
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
     assert!(json["runs"][0]["bus"]["stopped_early"]
         .as_str()
         .unwrap()
@@ -255,11 +260,11 @@ fn timing_reports_the_exchange_bound_and_run_refuses_a_rate_past_it() {
             "--bus",
             "loopback",
             "--rate",
-            "1500",
+            "1600",
             "--duration",
             "0.1",
         ],
-        "--rate 1500: worst-case Motion-to-Force latency 675 us exceeds 0.8 T = 533.332 us; \
+        "--rate 1600: worst-case Motion-to-Force latency 675 us exceeds 0.8 T = 500 us; \
          lower the rate (highest safe: 1185 Hz)",
     );
 }
@@ -498,4 +503,112 @@ fn a_tf_flag_beats_the_relief_pressure_of_the_config_file() {
         file_only, flag_only,
         "without --tf the file's pressure decides"
     );
+}
+
+/// `solver-bench` writes every peak metrics.json reports for each case (7: heave, pitch, C.G.
+/// acceleration, each strut's |F_D| and |dZ|), by the keys `bench/fair.py` compares.
+#[test]
+fn solver_bench_writes_every_peak_of_each_case() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let output = damper_host(&[
+        "solver-bench",
+        "--rtol",
+        "1e-3",
+        "--repeat",
+        "1",
+        "--out-dir",
+        out,
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    for file in ["ours_dopri5_1e-3.json", "ours_sampled-rk4.json"] {
+        let text = std::fs::read_to_string(dir.path().join(file)).unwrap();
+        let figures: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let runs = figures["runs"].as_array().unwrap();
+        assert_eq!(runs.len(), 6, "{file}");
+        for run in runs {
+            for key in [
+                "peak_heave_m",
+                "peak_pitch_rad",
+                "peak_heave_accel_m_s2",
+                "struts.front.peak_damper_force_n",
+                "struts.front.peak_relative_velocity_m_s",
+                "struts.rear.peak_damper_force_n",
+                "struts.rear.peak_relative_velocity_m_s",
+            ] {
+                let peak = run[key].as_f64();
+                assert!(peak.is_some_and(|p| p > 0.0), "{file}: {key} in {run}");
+            }
+        }
+    }
+}
+
+/// metrics.json and the summary line name the coupling with its own settings (a continuous
+/// run's tolerance, never sub-steps) and, in a field of its own, where the dampers ran.
+#[test]
+fn metrics_and_summary_name_the_coupling_and_where_the_dampers_ran() {
+    let cases: [(&[&str], &str, &str); 3] = [
+        (
+            &["simulate", "--coupling", "continuous"],
+            "continuous",
+            "in-process",
+        ),
+        (
+            &["simulate", "--coupling", "sampled"],
+            "sampled",
+            "in-process",
+        ),
+        (
+            &["run", "--bus", "loopback", "--lockstep"],
+            "sampled",
+            "loopback",
+        ),
+    ];
+    for (command, coupling, link) in cases {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().to_str().unwrap();
+        let mut args = command.to_vec();
+        args.extend([
+            "--scenario",
+            "half-round",
+            "--duration",
+            "0.5",
+            "--out",
+            out,
+        ]);
+        let output = damper_host(&args);
+        assert!(output.status.success(), "{args:?}");
+        let summary = stdout(&output);
+        let summary = summary.lines().find(|l| l.starts_with("half-car,"));
+        let summary = summary.unwrap_or_default();
+        assert!(
+            summary.contains(&format!("{coupling} coupling")),
+            "{summary}"
+        );
+        assert!(summary.contains(&format!("dampers {link}")), "{summary}");
+        let metrics = std::fs::read_to_string(dir.path().join("metrics.json")).unwrap();
+        let metrics: serde_json::Value = serde_json::from_str(&metrics).unwrap();
+        let record = &metrics["coupling"];
+        assert_eq!(record["kind"], coupling, "{metrics}");
+        assert!(
+            metrics["damper_link"].as_str().unwrap().starts_with(link),
+            "{metrics}"
+        );
+        for top_level in ["exchange_period_s", "substeps_per_exchange"] {
+            assert!(metrics.get(top_level).is_none(), "{top_level} in {metrics}");
+        }
+        if coupling == "continuous" {
+            assert_eq!(record["relative_tolerance"], 1e-5, "{record}");
+            assert!(record.get("substeps_per_exchange").is_none(), "{record}");
+            assert!(!summary.contains("sub-steps"), "{summary}");
+        } else {
+            assert_eq!(record["exchange_period_s"], 0.001, "{record}");
+            assert_eq!(record["substeps_per_exchange"], 10, "{record}");
+            assert!(record.get("relative_tolerance").is_none(), "{record}");
+        }
+    }
 }

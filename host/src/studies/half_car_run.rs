@@ -11,10 +11,12 @@ use crate::coupling::continuous::{
 };
 use crate::coupling::integrator::{SimError, Simulator};
 use crate::coupling::{DamperLink, DirectLink};
+use crate::model::iso8608::{check_road_covers, RoadTooShort};
 use crate::model::road::Scenario;
 use crate::model::{HalfCar, Plant};
 use crate::output::metrics::{Metrics, PeakTracker};
-use crate::output::segment_metrics::{Peaks, SegmentMetrics, SegmentPeaks};
+use crate::output::segment_metrics::SegmentMetrics;
+use crate::output::segment_peaks::{Peaks, SegmentPeaks};
 use crate::output::trace::Trace;
 use crate::output::trace_grid::GridRecorder;
 
@@ -47,9 +49,26 @@ pub enum RunError {
     Trace(csv::Error),
 }
 
-/// The half-car plant of a scenario.
-pub fn half_car(config: &Config, scenario: Scenario) -> HalfCar {
-    HalfCar::new(config.half_car, config.road_input(scenario))
+/// Refuses a random-road run of `duration_s` that drives past the end of the road (the one
+/// road-length rule, [`check_road_covers`]; other scenarios pass).
+pub fn check_on_the_road(
+    config: &Config,
+    scenario: Scenario,
+    duration_s: f64,
+) -> Result<(), RoadTooShort> {
+    match scenario {
+        Scenario::Random => {
+            let road = &config.road;
+            check_road_covers(road.random_length_m, road.speed_m_s, duration_s)
+        }
+        _ => Ok(()),
+    }
+}
+
+/// The half-car plant of a scenario (a random road's generation stops on `cancel`: see
+/// [`Config::road_input`]).
+pub fn half_car(config: &Config, scenario: Scenario, cancel: &CancelToken) -> HalfCar {
+    HalfCar::new(config.half_car, config.road_input(scenario, cancel))
 }
 
 /// A run that may have stopped early: what it recorded up to then, and why it stopped.
@@ -94,7 +113,7 @@ pub fn run_half_car_traced<L: DamperLink<2>>(
     trace: Trace<2>,
     cancel: &CancelToken,
 ) -> PartialRun<L> {
-    let plant = half_car(config, scenario);
+    let plant = half_car(config, scenario, cancel);
     let mut observers = (PeakTracker::<2>::default(), trace);
     let mut sim = Simulator::new(&plant, link, SVector::zeros(), config.steps());
     let last_step = (duration_s / config.numerics.exchange_period_s - 1e-9)
@@ -209,7 +228,7 @@ pub fn continuous_half_car(
     trace: Option<Trace<2>>,
     cancel: &CancelToken,
 ) -> Result<(PartialRun<()>, SolverStats), RunError> {
-    let plant = half_car(config, scenario);
+    let plant = half_car(config, scenario, cancel);
     let period_s = config.numerics.exchange_period_s;
     let mut observers = (
         SegmentMetrics::<HalfCar, 8, 2>::new(period_s),
@@ -234,7 +253,7 @@ pub fn continuous_half_car(
 }
 
 /// The peaks alone of a continuous half-car run, and its cost: the fast path of the solver
-/// benchmark, which times what every peer computes (the integration and the three peaks).
+/// benchmark, which times the integration and every peak metrics.json reports.
 pub fn continuous_half_car_peaks(
     config: &Config,
     scenario: Scenario,
@@ -242,7 +261,7 @@ pub fn continuous_half_car_peaks(
     duration_s: f64,
     cancel: &CancelToken,
 ) -> Result<(Peaks<2>, SolverStats), RunError> {
-    let plant = half_car(config, scenario);
+    let plant = half_car(config, scenario, cancel);
     let mut peaks = SegmentPeaks::<HalfCar, 8, 2>::default();
     match integrate_half_car(config, &plant, kind, duration_s, &mut peaks, cancel)? {
         (stats, None) => Ok((peaks.peaks(), stats)),

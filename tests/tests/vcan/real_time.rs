@@ -661,13 +661,14 @@ fn bench_closed_loop_rates() {
         "BENCH {}",
         serde_json::json!({"case": "lockstep", "rate_hz": null, "bus": lockstep.bus_stats()})
     );
-    for rate_hz in [1000, 2000, 3000, 4000, 5000, 10_000] {
+    // Rates whose periods are whole microseconds, as the nodes step (3 kHz is refused).
+    for rate_hz in [1000, 2000, 2500, 4000, 5000, 10_000] {
         let run = closed_loop(
             work.path(),
             &format!("rt{rate_hz}"),
             LoopSpec::real_time(rate_hz, 5.0),
         );
-        let case = format!("real time {} kHz", rate_hz / 1000);
+        let case = format!("real time {} kHz", f64::from(rate_hz) / 1000.0);
         println!(
             "BENCH {}",
             serde_json::json!({"case": case, "rate_hz": rate_hz, "bus": run.bus_stats()})

@@ -25,7 +25,7 @@ use crate::coupling::integrator::{Observer, SimError, Simulator, StepSizes};
 use crate::coupling::{DamperLink, DirectLink, LinearDamperLink, StrutMotion};
 use crate::model::road::RoadInput;
 use crate::model::{BodyMotion, HalfCar, OneDof, Plant};
-use crate::output::segment_metrics::interior_extremum;
+use crate::output::segment_peaks::component_extrema;
 
 /// Which vehicle model a sweep excites.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
@@ -65,6 +65,19 @@ pub struct SteadyState {
     pub max_time_s: f64,
     /// Amplitude ratio above which the response counts as unbounded.
     pub unbounded_ratio: f64,
+}
+
+impl SteadyState {
+    /// Fewest periods a point runs: the first, one to compare it with, and the stable ones.
+    pub fn min_periods(&self) -> u32 {
+        self.stable_periods + 2
+    }
+
+    /// Lowest frequency [Hz] whose [`Self::min_periods`] fit in [`Self::max_time_s`]; below
+    /// it a point would run past the time cap.
+    pub fn lowest_frequency_hz(&self) -> f64 {
+        f64::from(self.min_periods()) / self.max_time_s
+    }
 }
 
 impl Default for SteadyState {
@@ -268,7 +281,7 @@ impl<P: Plant<D, S>, const D: usize, const S: usize> SegmentObserver<D, S>
         };
         widen(segment.end.state.get(heave).copied().unwrap_or(0.0));
         let dense = segment.interpolant;
-        if let Some(theta) = interior_extremum(dense, heave, segment.theta_end) {
+        for theta in component_extrema(dense, heave, segment.theta_end) {
             widen(dense.component(heave, theta));
         }
     }
@@ -291,7 +304,7 @@ fn run_point<const D: usize>(
     let max_periods = settings
         .max_periods
         .min((settings.max_time_s * frequency_hz).ceil() as u32)
-        .max(settings.stable_periods + 2);
+        .max(settings.min_periods());
     for period in 1..=max_periods {
         let range = match march.period(cancel) {
             Ok(range) => range,
