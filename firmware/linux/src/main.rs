@@ -60,7 +60,18 @@ struct Args {
 }
 
 fn main() -> ExitCode {
-    let args = Args::parse();
+    let args = match Args::try_parse() {
+        Ok(args) => args,
+        Err(e) if !e.use_stderr() => {
+            // --help and --version: clap's own text on stdout, exit 0.
+            let _ = e.print();
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => {
+            note(&argument_error_line(&e));
+            return ExitCode::FAILURE;
+        }
+    };
     match run(&args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(message) => {
@@ -169,6 +180,22 @@ fn run(args: &Args) -> Result<(), String> {
     )
     .map_err(|e| format!("stdout: {e}"))?;
     Ok(())
+}
+
+/// A command-line error as one line, as `damper-host` gives it (docs/cli.md): clap's message
+/// and its tip, without the usage block.
+fn argument_error_line(error: &clap::Error) -> String {
+    let rendered = error.render().to_string();
+    let parts: Vec<&str> = rendered
+        .lines()
+        .map(str::trim)
+        .filter(|l| {
+            !l.is_empty() && !l.starts_with("Usage: ") && !l.starts_with("For more information")
+        })
+        .collect();
+    let message = parts.join("; ");
+    let message = message.strip_prefix("error: ").unwrap_or(&message);
+    format!("error: {message} (see damper-node --help)")
 }
 
 /// A line on stderr; a failed write is dropped (`eprintln!` would panic on a closed pipe, and
