@@ -321,7 +321,7 @@ fn report_refuses_empty_unfinished_unreadable_and_cut_short_directories() {
 
     let not_utf8 = copy("not-utf8");
     std::fs::write(not_utf8.join("metrics.json"), b"{\"runs\": \"\xff\xfe\"}").unwrap();
-    assert_report_refuses(&not_utf8, &["metrics.json: not UTF-8"]);
+    assert_report_refuses(&not_utf8, &["metrics.json: cannot read: not UTF-8"]);
 
     let invalid = copy("invalid-json");
     std::fs::write(invalid.join("metrics.json"), "{\"runs\": [").unwrap();
