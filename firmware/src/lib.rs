@@ -14,6 +14,8 @@
 //! - [`integrator`]: the fixed-step integrator that a node runs once per exchange period.
 //! - [`node`]: the node runtime: Motion frames in, Force frames out through `embedded_can`,
 //!   the valve actuator through `embedded_hal` PWM, watchdog, failsafe, parameters, heartbeat.
+//! - [`xcp`]: an XCP 1.5 slave engine (calibration and DAQ) over the node's memory map,
+//!   independent of the transport.
 //! - [`recording`]: a valve actuator and a status pin that only remember their state, for
 //!   nodes without hardware.
 //!
@@ -52,6 +54,7 @@ pub mod recording;
 pub mod strut;
 pub mod tuning;
 pub mod valve;
+pub mod xcp;
 
 pub use crate::config::{ConfigError, DamperMode, StrutConfig, ValveDynamics};
 pub use crate::geometry::DamperGeometry;

@@ -25,6 +25,7 @@
 
 mod counters;
 mod params;
+mod xcp_memory;
 
 use damper_protocol::e2e::E2eCheck;
 use damper_protocol::fd::any::FrameFormat;
@@ -42,6 +43,7 @@ use embedded_hal::digital::OutputPin;
 use embedded_hal::pwm::SetDutyCycle;
 
 pub use self::counters::NodeCounters;
+pub use self::params::{limits, ParamLimits};
 use crate::config::{ConfigError, StrutConfig};
 use crate::integrator::{DamperCore, MotionSample, StepInput};
 use crate::tuning::ReliefTuning;

@@ -46,6 +46,47 @@ pub(super) fn reject_undefined(param_code: u8, sequence: u8, reason: RejectReaso
     }
 }
 
+/// The values the gate accepts for a settable parameter, inclusive (counts compared as
+/// f32). The one place the node's limits are written: the gate checks them and the A2L
+/// states them. A value within them can still be refused where it depends on the rest of
+/// the configuration (a tuning factor whose pressure the strut cannot take), and the mode
+/// must be exactly one of its codes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParamLimits {
+    /// Smallest accepted value.
+    pub lower: f32,
+    /// Largest accepted value.
+    pub upper: f32,
+}
+
+impl ParamLimits {
+    /// Whether `value` is within the limits.
+    pub fn contains(&self, value: f32) -> bool {
+        (self.lower..=self.upper).contains(&value)
+    }
+}
+
+/// The smallest f32 above 0: "positive" as inclusive limits.
+const SMALLEST_POSITIVE: f32 = f32::from_bits(1);
+
+/// The limits of `param`; `None` if it cannot be set (read only) or carries no value
+/// (the resync command).
+pub fn limits(param: ParamId) -> Option<ParamLimits> {
+    let (lower, upper) = match param {
+        ParamId::Mode => (0.0, 1.0),
+        ParamId::ReliefPressurePa | ParamId::TuningFactor | ParamId::SpringStiffnessNPerM => {
+            (SMALLEST_POSITIVE, f32::MAX)
+        }
+        ParamId::ValveTimeConstantS => (0.0, MAX_VALVE_TIME_CONSTANT_S),
+        ParamId::ValveReseatRatio => (SMALLEST_POSITIVE, 1.0),
+        ParamId::WatchdogPeriods => (1.0, MAX_WATCHDOG_PERIODS as f32),
+        ParamId::ForceCapN | ParamId::StepCount | ParamId::Resync | ParamId::ExchangePeriodUs => {
+            return None
+        }
+    };
+    Some(ParamLimits { lower, upper })
+}
+
 fn finite(value: ParamValue) -> Result<f32, RejectReason> {
     match value {
         ParamValue::Float(v) if v.is_finite() => Ok(v),
@@ -54,16 +95,9 @@ fn finite(value: ParamValue) -> Result<f32, RejectReason> {
     }
 }
 
-fn positive(value: ParamValue) -> Result<f32, RejectReason> {
-    let v = finite(value)?;
-    if v > 0.0 {
-        Ok(v)
-    } else {
-        Err(RejectReason::OutOfRange)
-    }
-}
-
-fn set<C, P, S>(
+/// The gate: validates `value` for `param` and applies it, or says why not. `ParamRequest`
+/// set and XCP calibration writes both come through here.
+pub(super) fn set<C, P, S>(
     node: &mut Node<C, P, S>,
     param: ParamId,
     value: ParamValue,
@@ -73,41 +107,30 @@ where
     P: SetDutyCycle,
     S: OutputPin,
 {
+    if param.is_read_only() {
+        return Err(RejectReason::ReadOnly);
+    }
+    let v = finite(value)?;
+    if limits(param).is_some_and(|l| !l.contains(v)) {
+        return Err(RejectReason::OutOfRange);
+    }
     let mut strut: StrutConfig = node.config.strut;
     match param {
         ParamId::Mode => {
-            finite(value)?;
             strut.mode = DamperMode::from_value(value).ok_or(RejectReason::OutOfRange)?;
         }
-        ParamId::ReliefPressurePa => strut.relief_pressure_pa = positive(value)?,
-        ParamId::TuningFactor => {
-            strut.relief_pressure_pa = node.config.relief_pressure_pa(positive(value)?);
-        }
-        ParamId::ValveTimeConstantS => {
-            let tau = finite(value)?;
-            if !(0.0..=MAX_VALVE_TIME_CONSTANT_S).contains(&tau) {
-                return Err(RejectReason::OutOfRange);
-            }
-            strut.valve.time_constant_s = tau;
-        }
-        ParamId::ValveReseatRatio => {
-            let ratio = positive(value)?;
-            if ratio > 1.0 {
-                return Err(RejectReason::OutOfRange);
-            }
-            strut.valve.reseat_ratio = ratio;
-        }
+        ParamId::ReliefPressurePa => strut.relief_pressure_pa = v,
+        ParamId::TuningFactor => strut.relief_pressure_pa = node.config.relief_pressure_pa(v),
+        ParamId::ValveTimeConstantS => strut.valve.time_constant_s = v,
+        ParamId::ValveReseatRatio => strut.valve.reseat_ratio = v,
         ParamId::SpringStiffnessNPerM => {
-            node.config.spring_stiffness_n_per_m = positive(value)?;
+            node.config.spring_stiffness_n_per_m = v;
             return Ok(());
         }
         ParamId::WatchdogPeriods => {
             let ParamValue::Count(periods) = value else {
                 return Err(RejectReason::OutOfRange);
             };
-            if periods == 0 || periods > MAX_WATCHDOG_PERIODS {
-                return Err(RejectReason::OutOfRange);
-            }
             node.config.watchdog_periods = periods;
             return Ok(());
         }
@@ -124,7 +147,8 @@ where
         .map_err(|_| RejectReason::OutOfRange)
 }
 
-fn read<C, P, S>(node: &Node<C, P, S>, param: ParamId) -> ParamValue
+/// The value of `param` in force, as the acknowledge reads it back.
+pub(super) fn read<C, P, S>(node: &Node<C, P, S>, param: ParamId) -> ParamValue
 where
     C: embedded_can::nb::Can,
     P: SetDutyCycle,
