@@ -45,6 +45,8 @@ enum Command {
     Node(cli::node::Args),
     /// Print the bus-time budget of the frame set and whether it fits.
     Timing(cli::timing::Args),
+    /// Write a node's A2L file: its XCP characteristics, measurements and CAN ids.
+    A2l(cli::a2l::Args),
     /// Print the parameters in effect (defaults: the paper's tables) as TOML, with derived constants.
     Params(cli::params::Args),
 }
@@ -75,6 +77,7 @@ fn main() -> ExitCode {
         Command::Simulate(args) => cli::simulate::run(&args, &cancel),
         Command::Transmissibility(args) => cli::transmissibility::run(&args, &cancel),
         Command::Params(args) => cli::params::run(&args),
+        Command::A2l(args) => cli::a2l::run(&args),
         Command::Run(args) => cli::run::run(&args),
         Command::Timing(args) => cli::timing::run(&args),
         Command::Node(args) => cli::node::run(&args),

@@ -144,6 +144,40 @@ fn index_of<T: PartialEq, const N: usize>(table: &[T; N], item: T) -> u32 {
     u32::try_from(index).unwrap_or(0)
 }
 
+/// The A2L name of a parameter.
+pub fn parameter_name(param: ParamId) -> &'static str {
+    match param {
+        ParamId::Mode => "mode",
+        ParamId::ReliefPressurePa => "relief_pressure",
+        ParamId::TuningFactor => "tuning_factor",
+        ParamId::ValveTimeConstantS => "valve_time_constant",
+        ParamId::ValveReseatRatio => "valve_reseat_ratio",
+        ParamId::SpringStiffnessNPerM => "spring_stiffness",
+        ParamId::WatchdogPeriods => "watchdog_periods",
+        ParamId::ForceCapN => "force_cap",
+        ParamId::StepCount => "step_count",
+        ParamId::Resync => "resync",
+        ParamId::ExchangePeriodUs => "exchange_period",
+    }
+}
+
+/// The physical unit of a parameter ("" for counts, codes and ratios).
+pub fn parameter_unit(param: ParamId) -> &'static str {
+    match param {
+        ParamId::ReliefPressurePa => "Pa",
+        ParamId::ValveTimeConstantS => "s",
+        ParamId::SpringStiffnessNPerM => "N/m",
+        ParamId::ForceCapN => "N",
+        ParamId::ExchangePeriodUs => "us",
+        ParamId::Mode
+        | ParamId::TuningFactor
+        | ParamId::ValveReseatRatio
+        | ParamId::WatchdogPeriods
+        | ParamId::StepCount
+        | ParamId::Resync => "",
+    }
+}
+
 /// What a word of the map holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Word {

@@ -1,6 +1,7 @@
 //! The CLI's commands, one module each, and what they share: the option groups, and running a
 //! study into an output directory.
 
+pub mod a2l;
 pub mod bench;
 pub mod console;
 pub mod dyno;

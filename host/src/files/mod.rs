@@ -2,5 +2,6 @@
 //! ([`input`]); every output without following a symbolic link, whole files replaced in one
 //! rename ([`output`]).
 
+pub mod a2l;
 pub mod input;
 pub mod output;
