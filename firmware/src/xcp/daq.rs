@@ -263,7 +263,14 @@ impl Daq {
         if mode != 0 && (l.event.is_none() || !self.configured(&l)) {
             return Err(XcpError::DaqConfig);
         }
-        let first_pid = u8::try_from(l.first_odt).map_err(|_| XcpError::OutOfRange)?;
+        // The ODTs of the lists before it (also for a list without ODTs).
+        let before: usize = self
+            .lists
+            .iter()
+            .take(usize::from(list))
+            .map(|l| l.odts)
+            .sum();
+        let first_pid = u8::try_from(before).map_err(|_| XcpError::OutOfRange)?;
         if let Some(l) = self.lists.get_mut(usize::from(list)) {
             match mode {
                 0 => l.running = false,

@@ -156,12 +156,13 @@ impl XcpSlave {
                 .set_pointer(u16_at(c, 2)?, byte(c, 4)?, byte(c, 5)?)?,
             cmd::WRITE_DAQ => self.write_daq(c, memory)?,
             cmd::SET_DAQ_LIST_MODE => {
-                if byte(c, 1)? != 0 {
+                let (mode, list) = (byte(c, 1)?, u16_at(c, 2)?);
+                let (event, prescaler) = (u16_at(c, 4)?, byte(c, 6)?);
+                if mode != 0 {
                     // Alternating, STIM, timestamps or PID_OFF: not supported.
                     return Err(XcpError::OutOfRange);
                 }
-                self.daq
-                    .set_mode(u16_at(c, 2)?, u16_at(c, 4)?, byte(c, 6)?)?;
+                self.daq.set_mode(list, event, prescaler)?;
             }
             cmd::START_STOP_DAQ_LIST => {
                 let first_pid = self.daq.start_stop(byte(c, 1)?, u16_at(c, 2)?)?;
