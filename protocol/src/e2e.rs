@@ -9,6 +9,8 @@
 
 use crc::{Algorithm, Crc};
 
+use crate::fd::any::FrameFormat;
+
 /// The CRC as Profile 11 computes it: polynomial 0x1D, start 0x00, no final XOR (the net
 /// effect of AUTOSAR's `Crc_CalculateCRC8` with start value 0x00).
 pub const E2E_P11_CRC8: Algorithm<u8> = Algorithm {
@@ -55,6 +57,12 @@ impl AliveCounter {
     /// How far `self` is ahead of `earlier` (mod 15), 0..=14.
     pub fn delta_from(self, earlier: Self) -> u8 {
         (self.0 + COUNTER_MAX + 1 - earlier.0) % (COUNTER_MAX + 1)
+    }
+}
+
+impl From<AliveCounter> for u8 {
+    fn from(counter: AliveCounter) -> Self {
+        counter.value()
     }
 }
 
@@ -123,30 +131,49 @@ pub enum E2eCheck {
     Error,
 }
 
-/// The receiving side's E2E state for one Data ID.
+/// The receiving side's counter check for one Data ID, in either frame set: the classic set's
+/// 4-bit alive counter (15 values, 0..=14) or the FD set's 8-bit counter (256 values). One
+/// check for both, so that the check states mean the same on either bus.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct E2eReceiver {
-    last: Option<AliveCounter>,
+    last: Option<u8>,
     max_delta: u8,
+    /// How many values the counter takes before it wraps.
+    counter_values: u16,
 }
 
 impl E2eReceiver {
-    /// A receiver that accepts up to `max_delta - 1` lost frames between two good ones
-    /// (`max_delta` is clamped to 1..=14).
+    /// A receiver of the classic set's alive counter that accepts up to `max_delta - 1` lost
+    /// frames between two good ones (`max_delta` is clamped to 1..=14).
     pub fn new(max_delta: u8) -> Self {
+        Self::for_format(FrameFormat::Classic, max_delta)
+    }
+
+    /// A receiver of `format`'s counter that accepts up to `max_delta - 1` lost frames between
+    /// two good ones (`max_delta` is clamped to 1..=14 on the classic set, 1..=254 on FD).
+    pub fn for_format(format: FrameFormat, max_delta: u8) -> Self {
+        let (counter_values, largest_delta) = match format {
+            FrameFormat::Classic => (u16::from(COUNTER_MAX) + 1, COUNTER_MAX),
+            FrameFormat::Fd => (256, 254),
+        };
         Self {
             last: None,
-            max_delta: max_delta.clamp(1, COUNTER_MAX),
+            max_delta: max_delta.clamp(1, largest_delta),
+            counter_values,
         }
     }
 
-    /// Classifies a received frame's counter (after its CRC passed).
-    pub fn check(&mut self, counter: AliveCounter) -> E2eCheck {
+    /// Classifies a received frame's counter (after its CRC passed): an [`AliveCounter`] on
+    /// the classic set, the raw 8-bit counter on the FD set.
+    pub fn check(&mut self, counter: impl Into<u8>) -> E2eCheck {
+        let counter = counter.into();
         let Some(last) = self.last else {
             self.last = Some(counter);
             return E2eCheck::Ok;
         };
-        let delta = counter.delta_from(last);
+        let values = self.counter_values;
+        let ahead = (u16::from(counter) + values - u16::from(last) % values) % values;
+        let delta = u8::try_from(ahead).unwrap_or(u8::MAX);
         let status = match delta {
             0 => return E2eCheck::Repeated,
             1 => E2eCheck::Ok,

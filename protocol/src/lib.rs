@@ -9,6 +9,8 @@
 //! - [`id`]: which frame an identifier is, and for which node.
 //! - [`frame`]: one module per frame, each a typed message with `parse` (from bytes) and
 //!   `emit` (to bytes), in the style of smoltcp's `wire` module.
+//! - [`exchange`]: the exchange's Motion and Force in either frame set behind one view, so
+//!   that the node and the host handle the exchange once for both formats.
 //! - [`fd`]: the CAN FD frame set beside the classic one (f32 signals, E2E in the manner of
 //!   AUTOSAR Profile 5, `protocol/damper_fd.dbc`).
 //! - [`can`]: the classic CAN frame that carries a payload, as an `embedded_can::Frame`;
@@ -46,6 +48,7 @@
 
 pub mod can;
 pub mod e2e;
+pub mod exchange;
 pub mod fd;
 pub mod frame;
 pub mod id;

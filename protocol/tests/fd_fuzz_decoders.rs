@@ -13,8 +13,9 @@
     clippy::indexing_slicing
 )]
 
-use damper_protocol::e2e::E2eCheck;
-use damper_protocol::fd::e2e::{protect, FdE2eReceiver};
+use damper_protocol::e2e::{E2eCheck, E2eReceiver};
+use damper_protocol::fd::any::FrameFormat;
+use damper_protocol::fd::e2e::protect;
 use damper_protocol::fd::force::{self, ForceFd};
 use damper_protocol::fd::motion::{self, MotionFd};
 use damper_protocol::fd::FdFrameError;
@@ -195,7 +196,7 @@ proptest! {
 
     #[test]
     fn counters_out_of_sequence_are_reported(first in any::<u8>(), jump in 0u8..=255, max_delta in 1u8..=10) {
-        let mut rx = FdE2eReceiver::new(max_delta);
+        let mut rx = E2eReceiver::for_format(FrameFormat::Fd, max_delta);
         prop_assert_eq!(rx.check(first), E2eCheck::Ok);
         let expected = match jump {
             0 => E2eCheck::Repeated,

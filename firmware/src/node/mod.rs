@@ -27,14 +27,12 @@ mod counters;
 mod params;
 
 use damper_protocol::e2e::E2eCheck;
+use damper_protocol::exchange::{AnyForce, AnyMotion, ExchangeFrameError, ForceSignals};
 use damper_protocol::fd::any::FrameFormat;
-use damper_protocol::fd::e2e::FdE2eReceiver;
 use damper_protocol::fd::force::ForceFd;
-use damper_protocol::fd::motion::MotionFd;
 use damper_protocol::fd::FdFrameError;
 use damper_protocol::frame::force::Force;
 use damper_protocol::frame::heartbeat::{Heartbeat, NodeState};
-use damper_protocol::frame::motion::Motion;
 use damper_protocol::frame::param::{ParamRequest, ParsedRequest};
 use damper_protocol::{AliveCounter, E2eReceiver, FrameError, FrameId, NodeId};
 use embedded_can::{Frame, Id, StandardId};
@@ -164,6 +162,15 @@ pub enum DropReason {
     WrongSequence,
 }
 
+impl From<ExchangeFrameError> for DropReason {
+    fn from(err: ExchangeFrameError) -> Self {
+        match err {
+            ExchangeFrameError::Classic(err) => Self::Corrupt(err),
+            ExchangeFrameError::Fd(err) => Self::CorruptFd(err),
+        }
+    }
+}
+
 /// The node: core, bus, valve actuator and status pin.
 #[derive(Debug)]
 pub struct Node<C, P, S>
@@ -177,7 +184,6 @@ where
     status_pin: S,
     state: NodeState,
     motion_check: E2eReceiver,
-    fd_motion_check: FdE2eReceiver,
     ticks_since_motion: u32,
     good_streak: u32,
     ticks_since_heartbeat: u32,
@@ -216,8 +222,7 @@ where
             valve,
             status_pin,
             state: NodeState::Init,
-            motion_check: E2eReceiver::new(MAX_COUNTER_DELTA),
-            fd_motion_check: FdE2eReceiver::new(MAX_COUNTER_DELTA),
+            motion_check: E2eReceiver::for_format(config.format, MAX_COUNTER_DELTA),
             ticks_since_motion: 0,
             good_streak: 0,
             ticks_since_heartbeat: 0,
@@ -285,9 +290,6 @@ where
             return Ok(FrameOutcome::Dropped(DropReason::WrongFormat));
         }
         match id {
-            FrameId::Motion(n) if n == me && format == FrameFormat::Fd => {
-                self.handle_motion_fd(frame.data())
-            }
             FrameId::Motion(n) if n == me => self.handle_motion(frame.data()),
             FrameId::ParamRequest(n) if n == me => self.handle_param(frame.data()),
             _ => {
@@ -320,7 +322,6 @@ where
             self.good_streak = 0;
             self.counters.watchdog_trips = self.counters.watchdog_trips.saturating_add(1);
             self.motion_check.reset();
-            self.fd_motion_check.reset();
             self.apply_outputs(FAILSAFE_VALVE_OPENING)?;
         }
         self.ticks_since_heartbeat = self.ticks_since_heartbeat.saturating_add(1);
@@ -343,56 +344,33 @@ where
         self.transmit(FrameId::Heartbeat(self.config.node), &bytes)
     }
 
+    /// A Motion of the node's frame set: checked, stepped, answered with a Force of the same set.
     fn handle_motion(&mut self, payload: &[u8]) -> Result<FrameOutcome, C, P, S> {
-        let motion = match Motion::parse(self.config.node, payload) {
+        let motion = match AnyMotion::parse(self.config.format, self.config.node, payload) {
             Ok(motion) => motion,
             Err(err) => {
                 self.counters.corrupt = self.counters.corrupt.saturating_add(1);
-                return Ok(FrameOutcome::Dropped(DropReason::Corrupt(err)));
+                return Ok(FrameOutcome::Dropped(DropReason::from(err)));
             }
         };
-        let check = self.motion_check.check(motion.counter);
+        let check = self.motion_check.check(motion.counter());
         if let Some(dropped) = self.count_check(check) {
             return Ok(FrameOutcome::Dropped(dropped));
         }
-        let step = self.step_on_motion(
-            motion.invalid,
-            motion.relative_velocity_m_s,
-            motion.relative_displacement_m,
-        )?;
-        let force = Force {
-            counter: motion.counter,
-            force_n: step.output.force_n,
-            slope_n_s_per_m: step.output.slope_n_s_per_m,
-            gas_force_n: step.output.gas_force_n,
-            relief_open: step.output.status.relief_open,
-            failsafe: step.failsafe,
-            fault: step.fault,
-            saturated: false,
-        };
-        let (bytes, sent) = force.emit(self.config.node);
-        self.transmit(FrameId::Force(self.config.node), &bytes)?;
+        let step = self.step_on_motion(motion.signals())?;
+        let (payload, sent) = motion
+            .answer(&self.force_signals(&step))
+            .emit(self.config.node);
+        self.transmit(FrameId::Force(self.config.node), payload.as_bytes())?;
         self.counters.answered = self.counters.answered.saturating_add(1);
-        Ok(FrameOutcome::Answered(sent))
+        Ok(match sent {
+            AnyForce::Classic(force) => FrameOutcome::Answered(force),
+            AnyForce::Fd(force) => FrameOutcome::AnsweredFd(force),
+        })
     }
 
-    fn handle_motion_fd(&mut self, payload: &[u8]) -> Result<FrameOutcome, C, P, S> {
-        let motion = match MotionFd::parse(self.config.node, payload) {
-            Ok(motion) => motion,
-            Err(err) => {
-                self.counters.corrupt = self.counters.corrupt.saturating_add(1);
-                return Ok(FrameOutcome::Dropped(DropReason::CorruptFd(err)));
-            }
-        };
-        let check = self.fd_motion_check.check(motion.counter);
-        if let Some(dropped) = self.count_check(check) {
-            return Ok(FrameOutcome::Dropped(dropped));
-        }
-        let step = self.step_on_motion(
-            motion.invalid,
-            motion.relative_velocity_m_s,
-            motion.relative_displacement_m,
-        )?;
+    /// What the Force of a step says (the cap and the opening go out on FD only).
+    fn force_signals(&self, step: &MotionStep) -> ForceSignals {
         let strut = self.core.strut();
         // The cap the host clamps to, as the host computes it from its own copy of the strut
         // on the classic bus: none where the valve lags (its force is already the valve's).
@@ -401,21 +379,16 @@ where
         } else {
             strut.orifice_force_limit_n(step.output.status.relief_open || step.failsafe)
         };
-        let force = ForceFd {
-            counter: motion.counter,
+        ForceSignals {
             force_n: step.output.force_n,
             slope_n_s_per_m: step.output.slope_n_s_per_m,
             gas_force_n: step.output.gas_force_n,
             valve_opening: step.opening,
-            force_cap_n,
+            force_cap_n: Some(force_cap_n),
             relief_open: step.output.status.relief_open,
             failsafe: step.failsafe,
             fault: step.fault,
-        };
-        let (bytes, sent) = force.emit(self.config.node);
-        self.transmit(FrameId::Force(self.config.node), &bytes)?;
-        self.counters.answered = self.counters.answered.saturating_add(1);
-        Ok(FrameOutcome::AnsweredFd(sent))
+        }
     }
 
     /// Counts a Motion's E2E check; the reason it is dropped, if it is.
@@ -444,9 +417,7 @@ where
     /// One step of the core on a valid Motion (either set), the actuator driven to its result.
     fn step_on_motion(
         &mut self,
-        invalid: bool,
-        relative_velocity_m_s: f32,
-        relative_displacement_m: f32,
+        (relative_velocity_m_s, relative_displacement_m, invalid): (f32, f32, bool),
     ) -> Result<MotionStep, C, P, S> {
         self.ticks_since_motion = 0;
         self.update_state_on_valid_motion();

@@ -113,7 +113,6 @@ where
         }
         ParamId::Resync => {
             node.motion_check.reset();
-            node.fd_motion_check.reset();
             return Ok(());
         }
         ParamId::ForceCapN | ParamId::StepCount | ParamId::ExchangePeriodUs => {

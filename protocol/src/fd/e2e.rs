@@ -12,8 +12,6 @@
 
 use crc::{Crc, CRC_16_IBM_3740};
 
-use crate::e2e::E2eCheck;
-
 /// CRC-16/CCITT-FALSE (in the `crc` crate's catalogue as CRC-16/IBM-3740).
 const CRC: Crc<u16> = Crc::<u16>::new(&CRC_16_IBM_3740);
 
@@ -71,46 +69,6 @@ pub fn verify(data_id: u16, payload: &[u8]) -> Result<u8, CrcMismatch> {
     Ok(payload.get(2).copied().unwrap_or(0))
 }
 
-/// The receiving side's Profile 5 state for one Data ID: the classic set's check states over
-/// an 8-bit counter.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct FdE2eReceiver {
-    last: Option<u8>,
-    max_delta: u8,
-}
-
-impl FdE2eReceiver {
-    /// A receiver that accepts up to `max_delta - 1` lost frames between two good ones
-    /// (`max_delta` is clamped to 1..=254).
-    pub fn new(max_delta: u8) -> Self {
-        Self {
-            last: None,
-            max_delta: max_delta.clamp(1, 254),
-        }
-    }
-
-    /// Classifies a received frame's counter (after its CRC passed).
-    pub fn check(&mut self, counter: u8) -> E2eCheck {
-        let Some(last) = self.last else {
-            self.last = Some(counter);
-            return E2eCheck::Ok;
-        };
-        let status = match counter.wrapping_sub(last) {
-            0 => return E2eCheck::Repeated,
-            1 => E2eCheck::Ok,
-            d if d <= self.max_delta => E2eCheck::OkSomeLost { lost: d - 1 },
-            _ => E2eCheck::WrongSequence,
-        };
-        self.last = Some(counter);
-        status
-    }
-
-    /// Forgets the last counter (the next frame starts a new sequence).
-    pub fn reset(&mut self) {
-        self.last = None;
-    }
-}
-
 /// The counter of the exchange step with this index (step mod 256).
 pub fn counter_for_step(step: u64) -> u8 {
     (step % 256) as u8
@@ -119,6 +77,8 @@ pub fn counter_for_step(step: u64) -> u8 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::e2e::{E2eCheck, E2eReceiver};
+    use crate::fd::any::FrameFormat;
 
     #[test]
     fn the_crc_is_crc16_ccitt_false() {
@@ -161,7 +121,7 @@ mod tests {
 
     #[test]
     fn receiver_tells_the_check_states_apart_over_8_bits() {
-        let mut rx = FdE2eReceiver::new(3);
+        let mut rx = E2eReceiver::for_format(FrameFormat::Fd, 3);
         assert_eq!(rx.check(254), E2eCheck::Ok);
         assert_eq!(rx.check(255), E2eCheck::Ok);
         assert_eq!(rx.check(0), E2eCheck::Ok, "wraps 255 -> 0");

@@ -19,14 +19,10 @@
 use std::time::{Duration, Instant};
 
 use damper_firmware::{DamperMode, Strut, StrutConfig, StrutStatus};
-use damper_protocol::fd::e2e::counter_for_step;
-use damper_protocol::fd::force::ForceFd;
-use damper_protocol::fd::motion::MotionFd;
-use damper_protocol::frame::force::Force;
+use damper_protocol::exchange::{counter_of_step, AnyForce, AnyMotion};
 use damper_protocol::frame::heartbeat::Heartbeat;
-use damper_protocol::frame::motion::Motion;
 use damper_protocol::frame::param::{ParamAck, ParamId, ParamValue};
-use damper_protocol::{AliveCounter, FrameId, NodeId};
+use damper_protocol::{FrameId, NodeId};
 use damper_realtime::DeadlineClock;
 
 use super::latency::LatencyHistogram;
@@ -97,50 +93,6 @@ impl ExchangeStats {
     /// 100th is the exact maximum.
     pub fn latency_percentile_us(&self, p: f64) -> Option<u32> {
         self.latency.percentile_us(p)
-    }
-}
-
-/// A node's answer to a Motion, from either frame set.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Answer {
-    counter: u8,
-    force_n: f32,
-    slope_n_s_per_m: f32,
-    gas_force_n: f32,
-    relief_open: bool,
-    failsafe: bool,
-    fault: bool,
-    /// The node's force cap (FD only; on the classic set the host derives it).
-    force_cap_n: Option<f32>,
-}
-
-impl From<Force> for Answer {
-    fn from(force: Force) -> Self {
-        Self {
-            counter: force.counter.value(),
-            force_n: force.force_n,
-            slope_n_s_per_m: force.slope_n_s_per_m,
-            gas_force_n: force.gas_force_n,
-            relief_open: force.relief_open,
-            failsafe: force.failsafe,
-            fault: force.fault,
-            force_cap_n: None,
-        }
-    }
-}
-
-impl From<ForceFd> for Answer {
-    fn from(force: ForceFd) -> Self {
-        Self {
-            counter: force.counter,
-            force_n: force.force_n,
-            slope_n_s_per_m: force.slope_n_s_per_m,
-            gas_force_n: force.gas_force_n,
-            relief_open: force.relief_open,
-            failsafe: force.failsafe,
-            fault: force.fault,
-            force_cap_n: Some(force.force_cap_n),
-        }
     }
 }
 
@@ -279,17 +231,12 @@ impl<T: Transport, const S: usize> BusLink<T, S> {
     }
 
     /// Handles a frame that is not an awaited Force; returns the Force if it is one.
-    fn dispatch(&mut self, frame: &BusFrame) -> Option<(usize, Answer)> {
+    fn dispatch(&mut self, frame: &BusFrame) -> Option<(usize, AnyForce)> {
         let id = FrameId::from_raw(frame.raw_id())?;
         let index = self.index_of(id.node())?;
         match id {
             FrameId::Force(node) => {
-                let parsed = match self.format {
-                    FrameFormat::Classic => {
-                        Force::parse(node, frame.bytes()).map(Answer::from).ok()
-                    }
-                    FrameFormat::Fd => ForceFd::parse(node, frame.bytes()).map(Answer::from).ok(),
-                };
+                let parsed = AnyForce::parse(self.format, node, frame.bytes()).ok();
                 if parsed.is_none() {
                     self.stats.corrupt += 1;
                 }
@@ -313,7 +260,8 @@ impl<T: Transport, const S: usize> BusLink<T, S> {
         }
     }
 
-    fn strut_force(&self, index: usize, force: &Answer, linearised_at_m_s: f32) -> StrutForce {
+    fn strut_force(&self, index: usize, force: &AnyForce, linearised_at_m_s: f32) -> StrutForce {
+        let force = force.signals();
         let strut = &self.struts[index];
         let lagged = strut.config().valve.time_constant_s > 0.0;
         let limit = match force.force_cap_n {
@@ -372,28 +320,17 @@ impl<T: Transport, const S: usize> BusLink<T, S> {
             motion.relative_displacement_m as f32,
         );
         let id = FrameId::Motion(self.nodes[i]);
-        match self.format {
-            FrameFormat::Classic => {
-                let motion = Motion::new(AliveCounter::for_step(step), dz, z);
-                let (bytes, as_received) = motion.emit(self.nodes[i]);
-                (BusFrame::of(id, &bytes), as_received.relative_velocity_m_s)
-            }
-            FrameFormat::Fd => {
-                let motion = MotionFd::new(counter_for_step(step), dz, z);
-                let (bytes, as_received) = motion.emit(self.nodes[i]);
-                // 12 bytes are an FD length: the fallback is never taken.
-                let frame = BusFrame::new_fd(id.raw(), &bytes).unwrap_or(BusFrame::of(id, &[0; 8]));
-                (frame, as_received.relative_velocity_m_s)
-            }
-        }
+        let motion = AnyMotion::for_step(self.format, step, dz, z);
+        let (payload, as_received) = motion.emit(self.nodes[i]);
+        // 8 bytes are a classic length and 12 an FD one: the fallback is never taken.
+        let frame = BusFrame::new_of(self.format, id.raw(), payload.as_bytes())
+            .unwrap_or(BusFrame::of(id, &[0; 8]));
+        (frame, as_received.signals().0)
     }
 
     /// The counter the answers to exchange `step` echo.
     fn counter_of(&self, step: u64) -> u8 {
-        match self.format {
-            FrameFormat::Classic => AliveCounter::for_step(step).value(),
-            FrameFormat::Fd => counter_for_step(step),
-        }
+        counter_of_step(self.format, step)
     }
 
     /// Sends each strut's Motion frame; returns the velocity each node will see (after the
@@ -437,7 +374,7 @@ impl<T: Transport, const S: usize> BusLink<T, S> {
             };
             // A Force that arrived after the answer deadline is late even when the loop,
             // itself behind schedule, only picks it up now.
-            if force.counter != counter || answers[i].is_some() || received.at > deadline {
+            if force.counter() != counter || answers[i].is_some() || received.at > deadline {
                 self.stats.stale_discarded += 1;
                 continue;
             }
@@ -519,7 +456,10 @@ impl<T: Transport, const S: usize> DamperLink<S> for BusLink<T, S> {
 
 #[cfg(test)]
 mod tests {
+    use damper_protocol::frame::force::Force;
+    use damper_protocol::frame::motion::Motion;
     use damper_protocol::frame::param::{Command, ParamRequest};
+    use damper_protocol::AliveCounter;
 
     use super::*;
     use crate::coupling::bus::loopback::LoopbackBus;
