@@ -52,6 +52,10 @@ impl fmt::Display for NodeId {
 pub const MOTION_BASE: u16 = 0x100;
 /// Base identifier of the Force frame (node -> host).
 pub const FORCE_BASE: u16 = 0x180;
+/// Base identifier of the XCP command (XCP master -> node): CTO packets of XCP on CAN.
+pub const XCP_COMMAND_BASE: u16 = 0x200;
+/// Base identifier of the XCP response (node -> XCP master): responses, events and DAQ packets.
+pub const XCP_RESPONSE_BASE: u16 = 0x280;
 /// Base identifier of the parameter request (host -> node).
 pub const PARAM_REQUEST_BASE: u16 = 0x600;
 /// Base identifier of the parameter acknowledge (node -> host).
@@ -72,6 +76,10 @@ pub enum FrameId {
     ParamAck(NodeId),
     /// A node's heartbeat.
     Heartbeat(NodeId),
+    /// An XCP command to a node (master -> slave); below Motion and Force in priority.
+    XcpCommand(NodeId),
+    /// A node's XCP response, event or DAQ packet (slave -> master); below Motion and Force.
+    XcpResponse(NodeId),
 }
 
 impl FrameId {
@@ -83,6 +91,8 @@ impl FrameId {
             Self::ParamRequest(n) => (PARAM_REQUEST_BASE, n),
             Self::ParamAck(n) => (PARAM_ACK_BASE, n),
             Self::Heartbeat(n) => (HEARTBEAT_BASE, n),
+            Self::XcpCommand(n) => (XCP_COMMAND_BASE, n),
+            Self::XcpResponse(n) => (XCP_RESPONSE_BASE, n),
         };
         base + u16::from(node.value())
     }
@@ -90,12 +100,14 @@ impl FrameId {
     /// The frame an identifier carries, if it is one of ours.
     pub fn from_raw(raw: u16) -> Option<Self> {
         type Make = fn(NodeId) -> FrameId;
-        let bases: [(u16, Make); 5] = [
+        let bases: [(u16, Make); 7] = [
             (MOTION_BASE, Self::Motion),
             (FORCE_BASE, Self::Force),
             (PARAM_REQUEST_BASE, Self::ParamRequest),
             (PARAM_ACK_BASE, Self::ParamAck),
             (HEARTBEAT_BASE, Self::Heartbeat),
+            (XCP_COMMAND_BASE, Self::XcpCommand),
+            (XCP_RESPONSE_BASE, Self::XcpResponse),
         ];
         bases.iter().find_map(|&(base, make)| {
             let offset = raw.checked_sub(base)?;
@@ -111,7 +123,9 @@ impl FrameId {
             | Self::Force(n)
             | Self::ParamRequest(n)
             | Self::ParamAck(n)
-            | Self::Heartbeat(n) => n,
+            | Self::Heartbeat(n)
+            | Self::XcpCommand(n)
+            | Self::XcpResponse(n) => n,
         }
     }
 }
@@ -127,6 +141,22 @@ mod tests {
         assert_eq!(FrameId::ParamRequest(NodeId::REAR).raw(), 0x601);
         assert_eq!(FrameId::ParamAck(NodeId::FRONT).raw(), 0x580);
         assert_eq!(FrameId::Heartbeat(NodeId::REAR).raw(), 0x701);
+        assert_eq!(FrameId::XcpCommand(NodeId::FRONT).raw(), 0x200);
+        assert_eq!(FrameId::XcpCommand(NodeId::REAR).raw(), 0x201);
+        assert_eq!(FrameId::XcpResponse(NodeId::FRONT).raw(), 0x280);
+        assert_eq!(FrameId::XcpResponse(NodeId::REAR).raw(), 0x281);
+    }
+
+    #[test]
+    fn xcp_ids_are_below_the_exchange_in_priority_and_clash_with_no_other_id() {
+        let max = NodeId::new(NodeId::MAX).unwrap();
+        for xcp in [FrameId::XcpCommand, FrameId::XcpResponse] {
+            // Lower id = higher priority: every XCP id loses arbitration to every exchange id.
+            assert!(xcp(NodeId::FRONT).raw() > FrameId::Force(max).raw());
+            assert_eq!(FrameId::from_raw(xcp(max).raw()), Some(xcp(max)));
+        }
+        assert_eq!(FrameId::from_raw(0x240), None);
+        assert_eq!(FrameId::from_raw(0x2c0), None);
     }
 
     #[test]

@@ -256,7 +256,11 @@ impl<T: Transport, const S: usize> BusLink<T, S> {
                 }
                 None
             }
-            FrameId::Motion(_) | FrameId::ParamRequest(_) => None,
+            // Frames the host sends, and XCP traffic between a calibration tool and a node.
+            FrameId::Motion(_)
+            | FrameId::ParamRequest(_)
+            | FrameId::XcpCommand(_)
+            | FrameId::XcpResponse(_) => None,
         }
     }
 
