@@ -31,6 +31,8 @@ pub struct NodeCounters {
     /// node, an FD frame to a classic node): refused. Not in the heartbeat, whose 8 bytes are
     /// all taken; `damper-node` prints it in its summary line.
     pub wrong_format: u32,
+    /// XCP packets the controller refused (busy, or a bus error). Not in the heartbeat.
+    pub xcp_dropped: u32,
 }
 
 fn saturate(value: u32) -> u8 {

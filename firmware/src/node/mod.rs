@@ -3,7 +3,8 @@
 //! The node is driven by two inputs, both of which the board (or the Linux runner) supplies:
 //! - [`Node::handle_frame`] for every received frame: a valid Motion frame triggers exactly one
 //!   fixed step of the [`DamperCore`] and one Force frame back (the exchange is the step);
-//!   parameter requests are applied between two steps and acknowledged.
+//!   parameter requests are applied between two steps and acknowledged; XCP commands go to
+//!   the node's [`XcpHandler`] ([`xcp`]), which is also told of every exchange and tick.
 //! - [`Node::tick`] once per exchange period from a timer: the watchdog (no valid Motion for
 //!   `watchdog_periods` ticks puts the node in failsafe) and the periodic heartbeat.
 //!
@@ -25,6 +26,7 @@
 
 mod counters;
 mod params;
+pub mod xcp;
 
 use damper_protocol::e2e::E2eCheck;
 use damper_protocol::exchange::{AnyForce, AnyMotion, ExchangeFrameError, ForceSignals};
@@ -40,6 +42,7 @@ use embedded_hal::digital::OutputPin;
 use embedded_hal::pwm::SetDutyCycle;
 
 pub use self::counters::NodeCounters;
+pub use self::xcp::{NoXcp, XcpContext, XcpEvent, XcpHandler, XcpOutbox, XcpPacket};
 use crate::config::{ConfigError, StrutConfig};
 use crate::integrator::{DamperCore, MotionSample, StepInput};
 use crate::tuning::ReliefTuning;
@@ -141,6 +144,8 @@ pub enum FrameOutcome {
     AnsweredFd(ForceFd),
     /// A parameter request was served (accepted or rejected).
     Parameter,
+    /// An XCP command went to the node's XCP handler (answered or not).
+    Xcp,
     /// The frame was dropped, with the reason.
     Dropped(DropReason),
     /// Not addressed to this node (another node's or a foreign id): ignored.
@@ -171,9 +176,9 @@ impl From<ExchangeFrameError> for DropReason {
     }
 }
 
-/// The node: core, bus, valve actuator and status pin.
+/// The node: core, bus, valve actuator, status pin and XCP handler (none by default).
 #[derive(Debug)]
-pub struct Node<C, P, S>
+pub struct Node<C, P, S, X = NoXcp>
 where
     C: embedded_can::nb::Can,
 {
@@ -190,6 +195,7 @@ where
     heartbeat_counter: AliveCounter,
     ack_counter: AliveCounter,
     counters: NodeCounters,
+    xcp: X,
 }
 
 type Result<T, C, P, S> = core::result::Result<
@@ -207,7 +213,8 @@ where
     P: SetDutyCycle,
     S: OutputPin,
 {
-    /// A node in `Init`, valve in its failsafe state. Rejects an invalid configuration.
+    /// A node in `Init`, valve in its failsafe state, without an XCP slave. Rejects an
+    /// invalid configuration.
     pub fn new(
         config: NodeConfig,
         bus: C,
@@ -229,7 +236,41 @@ where
             heartbeat_counter: AliveCounter::default(),
             ack_counter: AliveCounter::default(),
             counters: NodeCounters::default(),
+            xcp: NoXcp,
         })
+    }
+
+    /// The same node with `xcp` as its XCP handler: frames on its XCP command id go to it.
+    pub fn with_xcp<X: XcpHandler>(self, xcp: X) -> Node<C, P, S, X> {
+        Node {
+            config: self.config,
+            core: self.core,
+            bus: self.bus,
+            valve: self.valve,
+            status_pin: self.status_pin,
+            state: self.state,
+            motion_check: self.motion_check,
+            ticks_since_motion: self.ticks_since_motion,
+            good_streak: self.good_streak,
+            ticks_since_heartbeat: self.ticks_since_heartbeat,
+            heartbeat_counter: self.heartbeat_counter,
+            ack_counter: self.ack_counter,
+            counters: self.counters,
+            xcp,
+        }
+    }
+}
+
+impl<C, P, S, X> Node<C, P, S, X>
+where
+    C: embedded_can::nb::Can,
+    P: SetDutyCycle,
+    S: OutputPin,
+    X: XcpHandler,
+{
+    /// The XCP handler (e.g. to read a slave's state in tests).
+    pub fn xcp(&mut self) -> &mut X {
+        &mut self.xcp
     }
 
     /// Drives the valve and the status pin to the state's outputs. Call once after `new`.
@@ -284,7 +325,8 @@ where
             return Ok(FrameOutcome::NotForUs);
         };
         let me = self.config.node;
-        let ours = matches!(id, FrameId::Motion(n) | FrameId::ParamRequest(n) if n == me);
+        let ours = matches!(id,
+            FrameId::Motion(n) | FrameId::ParamRequest(n) | FrameId::XcpCommand(n) if n == me);
         if ours && format != self.config.format {
             self.counters.wrong_format = self.counters.wrong_format.saturating_add(1);
             return Ok(FrameOutcome::Dropped(DropReason::WrongFormat));
@@ -292,6 +334,10 @@ where
         match id {
             FrameId::Motion(n) if n == me => self.handle_motion(frame.data()),
             FrameId::ParamRequest(n) if n == me => self.handle_param(frame.data()),
+            FrameId::XcpCommand(n) if n == me => {
+                self.handle_xcp_command(frame.data());
+                Ok(FrameOutcome::Xcp)
+            }
             _ => {
                 self.counters.foreign_frames = self.counters.foreign_frames.saturating_add(1);
                 Ok(FrameOutcome::NotForUs)
@@ -329,7 +375,46 @@ where
             self.ticks_since_heartbeat = 0;
             self.send_heartbeat()?;
         }
+        self.report_xcp_event(XcpEvent::Tick);
         Ok(())
+    }
+
+    /// Hands an XCP command to the handler and sends its response, if any.
+    fn handle_xcp_command(&mut self, command: &[u8]) {
+        let ctx = XcpContext {
+            config: &self.config,
+            core: &self.core,
+            state: self.state,
+            counters: &self.counters,
+        };
+        if let Some(response) = self.xcp.on_command(command, &ctx) {
+            self.send_xcp(&response);
+        }
+    }
+
+    /// Tells the handler of an event and sends the packets it queued.
+    fn report_xcp_event(&mut self, event: XcpEvent) {
+        let ctx = XcpContext {
+            config: &self.config,
+            core: &self.core,
+            state: self.state,
+            counters: &self.counters,
+        };
+        let mut outbox = XcpOutbox::new();
+        self.xcp.on_event(event, &ctx, &mut outbox);
+        for packet in outbox.packets() {
+            self.send_xcp(packet);
+        }
+    }
+
+    /// Sends an XCP packet on the node's response id. A refused packet is counted (in
+    /// `transmit_dropped` when the controller is busy) and never fails the exchange or the
+    /// tick that triggered it.
+    fn send_xcp(&mut self, packet: &XcpPacket) {
+        let id = FrameId::XcpResponse(self.config.node);
+        if self.transmit(id, packet.as_bytes()).is_err() {
+            self.counters.xcp_dropped = self.counters.xcp_dropped.saturating_add(1);
+        }
     }
 
     /// Sends a heartbeat now.
@@ -363,6 +448,7 @@ where
             .emit(self.config.node);
         self.transmit(FrameId::Force(self.config.node), payload.as_bytes())?;
         self.counters.answered = self.counters.answered.saturating_add(1);
+        self.report_xcp_event(XcpEvent::Exchange);
         Ok(match sent {
             AnyForce::Classic(force) => FrameOutcome::Answered(force),
             AnyForce::Fd(force) => FrameOutcome::AnsweredFd(force),

@@ -7,6 +7,7 @@ use damper_protocol::AliveCounter;
 use embedded_hal::digital::OutputPin;
 use embedded_hal::pwm::SetDutyCycle;
 
+use super::xcp::XcpHandler;
 use super::Node;
 use crate::config::{DamperMode, StrutConfig};
 
@@ -16,11 +17,12 @@ pub const MAX_VALVE_TIME_CONSTANT_S: f32 = 10.0;
 pub const MAX_WATCHDOG_PERIODS: u32 = 60_000;
 
 /// Serves a request; the acknowledge's counter is filled in by the caller.
-pub(super) fn serve<C, P, S>(node: &mut Node<C, P, S>, request: &ParamRequest) -> ParamAck
+pub(super) fn serve<C, P, S, X>(node: &mut Node<C, P, S, X>, request: &ParamRequest) -> ParamAck
 where
     C: embedded_can::nb::Can,
     P: SetDutyCycle,
     S: OutputPin,
+    X: XcpHandler,
 {
     let result = match request.command {
         Command::Get => Ok(()),
@@ -63,8 +65,8 @@ fn positive(value: ParamValue) -> Result<f32, RejectReason> {
     }
 }
 
-fn set<C, P, S>(
-    node: &mut Node<C, P, S>,
+fn set<C, P, S, X>(
+    node: &mut Node<C, P, S, X>,
     param: ParamId,
     value: ParamValue,
 ) -> Result<(), RejectReason>
@@ -72,6 +74,7 @@ where
     C: embedded_can::nb::Can,
     P: SetDutyCycle,
     S: OutputPin,
+    X: XcpHandler,
 {
     let mut strut: StrutConfig = node.config.strut;
     match param {
@@ -123,11 +126,12 @@ where
         .map_err(|_| RejectReason::OutOfRange)
 }
 
-fn read<C, P, S>(node: &Node<C, P, S>, param: ParamId) -> ParamValue
+fn read<C, P, S, X>(node: &Node<C, P, S, X>, param: ParamId) -> ParamValue
 where
     C: embedded_can::nb::Can,
     P: SetDutyCycle,
     S: OutputPin,
+    X: XcpHandler,
 {
     let config = &node.config;
     let strut = &config.strut;
