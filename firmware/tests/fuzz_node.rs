@@ -1,8 +1,10 @@
 //! Property tests standing in for fuzzing the node. Frames are biased towards the node's own
-//! ids (its Motion and parameter-request ids, the other node's, the node-to-host ids) with
+//! ids (its Motion, parameter-request and XCP command ids, the other node's, the node-to-host
+//! ids) with
 //! well-formed payloads, well-formed ones with one bit flipped or cut short, and random ones,
 //! interleaved with ticks; a model of the node kept by the fuzzer predicts what each frame
-//! leads to (answered, parameter served, corrupt, repeated, wrong sequence, not for us) and the
+//! leads to (answered, parameter served, XCP command taken, corrupt, repeated, wrong sequence,
+//! not for us) and the
 //! node's state, its counters and the frames it sent must agree with the model's tally. Every
 //! well-formed parameter request gets exactly one acknowledge, and a rejected one leaves the
 //! configuration unchanged.
@@ -14,10 +16,11 @@
     clippy::indexing_slicing
 )]
 
+mod support;
+
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use damper_firmware::node::{DropReason, FrameOutcome, Node, NodeConfig, NodeCounters};
-use damper_firmware::recording::{RecordingPin, RecordingValve};
+use damper_firmware::node::{DropReason, FrameOutcome, NodeConfig, NodeCounters};
 use damper_protocol::e2e::{protect, AliveCounter};
 use damper_protocol::frame::force::Force;
 use damper_protocol::frame::heartbeat::NodeState;
@@ -27,35 +30,12 @@ use damper_protocol::{CanFrame, NodeId};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
 
-#[derive(Debug, Default)]
-struct Bus(Vec<CanFrame>);
-
-impl embedded_can::nb::Can for Bus {
-    type Frame = CanFrame;
-    type Error = embedded_can::ErrorKind;
-    fn transmit(&mut self, frame: &CanFrame) -> nb::Result<Option<CanFrame>, Self::Error> {
-        self.0.push(*frame);
-        Ok(None)
-    }
-    fn receive(&mut self) -> nb::Result<CanFrame, Self::Error> {
-        Err(nb::Error::WouldBlock)
-    }
-}
-
-fn node() -> Node<Bus, RecordingValve, RecordingPin> {
-    let mut node = Node::new(
-        NodeConfig::paper(NodeId::FRONT),
-        Bus::default(),
-        RecordingValve::default(),
-        RecordingPin::default(),
-    )
-    .unwrap();
-    node.start().unwrap();
-    node
-}
+use support::front_node as node;
 
 const MOTION_ID: u16 = 0x100;
 const PARAM_ID: u16 = 0x600;
+/// The node's XCP command id: taken and handed to its XCP handler (here none: no answer).
+const XCP_COMMAND_ID: u16 = 0x200;
 
 /// What the fuzzer sends next.
 #[derive(Debug, Clone)]
@@ -93,7 +73,7 @@ fn action() -> impl Strategy<Value = Action> {
     let id = prop_oneof![
         3 => Just(MOTION_ID),
         2 => Just(PARAM_ID),
-        3 => prop::sample::select(vec![0x101u16, 0x13f, 0x140, 0x180, 0x181, 0x580, 0x601, 0x700]),
+        3 => prop::sample::select(vec![0x101u16, 0x13f, 0x140, 0x180, 0x181, 0x200, 0x201, 0x280, 0x580, 0x601, 0x700]),
         2 => 0u16..0x800,
     ];
     prop_oneof![
@@ -127,6 +107,7 @@ enum Expected {
     Corrupt,
     Repeated,
     WrongSequence,
+    Xcp,
     NotForUs,
 }
 
@@ -143,6 +124,7 @@ struct Model {
     ticks: u64,
     counters: NodeCounters,
     params_served: u32,
+    xcp_commands: u32,
     heartbeats: u32,
 }
 
@@ -222,6 +204,10 @@ impl Model {
         match id {
             MOTION_ID => self.motion(payload, config),
             PARAM_ID => self.param(payload),
+            XCP_COMMAND_ID => {
+                self.xcp_commands += 1;
+                Expected::Xcp
+            }
             _ => {
                 self.counters.foreign_frames += 1;
                 Expected::NotForUs
@@ -352,11 +338,11 @@ fn run_against_the_model(actions: &[Action]) -> Result<(), TestCaseError> {
         };
         let config = *node.config();
         let expected = model.frame(id, &data, &config);
-        let sent_before = node.bus().0.len();
+        let sent_before = node.bus().tx.len();
         let outcome = node
             .handle_frame(&CanFrame::new_standard(id, &data).unwrap())
             .unwrap();
-        let sent = &node.bus().0[sent_before..];
+        let sent = &node.bus().tx[sent_before..];
         match (expected, outcome) {
             (
                 Expected::Answered {
@@ -389,6 +375,7 @@ fn run_against_the_model(actions: &[Action]) -> Result<(), TestCaseError> {
             (Expected::Corrupt, FrameOutcome::Dropped(DropReason::Corrupt(_)))
             | (Expected::Repeated, FrameOutcome::Dropped(DropReason::Repeated))
             | (Expected::WrongSequence, FrameOutcome::Dropped(DropReason::WrongSequence))
+            | (Expected::Xcp, FrameOutcome::Xcp)
             | (Expected::NotForUs, FrameOutcome::NotForUs) => prop_assert!(sent.is_empty()),
             (expected, outcome) => {
                 return Err(TestCaseError::fail(format!(
@@ -408,11 +395,12 @@ fn run_against_the_model(actions: &[Action]) -> Result<(), TestCaseError> {
             + c.wrong_sequence
             + c.corrupt_params
             + c.foreign_frames,
-    ) + u64::from(model.params_served);
+    ) + u64::from(model.params_served)
+        + u64::from(model.xcp_commands);
     prop_assert_eq!(accounted, model.frames);
     // What the node sent: one Force per answer, one acknowledge per request served, the
     // heartbeats, nothing else.
-    let transmitted = node.bus().0.clone();
+    let transmitted = node.bus().tx.clone();
     let count = |id: u16| transmitted.iter().filter(|f| f.raw_id() == id).count() as u32;
     prop_assert_eq!(count(0x180), model.counters.answered);
     prop_assert_eq!(count(0x580), model.params_served);
@@ -490,7 +478,7 @@ proptest! {
         data[7] = sequence;
         protect(0x600, &mut data, AliveCounter::default(), command);
         node.handle_frame(&CanFrame::new_standard(0x600, &data).unwrap()).unwrap();
-        let acks: Vec<ParamAck> = node.bus().0.iter().filter(|f| f.raw_id() == 0x580)
+        let acks: Vec<ParamAck> = node.bus().tx.iter().filter(|f| f.raw_id() == 0x580)
             .map(|f| ParamAck::parse(NodeId::FRONT, f.bytes()).unwrap()).collect();
         prop_assert_eq!(acks.len(), 1);
         prop_assert_eq!(acks[0].sequence, sequence);

@@ -9,34 +9,15 @@
     clippy::indexing_slicing
 )]
 
-use std::collections::VecDeque;
+mod support;
 
 use damper_firmware::node::{
-    DropReason, FrameOutcome, Node, NodeConfig, XcpContext, XcpEvent, XcpHandler, XcpOutbox,
-    XcpPacket,
+    DropReason, FrameOutcome, XcpContext, XcpEvent, XcpHandler, XcpOutbox, XcpPacket,
 };
-use damper_firmware::recording::{RecordingPin, RecordingValve};
 use damper_protocol::fd::any::FrameFormat;
 use damper_protocol::frame::motion::Motion;
 use damper_protocol::{AliveCounter, CanFrame, FrameId, NodeId};
-
-#[derive(Debug, Default)]
-struct Bus {
-    rx: VecDeque<CanFrame>,
-    tx: Vec<CanFrame>,
-}
-
-impl embedded_can::nb::Can for Bus {
-    type Frame = CanFrame;
-    type Error = embedded_can::ErrorKind;
-    fn transmit(&mut self, frame: &CanFrame) -> nb::Result<Option<CanFrame>, Self::Error> {
-        self.tx.push(*frame);
-        Ok(None)
-    }
-    fn receive(&mut self) -> nb::Result<CanFrame, Self::Error> {
-        self.rx.pop_front().ok_or(nb::Error::WouldBlock)
-    }
-}
+use support::{front_node, RecordingBus};
 
 /// Echoes every command with 0xFF (XCP's positive response) in front; on every event it sends
 /// one packet: the event's number and the answered count the node showed it.
@@ -67,18 +48,6 @@ impl XcpHandler for Echo {
     }
 }
 
-fn plain_node() -> Node<Bus, RecordingValve, RecordingPin> {
-    let mut node = Node::new(
-        NodeConfig::paper(NodeId::FRONT),
-        Bus::default(),
-        RecordingValve::default(),
-        RecordingPin::default(),
-    )
-    .unwrap();
-    node.start().unwrap();
-    node
-}
-
 fn motion(step: u64) -> CanFrame {
     let (bytes, _) = Motion::new(AliveCounter::for_step(step), 0.3, 0.01).emit(NodeId::FRONT);
     CanFrame::of(FrameId::Motion(NodeId::FRONT), &bytes)
@@ -88,7 +57,7 @@ fn xcp_command(node: NodeId, bytes: &[u8]) -> CanFrame {
     CanFrame::new_standard(FrameId::XcpCommand(node).raw(), bytes).unwrap()
 }
 
-fn sent_on(bus: &mut Bus, id: FrameId) -> Vec<Vec<u8>> {
+fn sent_on(bus: &mut RecordingBus, id: FrameId) -> Vec<Vec<u8>> {
     bus.tx
         .iter()
         .filter(|f| f.raw_id() == id.raw())
@@ -98,7 +67,7 @@ fn sent_on(bus: &mut Bus, id: FrameId) -> Vec<Vec<u8>> {
 
 #[test]
 fn a_command_on_the_nodes_xcp_id_is_answered_on_its_response_id() {
-    let mut node = plain_node().with_xcp(Echo::default());
+    let mut node = front_node().with_xcp(Echo::default());
     let outcome = node.handle_frame(&xcp_command(NodeId::FRONT, &[0xff, 0x00]));
     assert_eq!(outcome, Ok(FrameOutcome::Xcp));
     let responses = sent_on(node.bus(), FrameId::XcpResponse(NodeId::FRONT));
@@ -108,7 +77,7 @@ fn a_command_on_the_nodes_xcp_id_is_answered_on_its_response_id() {
 
 #[test]
 fn another_nodes_xcp_command_is_not_ours() {
-    let mut node = plain_node().with_xcp(Echo::default());
+    let mut node = front_node().with_xcp(Echo::default());
     let outcome = node.handle_frame(&xcp_command(NodeId::REAR, &[0xff, 0x00]));
     assert_eq!(outcome, Ok(FrameOutcome::NotForUs));
     assert!(node.bus().tx.is_empty());
@@ -117,7 +86,7 @@ fn another_nodes_xcp_command_is_not_ours() {
 
 #[test]
 fn without_a_handler_a_command_is_taken_and_answered_with_nothing() {
-    let mut node = plain_node();
+    let mut node = front_node();
     let outcome = node.handle_frame(&xcp_command(NodeId::FRONT, &[0xff, 0x00]));
     assert_eq!(outcome, Ok(FrameOutcome::Xcp));
     assert!(node.bus().tx.is_empty());
@@ -126,7 +95,7 @@ fn without_a_handler_a_command_is_taken_and_answered_with_nothing() {
 
 #[test]
 fn an_xcp_command_in_the_other_format_is_refused() {
-    let mut node = plain_node().with_xcp(Echo::default());
+    let mut node = front_node().with_xcp(Echo::default());
     let outcome = node.handle_frame_as(&xcp_command(NodeId::FRONT, &[0xff]), FrameFormat::Fd);
     assert_eq!(outcome, Ok(FrameOutcome::Dropped(DropReason::WrongFormat)));
     assert!(node.bus().tx.is_empty());
@@ -134,7 +103,7 @@ fn an_xcp_command_in_the_other_format_is_refused() {
 
 #[test]
 fn every_answered_motion_and_every_tick_is_an_event_after_the_force() {
-    let mut node = plain_node().with_xcp(Echo::default());
+    let mut node = front_node().with_xcp(Echo::default());
     for step in 0..3 {
         node.handle_frame(&motion(step)).unwrap();
         node.tick().unwrap();
@@ -159,8 +128,8 @@ fn every_answered_motion_and_every_tick_is_an_event_after_the_force() {
 
 #[test]
 fn the_hook_leaves_the_exchange_bit_identical() {
-    let mut plain = plain_node();
-    let mut hooked = plain_node().with_xcp(Echo::default());
+    let mut plain = front_node();
+    let mut hooked = front_node().with_xcp(Echo::default());
     for step in 0..50 {
         if step % 7 == 3 {
             hooked
@@ -173,7 +142,7 @@ fn the_hook_leaves_the_exchange_bit_identical() {
         plain.tick().unwrap();
         hooked.tick().unwrap();
     }
-    let forces = |bus: &mut Bus| sent_on(bus, FrameId::Force(NodeId::FRONT));
+    let forces = |bus: &mut RecordingBus| sent_on(bus, FrameId::Force(NodeId::FRONT));
     assert_eq!(forces(plain.bus()), forces(hooked.bus()));
     assert_eq!(plain.state(), hooked.state());
 }
