@@ -65,7 +65,7 @@ fn each_node_has_its_own_name_and_ids_and_fd_its_packet_size() {
     let rear = a2l(&["a2l", "--node", "1"]);
     assert!(front.contains("/begin PROJECT DamperNodeFront "));
     assert!(rear.contains("/begin PROJECT DamperNodeRear "));
-    assert!(front.contains("CAN_ID_MASTER 0x640") && rear.contains("CAN_ID_MASTER 0x641"));
+    assert!(front.contains("CAN_ID_MASTER 0x200") && rear.contains("CAN_ID_MASTER 0x201"));
     assert!(front.contains("100 100 8 8\n"));
     assert!(a2l(&["a2l", "--fd"]).contains("100 100 64 64\n"));
 }

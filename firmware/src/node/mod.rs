@@ -3,7 +3,8 @@
 //! The node is driven by two inputs, both of which the board (or the Linux runner) supplies:
 //! - [`Node::handle_frame`] for every received frame: a valid Motion frame triggers exactly one
 //!   fixed step of the [`DamperCore`] and one Force frame back (the exchange is the step);
-//!   parameter requests are applied between two steps and acknowledged.
+//!   parameter requests are applied between two steps and acknowledged; XCP commands go to
+//!   the node's [`XcpHandler`] ([`xcp`]), which is also told of every exchange and tick.
 //! - [`Node::tick`] once per exchange period from a timer: the watchdog (no valid Motion for
 //!   `watchdog_periods` ticks puts the node in failsafe) and the periodic heartbeat.
 //!
@@ -25,17 +26,16 @@
 
 mod counters;
 mod params;
+pub mod xcp;
 mod xcp_memory;
 
 use damper_protocol::e2e::E2eCheck;
+use damper_protocol::exchange::{AnyForce, AnyMotion, ExchangeFrameError, ForceSignals};
 use damper_protocol::fd::any::FrameFormat;
-use damper_protocol::fd::e2e::FdE2eReceiver;
 use damper_protocol::fd::force::ForceFd;
-use damper_protocol::fd::motion::MotionFd;
 use damper_protocol::fd::FdFrameError;
 use damper_protocol::frame::force::Force;
 use damper_protocol::frame::heartbeat::{Heartbeat, NodeState};
-use damper_protocol::frame::motion::Motion;
 use damper_protocol::frame::param::{ParamRequest, ParsedRequest};
 use damper_protocol::{AliveCounter, E2eReceiver, FrameError, FrameId, NodeId};
 use embedded_can::{Frame, Id, StandardId};
@@ -44,6 +44,7 @@ use embedded_hal::pwm::SetDutyCycle;
 
 pub use self::counters::NodeCounters;
 pub use self::params::{limits, ParamLimits};
+pub use self::xcp::{NoXcp, XcpContext, XcpEvent, XcpHandler, XcpOutbox, XcpPacket};
 use crate::config::{ConfigError, StrutConfig};
 use crate::integrator::{DamperCore, MotionSample, StepInput};
 use crate::tuning::ReliefTuning;
@@ -145,6 +146,8 @@ pub enum FrameOutcome {
     AnsweredFd(ForceFd),
     /// A parameter request was served (accepted or rejected).
     Parameter,
+    /// An XCP command went to the node's XCP handler (answered or not).
+    Xcp,
     /// The frame was dropped, with the reason.
     Dropped(DropReason),
     /// Not addressed to this node (another node's or a foreign id): ignored.
@@ -166,9 +169,18 @@ pub enum DropReason {
     WrongSequence,
 }
 
-/// The node: core, bus, valve actuator and status pin.
+impl From<ExchangeFrameError> for DropReason {
+    fn from(err: ExchangeFrameError) -> Self {
+        match err {
+            ExchangeFrameError::Classic(err) => Self::Corrupt(err),
+            ExchangeFrameError::Fd(err) => Self::CorruptFd(err),
+        }
+    }
+}
+
+/// The node: core, bus, valve actuator, status pin and XCP handler (none by default).
 #[derive(Debug)]
-pub struct Node<C, P, S>
+pub struct Node<C, P, S, X = NoXcp>
 where
     C: embedded_can::nb::Can,
 {
@@ -179,13 +191,13 @@ where
     status_pin: S,
     state: NodeState,
     motion_check: E2eReceiver,
-    fd_motion_check: FdE2eReceiver,
     ticks_since_motion: u32,
     good_streak: u32,
     ticks_since_heartbeat: u32,
     heartbeat_counter: AliveCounter,
     ack_counter: AliveCounter,
     counters: NodeCounters,
+    xcp: X,
 }
 
 type Result<T, C, P, S> = core::result::Result<
@@ -203,7 +215,8 @@ where
     P: SetDutyCycle,
     S: OutputPin,
 {
-    /// A node in `Init`, valve in its failsafe state. Rejects an invalid configuration.
+    /// A node in `Init`, valve in its failsafe state, without an XCP slave. Rejects an
+    /// invalid configuration.
     pub fn new(
         config: NodeConfig,
         bus: C,
@@ -218,15 +231,48 @@ where
             valve,
             status_pin,
             state: NodeState::Init,
-            motion_check: E2eReceiver::new(MAX_COUNTER_DELTA),
-            fd_motion_check: FdE2eReceiver::new(MAX_COUNTER_DELTA),
+            motion_check: E2eReceiver::for_format(config.format, MAX_COUNTER_DELTA),
             ticks_since_motion: 0,
             good_streak: 0,
             ticks_since_heartbeat: 0,
             heartbeat_counter: AliveCounter::default(),
             ack_counter: AliveCounter::default(),
             counters: NodeCounters::default(),
+            xcp: NoXcp,
         })
+    }
+
+    /// The same node with `xcp` as its XCP handler: frames on its XCP command id go to it.
+    pub fn with_xcp<X: XcpHandler>(self, xcp: X) -> Node<C, P, S, X> {
+        Node {
+            config: self.config,
+            core: self.core,
+            bus: self.bus,
+            valve: self.valve,
+            status_pin: self.status_pin,
+            state: self.state,
+            motion_check: self.motion_check,
+            ticks_since_motion: self.ticks_since_motion,
+            good_streak: self.good_streak,
+            ticks_since_heartbeat: self.ticks_since_heartbeat,
+            heartbeat_counter: self.heartbeat_counter,
+            ack_counter: self.ack_counter,
+            counters: self.counters,
+            xcp,
+        }
+    }
+}
+
+impl<C, P, S, X> Node<C, P, S, X>
+where
+    C: embedded_can::nb::Can,
+    P: SetDutyCycle,
+    S: OutputPin,
+    X: XcpHandler,
+{
+    /// The XCP handler (e.g. to read a slave's state in tests).
+    pub fn xcp(&mut self) -> &mut X {
+        &mut self.xcp
     }
 
     /// Drives the valve and the status pin to the state's outputs. Call once after `new`.
@@ -281,17 +327,19 @@ where
             return Ok(FrameOutcome::NotForUs);
         };
         let me = self.config.node;
-        let ours = matches!(id, FrameId::Motion(n) | FrameId::ParamRequest(n) if n == me);
+        let ours = matches!(id,
+            FrameId::Motion(n) | FrameId::ParamRequest(n) | FrameId::XcpCommand(n) if n == me);
         if ours && format != self.config.format {
             self.counters.wrong_format = self.counters.wrong_format.saturating_add(1);
             return Ok(FrameOutcome::Dropped(DropReason::WrongFormat));
         }
         match id {
-            FrameId::Motion(n) if n == me && format == FrameFormat::Fd => {
-                self.handle_motion_fd(frame.data())
-            }
             FrameId::Motion(n) if n == me => self.handle_motion(frame.data()),
             FrameId::ParamRequest(n) if n == me => self.handle_param(frame.data()),
+            FrameId::XcpCommand(n) if n == me => {
+                self.handle_xcp_command(frame.data());
+                Ok(FrameOutcome::Xcp)
+            }
             _ => {
                 self.counters.foreign_frames = self.counters.foreign_frames.saturating_add(1);
                 Ok(FrameOutcome::NotForUs)
@@ -322,7 +370,6 @@ where
             self.good_streak = 0;
             self.counters.watchdog_trips = self.counters.watchdog_trips.saturating_add(1);
             self.motion_check.reset();
-            self.fd_motion_check.reset();
             self.apply_outputs(FAILSAFE_VALVE_OPENING)?;
         }
         self.ticks_since_heartbeat = self.ticks_since_heartbeat.saturating_add(1);
@@ -330,7 +377,46 @@ where
             self.ticks_since_heartbeat = 0;
             self.send_heartbeat()?;
         }
+        self.report_xcp_event(XcpEvent::Tick);
         Ok(())
+    }
+
+    /// Hands an XCP command to the handler and sends its response, if any.
+    fn handle_xcp_command(&mut self, command: &[u8]) {
+        let ctx = XcpContext {
+            config: &self.config,
+            core: &self.core,
+            state: self.state,
+            counters: &self.counters,
+        };
+        if let Some(response) = self.xcp.on_command(command, &ctx) {
+            self.send_xcp(&response);
+        }
+    }
+
+    /// Tells the handler of an event and sends the packets it queued.
+    fn report_xcp_event(&mut self, event: XcpEvent) {
+        let ctx = XcpContext {
+            config: &self.config,
+            core: &self.core,
+            state: self.state,
+            counters: &self.counters,
+        };
+        let mut outbox = XcpOutbox::new();
+        self.xcp.on_event(event, &ctx, &mut outbox);
+        for packet in outbox.packets() {
+            self.send_xcp(packet);
+        }
+    }
+
+    /// Sends an XCP packet on the node's response id. A refused packet is counted (in
+    /// `transmit_dropped` when the controller is busy) and never fails the exchange or the
+    /// tick that triggered it.
+    fn send_xcp(&mut self, packet: &XcpPacket) {
+        let id = FrameId::XcpResponse(self.config.node);
+        if self.transmit(id, packet.as_bytes()).is_err() {
+            self.counters.xcp_dropped = self.counters.xcp_dropped.saturating_add(1);
+        }
     }
 
     /// Sends a heartbeat now.
@@ -345,56 +431,34 @@ where
         self.transmit(FrameId::Heartbeat(self.config.node), &bytes)
     }
 
+    /// A Motion of the node's frame set: checked, stepped, answered with a Force of the same set.
     fn handle_motion(&mut self, payload: &[u8]) -> Result<FrameOutcome, C, P, S> {
-        let motion = match Motion::parse(self.config.node, payload) {
+        let motion = match AnyMotion::parse(self.config.format, self.config.node, payload) {
             Ok(motion) => motion,
             Err(err) => {
                 self.counters.corrupt = self.counters.corrupt.saturating_add(1);
-                return Ok(FrameOutcome::Dropped(DropReason::Corrupt(err)));
+                return Ok(FrameOutcome::Dropped(DropReason::from(err)));
             }
         };
-        let check = self.motion_check.check(motion.counter);
+        let check = self.motion_check.check(motion.counter());
         if let Some(dropped) = self.count_check(check) {
             return Ok(FrameOutcome::Dropped(dropped));
         }
-        let step = self.step_on_motion(
-            motion.invalid,
-            motion.relative_velocity_m_s,
-            motion.relative_displacement_m,
-        )?;
-        let force = Force {
-            counter: motion.counter,
-            force_n: step.output.force_n,
-            slope_n_s_per_m: step.output.slope_n_s_per_m,
-            gas_force_n: step.output.gas_force_n,
-            relief_open: step.output.status.relief_open,
-            failsafe: step.failsafe,
-            fault: step.fault,
-            saturated: false,
-        };
-        let (bytes, sent) = force.emit(self.config.node);
-        self.transmit(FrameId::Force(self.config.node), &bytes)?;
+        let step = self.step_on_motion(motion.signals())?;
+        let (payload, sent) = motion
+            .answer(&self.force_signals(&step))
+            .emit(self.config.node);
+        self.transmit(FrameId::Force(self.config.node), payload.as_bytes())?;
         self.counters.answered = self.counters.answered.saturating_add(1);
-        Ok(FrameOutcome::Answered(sent))
+        self.report_xcp_event(XcpEvent::Exchange);
+        Ok(match sent {
+            AnyForce::Classic(force) => FrameOutcome::Answered(force),
+            AnyForce::Fd(force) => FrameOutcome::AnsweredFd(force),
+        })
     }
 
-    fn handle_motion_fd(&mut self, payload: &[u8]) -> Result<FrameOutcome, C, P, S> {
-        let motion = match MotionFd::parse(self.config.node, payload) {
-            Ok(motion) => motion,
-            Err(err) => {
-                self.counters.corrupt = self.counters.corrupt.saturating_add(1);
-                return Ok(FrameOutcome::Dropped(DropReason::CorruptFd(err)));
-            }
-        };
-        let check = self.fd_motion_check.check(motion.counter);
-        if let Some(dropped) = self.count_check(check) {
-            return Ok(FrameOutcome::Dropped(dropped));
-        }
-        let step = self.step_on_motion(
-            motion.invalid,
-            motion.relative_velocity_m_s,
-            motion.relative_displacement_m,
-        )?;
+    /// What the Force of a step says (the cap and the opening go out on FD only).
+    fn force_signals(&self, step: &MotionStep) -> ForceSignals {
         let strut = self.core.strut();
         // The cap the host clamps to, as the host computes it from its own copy of the strut
         // on the classic bus: none where the valve lags (its force is already the valve's).
@@ -403,21 +467,16 @@ where
         } else {
             strut.orifice_force_limit_n(step.output.status.relief_open || step.failsafe)
         };
-        let force = ForceFd {
-            counter: motion.counter,
+        ForceSignals {
             force_n: step.output.force_n,
             slope_n_s_per_m: step.output.slope_n_s_per_m,
             gas_force_n: step.output.gas_force_n,
             valve_opening: step.opening,
-            force_cap_n,
+            force_cap_n: Some(force_cap_n),
             relief_open: step.output.status.relief_open,
             failsafe: step.failsafe,
             fault: step.fault,
-        };
-        let (bytes, sent) = force.emit(self.config.node);
-        self.transmit(FrameId::Force(self.config.node), &bytes)?;
-        self.counters.answered = self.counters.answered.saturating_add(1);
-        Ok(FrameOutcome::AnsweredFd(sent))
+        }
     }
 
     /// Counts a Motion's E2E check; the reason it is dropped, if it is.
@@ -446,9 +505,7 @@ where
     /// One step of the core on a valid Motion (either set), the actuator driven to its result.
     fn step_on_motion(
         &mut self,
-        invalid: bool,
-        relative_velocity_m_s: f32,
-        relative_displacement_m: f32,
+        (relative_velocity_m_s, relative_displacement_m, invalid): (f32, f32, bool),
     ) -> Result<MotionStep, C, P, S> {
         self.ticks_since_motion = 0;
         self.update_state_on_valid_motion();

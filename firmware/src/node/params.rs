@@ -7,6 +7,7 @@ use damper_protocol::AliveCounter;
 use embedded_hal::digital::OutputPin;
 use embedded_hal::pwm::SetDutyCycle;
 
+use super::xcp::XcpHandler;
 use super::Node;
 use crate::config::{DamperMode, StrutConfig};
 
@@ -16,11 +17,12 @@ pub const MAX_VALVE_TIME_CONSTANT_S: f32 = 10.0;
 pub const MAX_WATCHDOG_PERIODS: u32 = 60_000;
 
 /// Serves a request; the acknowledge's counter is filled in by the caller.
-pub(super) fn serve<C, P, S>(node: &mut Node<C, P, S>, request: &ParamRequest) -> ParamAck
+pub(super) fn serve<C, P, S, X>(node: &mut Node<C, P, S, X>, request: &ParamRequest) -> ParamAck
 where
     C: embedded_can::nb::Can,
     P: SetDutyCycle,
     S: OutputPin,
+    X: XcpHandler,
 {
     let result = match request.command {
         Command::Get => Ok(()),
@@ -97,8 +99,8 @@ fn finite(value: ParamValue) -> Result<f32, RejectReason> {
 
 /// The gate: validates `value` for `param` and applies it, or says why not. `ParamRequest`
 /// set and XCP calibration writes both come through here.
-pub(super) fn set<C, P, S>(
-    node: &mut Node<C, P, S>,
+pub(super) fn set<C, P, S, X>(
+    node: &mut Node<C, P, S, X>,
     param: ParamId,
     value: ParamValue,
 ) -> Result<(), RejectReason>
@@ -106,6 +108,7 @@ where
     C: embedded_can::nb::Can,
     P: SetDutyCycle,
     S: OutputPin,
+    X: XcpHandler,
 {
     if param.is_read_only() {
         return Err(RejectReason::ReadOnly);
@@ -136,7 +139,6 @@ where
         }
         ParamId::Resync => {
             node.motion_check.reset();
-            node.fd_motion_check.reset();
             return Ok(());
         }
         ParamId::ForceCapN | ParamId::StepCount | ParamId::ExchangePeriodUs => {
@@ -148,11 +150,12 @@ where
 }
 
 /// The value of `param` in force, as the acknowledge reads it back.
-pub(super) fn read<C, P, S>(node: &Node<C, P, S>, param: ParamId) -> ParamValue
+pub(super) fn read<C, P, S, X>(node: &Node<C, P, S, X>, param: ParamId) -> ParamValue
 where
     C: embedded_can::nb::Can,
     P: SetDutyCycle,
     S: OutputPin,
+    X: XcpHandler,
 {
     let config = &node.config;
     let strut = &config.strut;

@@ -6,7 +6,7 @@ use damper_protocol::frame::param::{ParamId, ParamValue, RejectReason};
 use embedded_hal::digital::OutputPin;
 use embedded_hal::pwm::SetDutyCycle;
 
-use super::{params, Node, FAILSAFE_VALVE_OPENING};
+use super::{params, Node, XcpHandler, FAILSAFE_VALVE_OPENING};
 use crate::strut::StrutOutput;
 use crate::xcp::map::Measurement;
 use crate::xcp::XcpMemory;
@@ -18,11 +18,12 @@ fn raw(value: ParamValue) -> u32 {
     }
 }
 
-impl<C, P, S> Node<C, P, S>
+impl<C, P, S, X> Node<C, P, S, X>
 where
     C: embedded_can::nb::Can,
     P: SetDutyCycle,
     S: OutputPin,
+    X: XcpHandler,
 {
     /// The valve opening the actuator holds: the failsafe opening outside `Run`.
     fn held_opening(&self) -> (f32, bool) {
@@ -47,11 +48,12 @@ where
     }
 }
 
-impl<C, P, S> XcpMemory for Node<C, P, S>
+impl<C, P, S, X> XcpMemory for Node<C, P, S, X>
 where
     C: embedded_can::nb::Can,
     P: SetDutyCycle,
     S: OutputPin,
+    X: XcpHandler,
 {
     fn read_parameter(&self, param: ParamId) -> u32 {
         raw(params::read(self, param))

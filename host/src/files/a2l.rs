@@ -12,7 +12,7 @@ use damper_firmware::xcp::map::{
     PARAMETER_BASE, WORD_BYTES,
 };
 use damper_protocol::frame::param::ParamId;
-use damper_protocol::NodeId;
+use damper_protocol::{FrameId, NodeId};
 
 /// The bus the A2L describes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -29,17 +29,6 @@ impl XcpBus {
         bitrate_bit_s: 1_000_000,
         max_packet_bytes: 8,
     };
-}
-
-/// XCP command (master to slave) id of a node. Placeholder in this one place until the
-/// protocol crate names the XCP ids (`FrameId::XcpCommand`, issue 26).
-pub fn xcp_command_id(node: NodeId) -> u16 {
-    0x640 + u16::from(node.value())
-}
-
-/// XCP response and DAQ (slave to master) id of a node; placeholder as [`xcp_command_id`].
-pub fn xcp_response_id(node: NodeId) -> u16 {
-    0x6C0 + u16::from(node.value())
 }
 
 /// The A2L of `node` on `bus`.
@@ -135,8 +124,16 @@ fn if_data(a: &mut String, node: NodeId, bus: XcpBus) {
     }
     let _ = writeln!(a, "      /end DAQ");
     let _ = writeln!(a, "      /begin XCP_ON_CAN 0x0100");
-    let _ = writeln!(a, "        CAN_ID_MASTER {:#x}", xcp_command_id(node));
-    let _ = writeln!(a, "        CAN_ID_SLAVE {:#x}", xcp_response_id(node));
+    let _ = writeln!(
+        a,
+        "        CAN_ID_MASTER {:#x}",
+        FrameId::XcpCommand(node).raw()
+    );
+    let _ = writeln!(
+        a,
+        "        CAN_ID_SLAVE {:#x}",
+        FrameId::XcpResponse(node).raw()
+    );
     let _ = writeln!(a, "        BAUDRATE {}", bus.bitrate_bit_s);
     let _ = writeln!(a, "      /end XCP_ON_CAN");
     let _ = writeln!(a, "    /end IF_DATA");
