@@ -21,11 +21,11 @@ pub fn crate_dir() -> PathBuf {
 }
 
 /// The board ELF of `variant` (node0-1M, node1-1M, node0-500k, fault-...), built by
-/// `./build-board-elfs`.
+/// `./build-board-elfs` into `$BOARD_ELF_DIR` (default: this crate's `target/board-elfs`).
 pub fn board_elf(variant: &str) -> String {
-    let path = crate_dir()
-        .join("target/board-elfs")
-        .join(format!("{variant}.elf"));
+    let dir = std::env::var_os("BOARD_ELF_DIR")
+        .map_or_else(|| crate_dir().join("target/board-elfs"), PathBuf::from);
+    let path = dir.join(format!("{variant}.elf"));
     assert!(
         path.exists(),
         "{} missing: run ./build-board-elfs first",
