@@ -8,9 +8,7 @@
     clippy::indexing_slicing
 )]
 
-use std::collections::VecDeque;
-
-use damper_firmware::node::{FrameOutcome, Node, NodeConfig};
+use damper_firmware::node::{FrameOutcome, Node};
 use damper_firmware::recording::{RecordingPin, RecordingValve};
 use damper_firmware::xcp::map::{a2l_name, parameter_address, Measurement};
 use damper_firmware::xcp::XcpSlave;
@@ -18,80 +16,21 @@ use damper_protocol::frame::motion::Motion;
 use damper_protocol::frame::param::{
     Command, ParamAck, ParamId, ParamRequest, ParamValue, RejectReason,
 };
-use damper_protocol::{AliveCounter, FrameId, NodeId};
-use embedded_can::{Frame, Id, StandardId};
+use damper_protocol::{AliveCounter, CanFrame, FrameId, NodeId};
+use embedded_can::{Frame, StandardId};
 use proptest::prelude::*;
 
-#[derive(Debug, Clone, PartialEq)]
-struct MockFrame {
-    id: Id,
-    data: Vec<u8>,
+mod support;
+
+use support::{front_node as node, RecordingBus};
+
+type TestNode = Node<RecordingBus, RecordingValve, RecordingPin>;
+
+fn frame(id: FrameId, bytes: &[u8]) -> CanFrame {
+    CanFrame::new(StandardId::new(id.raw()).unwrap(), bytes).unwrap()
 }
 
-impl Frame for MockFrame {
-    fn new(id: impl Into<Id>, data: &[u8]) -> Option<Self> {
-        (data.len() <= 8).then(|| Self {
-            id: id.into(),
-            data: data.to_vec(),
-        })
-    }
-    fn new_remote(_id: impl Into<Id>, _dlc: usize) -> Option<Self> {
-        None
-    }
-    fn is_extended(&self) -> bool {
-        false
-    }
-    fn is_remote_frame(&self) -> bool {
-        false
-    }
-    fn id(&self) -> Id {
-        self.id
-    }
-    fn dlc(&self) -> usize {
-        self.data.len()
-    }
-    fn data(&self) -> &[u8] {
-        &self.data
-    }
-}
-
-#[derive(Debug, Default)]
-struct MockBus {
-    rx: VecDeque<MockFrame>,
-    tx: Vec<MockFrame>,
-}
-
-impl embedded_can::nb::Can for MockBus {
-    type Frame = MockFrame;
-    type Error = embedded_can::ErrorKind;
-    fn transmit(&mut self, frame: &MockFrame) -> nb::Result<Option<MockFrame>, Self::Error> {
-        self.tx.push(frame.clone());
-        Ok(None)
-    }
-    fn receive(&mut self) -> nb::Result<MockFrame, Self::Error> {
-        self.rx.pop_front().ok_or(nb::Error::WouldBlock)
-    }
-}
-
-type TestNode = Node<MockBus, RecordingValve, RecordingPin>;
-
-fn node() -> TestNode {
-    let mut node = Node::new(
-        NodeConfig::paper(NodeId::FRONT),
-        MockBus::default(),
-        RecordingValve::default(),
-        RecordingPin::default(),
-    )
-    .unwrap();
-    node.start().unwrap();
-    node
-}
-
-fn frame(id: FrameId, bytes: &[u8]) -> MockFrame {
-    MockFrame::new(StandardId::new(id.raw()).unwrap(), bytes).unwrap()
-}
-
-fn motion(step: u64, dz: f32) -> MockFrame {
+fn motion(step: u64, dz: f32) -> CanFrame {
     let (bytes, _) = Motion::new(AliveCounter::for_step(step), dz, 0.01).emit(NodeId::FRONT);
     frame(FrameId::Motion(NodeId::FRONT), &bytes)
 }
@@ -115,7 +54,7 @@ fn param_request(
         .unwrap();
     assert_eq!(outcome, FrameOutcome::Parameter);
     let ack = node.bus().tx.pop().unwrap();
-    ParamAck::parse(NodeId::FRONT, &ack.data).unwrap()
+    ParamAck::parse(NodeId::FRONT, ack.data()).unwrap()
 }
 
 fn xcp(slave: &mut XcpSlave, node: &mut TestNode, command: &[u8]) -> Vec<u8> {
