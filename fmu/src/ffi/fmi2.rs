@@ -1,0 +1,378 @@
+//! The FMI 2.0 C functions (co-simulation), written from the standard's `fmi2Functions.h`.
+//! `fmi2Boolean` is an int; Integer variables are the Int32 and UInt32 ones (a count above
+//! 2^31 - 1 reads as 2^31 - 1). Every function checks its pointers, catches panics and reports
+//! refusals through the master's (variadic) logger.
+#![allow(non_snake_case, clippy::missing_safety_doc)]
+
+use std::ffi::{c_char, c_int, c_void, CStr, CString};
+
+use super::{
+    get_values, guard, host, null_argument, set_values, slice, slice_mut, wrong_type, Host,
+    Status,
+};
+use crate::instance::{FmuError, Instance, Value};
+use crate::model_description::instantiation_token;
+use crate::variables::{Kind, ValueReference};
+
+type Fmi2Status = c_int;
+type Fmi2Boolean = c_int;
+type Logger = unsafe extern "C" fn(
+    env: *mut c_void,
+    instance_name: *const c_char,
+    status: c_int,
+    category: *const c_char,
+    message: *const c_char,
+    ...
+);
+
+/// fmi2CallbackFunctions.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct CallbackFunctions {
+    logger: Option<Logger>,
+    allocate_memory: *mut c_void,
+    free_memory: *mut c_void,
+    step_finished: *mut c_void,
+    component_environment: *mut c_void,
+}
+
+struct Fmi2Host {
+    name: CString,
+    logger: Option<Logger>,
+    environment: *mut c_void,
+    instance: Instance,
+}
+
+impl Host for Fmi2Host {
+    fn instance(&mut self) -> &mut Instance {
+        &mut self.instance
+    }
+
+    fn log(&self, status: Status, message: &str) {
+        let Some(log) = self.logger else {
+            return;
+        };
+        let text = CString::new(message.replace('\0', " ")).unwrap_or_default();
+        // SAFETY: the master's logger; the message goes through "%s" so that a '%' in it is
+        // never read as a format.
+        unsafe {
+            log(
+                self.environment,
+                self.name.as_ptr(),
+                status as c_int,
+                c"logStatusError".as_ptr(),
+                c"%s".as_ptr(),
+                text.as_ptr(),
+            )
+        };
+    }
+}
+
+const ERROR: Fmi2Status = Status::Error as c_int;
+const FATAL: Fmi2Status = Status::Fatal as c_int;
+
+unsafe fn with(
+    component: *mut c_void,
+    call: &str,
+    body: impl FnOnce(&mut Instance) -> Result<(), FmuError>,
+) -> Fmi2Status {
+    guard(FATAL, || {
+        // SAFETY: the master passes a component this library made, or null.
+        let Some(h) = (unsafe { host::<Fmi2Host>(component) }) else {
+            return ERROR;
+        };
+        let result = body(h.instance());
+        h.report(call, result) as c_int
+    })
+}
+
+#[no_mangle]
+pub extern "C" fn fmi2GetTypesPlatform() -> *const c_char {
+    c"default".as_ptr()
+}
+
+#[no_mangle]
+pub extern "C" fn fmi2GetVersion() -> *const c_char {
+    c"2.0".as_ptr()
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetDebugLogging(
+    component: *mut c_void,
+    _logging_on: Fmi2Boolean,
+    _n_categories: usize,
+    _categories: *const *const c_char,
+) -> Fmi2Status {
+    unsafe { with(component, "fmi2SetDebugLogging", |_| Ok(())) }
+}
+
+/// fmi2CoSimulation.
+const CO_SIMULATION: c_int = 1;
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Instantiate(
+    instance_name: *const c_char,
+    fmu_type: c_int,
+    fmu_guid: *const c_char,
+    _resource_location: *const c_char,
+    functions: *const CallbackFunctions,
+    _visible: Fmi2Boolean,
+    _logging_on: Fmi2Boolean,
+) -> *mut c_void {
+    guard(std::ptr::null_mut(), || {
+        // SAFETY: the callbacks are null or the master's struct (the standard's contract).
+        let functions = unsafe { functions.as_ref() }.copied();
+        let text = |p: *const c_char| {
+            // SAFETY: a non-null string argument is NUL-terminated.
+            (!p.is_null()).then(|| unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned())
+        };
+        let name = text(instance_name).unwrap_or_default();
+        let Ok(instance) = Instance::new() else {
+            return std::ptr::null_mut();
+        };
+        let h = Fmi2Host {
+            name: CString::new(name).unwrap_or_default(),
+            logger: functions.and_then(|f| f.logger),
+            environment: functions.map_or(std::ptr::null_mut(), |f| f.component_environment),
+            instance,
+        };
+        let expected = instantiation_token();
+        let guid = text(fmu_guid);
+        if guid.as_deref() != Some(expected.as_str()) {
+            h.log(
+                Status::Error,
+                &format!("fmi2Instantiate: GUID {guid:?} is not this library's {expected}"),
+            );
+            return std::ptr::null_mut();
+        }
+        if fmu_type != CO_SIMULATION {
+            h.log(
+                Status::Error,
+                "fmi2Instantiate: only co-simulation is provided (no model exchange)",
+            );
+            return std::ptr::null_mut();
+        }
+        Box::into_raw(Box::new(h)).cast()
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2FreeInstance(component: *mut c_void) {
+    guard((), || {
+        if !component.is_null() {
+            // SAFETY: made by `Box::into_raw` in fmi2Instantiate; the master frees it once.
+            drop(unsafe { Box::from_raw(component.cast::<Fmi2Host>()) });
+        }
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetupExperiment(
+    component: *mut c_void,
+    _tolerance_defined: Fmi2Boolean,
+    _tolerance: f64,
+    _start_time: f64,
+    _stop_time_defined: Fmi2Boolean,
+    _stop_time: f64,
+) -> Fmi2Status {
+    unsafe { with(component, "fmi2SetupExperiment", |_| Ok(())) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2EnterInitializationMode(component: *mut c_void) -> Fmi2Status {
+    unsafe {
+        with(component, "fmi2EnterInitializationMode", |i| {
+            i.enter_initialization(0.0)
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2ExitInitializationMode(component: *mut c_void) -> Fmi2Status {
+    unsafe { with(component, "fmi2ExitInitializationMode", Instance::exit_initialization) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Terminate(component: *mut c_void) -> Fmi2Status {
+    unsafe { with(component, "fmi2Terminate", Instance::terminate) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2Reset(component: *mut c_void) -> Fmi2Status {
+    unsafe { with(component, "fmi2Reset", Instance::reset) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2DoStep(
+    component: *mut c_void,
+    current_communication_point: f64,
+    communication_step_size: f64,
+    _no_set_fmu_state_prior: Fmi2Boolean,
+) -> Fmi2Status {
+    unsafe {
+        with(component, "fmi2DoStep", |i| {
+            i.do_step(current_communication_point, communication_step_size)
+        })
+    }
+}
+
+macro_rules! typed_access {
+    ($get:ident, $set:ident, $t:ty, $to_c:expr, $from_c:expr) => {
+        #[no_mangle]
+        pub unsafe extern "C" fn $get(
+            component: *mut c_void,
+            vrs: *const ValueReference,
+            n: usize,
+            values: *mut $t,
+        ) -> Fmi2Status {
+            unsafe {
+                with(component, stringify!($get), |i| {
+                    let vrs = slice(vrs, n).ok_or_else(null_argument)?;
+                    let out = slice_mut(values, n).ok_or_else(null_argument)?;
+                    get_values(i, vrs, out, $to_c)
+                })
+            }
+        }
+
+        #[no_mangle]
+        pub unsafe extern "C" fn $set(
+            component: *mut c_void,
+            vrs: *const ValueReference,
+            n: usize,
+            values: *const $t,
+        ) -> Fmi2Status {
+            unsafe {
+                with(component, stringify!($set), |i| {
+                    let vrs = slice(vrs, n).ok_or_else(null_argument)?;
+                    let values = slice(values, n).ok_or_else(null_argument)?;
+                    set_values(i, vrs, values, $from_c)
+                })
+            }
+        }
+    };
+}
+
+typed_access!(
+    fmi2GetReal,
+    fmi2SetReal,
+    f64,
+    |v| match v {
+        Value::Float64(x) => Some(x),
+        _ => None,
+    },
+    |x, v| match v.kind {
+        Kind::Float64 => Ok(Value::Float64(x)),
+        _ => Err(wrong_type(v.value_reference)),
+    }
+);
+typed_access!(
+    fmi2GetInteger,
+    fmi2SetInteger,
+    c_int,
+    |v| match v {
+        Value::Int32(x) => Some(x),
+        Value::UInt32(x) => Some(i32::try_from(x).unwrap_or(i32::MAX)),
+        _ => None,
+    },
+    |x: c_int, v| match v.kind {
+        Kind::Int32 => Ok(Value::Int32(x)),
+        Kind::UInt32 => u32::try_from(x)
+            .map(Value::UInt32)
+            .map_err(|_| FmuError::OutOfRange {
+                name: v.name,
+                value: f64::from(x),
+            }),
+        _ => Err(wrong_type(v.value_reference)),
+    }
+);
+typed_access!(
+    fmi2GetBoolean,
+    fmi2SetBoolean,
+    Fmi2Boolean,
+    |v| match v {
+        Value::Boolean(x) => Some(c_int::from(x)),
+        _ => None,
+    },
+    |x: c_int, v| match v.kind {
+        Kind::Boolean => Ok(Value::Boolean(x != 0)),
+        _ => Err(wrong_type(v.value_reference)),
+    }
+);
+
+/// Refuses the first value reference, if any (the FMU has no String variables).
+unsafe fn none_of(vrs: *const ValueReference, n: usize) -> Result<(), FmuError> {
+    // SAFETY: the master's array of `n` value references.
+    let vrs = unsafe { slice(vrs, n) }.ok_or_else(null_argument)?;
+    match vrs.first() {
+        None => Ok(()),
+        Some(vr) => Err(match super::variable(*vr) {
+            Ok(_) => wrong_type(*vr),
+            Err(err) => err,
+        }),
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetString(
+    component: *mut c_void,
+    vrs: *const ValueReference,
+    n: usize,
+    _values: *mut *const c_char,
+) -> Fmi2Status {
+    unsafe { with(component, "fmi2GetString", |_| none_of(vrs, n)) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetString(
+    component: *mut c_void,
+    vrs: *const ValueReference,
+    n: usize,
+    _values: *const *const c_char,
+) -> Fmi2Status {
+    unsafe { with(component, "fmi2SetString", |_| none_of(vrs, n)) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetStatus(
+    component: *mut c_void,
+    _kind: c_int,
+    value: *mut Fmi2Status,
+) -> Fmi2Status {
+    unsafe {
+        with(component, "fmi2GetStatus", |_| {
+            // Every step completes synchronously: the status of the last one is OK.
+            let value = value.as_mut().ok_or_else(null_argument)?;
+            *value = Status::Ok as c_int;
+            Ok(())
+        })
+    }
+}
+
+macro_rules! unsupported {
+    ($name:ident ( $($arg:ident : $t:ty),* )) => {
+        #[no_mangle]
+        pub unsafe extern "C" fn $name(component: *mut c_void $(, $arg: $t)*) -> Fmi2Status {
+            $(let _ = $arg;)*
+            unsafe {
+                with(component, stringify!($name), |_| {
+                    Err(FmuError::Unsupported(stringify!($name)))
+                })
+            }
+        }
+    };
+}
+
+unsupported!(fmi2GetFMUstate(state: *mut *mut c_void));
+unsupported!(fmi2SetFMUstate(state: *mut c_void));
+unsupported!(fmi2FreeFMUstate(state: *mut *mut c_void));
+unsupported!(fmi2SerializedFMUstateSize(state: *mut c_void, size: *mut usize));
+unsupported!(fmi2SerializeFMUstate(state: *mut c_void, bytes: *mut c_char, size: usize));
+unsupported!(fmi2DeSerializeFMUstate(bytes: *const c_char, size: usize, state: *mut *mut c_void));
+unsupported!(fmi2GetDirectionalDerivative(u: *const ValueReference, nu: usize, k: *const ValueReference, nk: usize, seed: *const f64, out: *mut f64));
+unsupported!(fmi2SetRealInputDerivatives(vrs: *const ValueReference, n: usize, orders: *const c_int, values: *const f64));
+unsupported!(fmi2GetRealOutputDerivatives(vrs: *const ValueReference, n: usize, orders: *const c_int, values: *mut f64));
+unsupported!(fmi2CancelStep());
+unsupported!(fmi2GetRealStatus(kind: c_int, value: *mut f64));
+unsupported!(fmi2GetIntegerStatus(kind: c_int, value: *mut c_int));
+unsupported!(fmi2GetBooleanStatus(kind: c_int, value: *mut Fmi2Boolean));
+unsupported!(fmi2GetStringStatus(kind: c_int, value: *mut *const c_char));

@@ -1,0 +1,472 @@
+//! The FMI 3.0 C functions (co-simulation), written from the standard's `fmi3Functions.h`.
+//! `fmi3Boolean` is C's `bool`, taken as a byte; every function checks its instance and array
+//! pointers, catches panics and reports refusals through the master's `logMessage`.
+#![allow(non_snake_case, clippy::missing_safety_doc)]
+
+use std::ffi::{c_char, c_void, CStr, CString};
+
+use super::{
+    get_values, guard, host, null_argument, set_values, slice, slice_mut, wrong_type, Host,
+    Status,
+};
+use crate::instance::{FmuError, Instance, Value};
+use crate::model_description::instantiation_token;
+use crate::variables::{Kind, ValueReference};
+
+type Fmi3Status = i32;
+type Fmi3Boolean = u8;
+type LogMessage =
+    unsafe extern "C" fn(env: *mut c_void, status: i32, category: *const c_char, message: *const c_char);
+
+struct Fmi3Host {
+    environment: *mut c_void,
+    log_message: Option<LogMessage>,
+    instance: Instance,
+}
+
+impl Host for Fmi3Host {
+    fn instance(&mut self) -> &mut Instance {
+        &mut self.instance
+    }
+
+    fn log(&self, status: Status, message: &str) {
+        let Some(log) = self.log_message else {
+            return;
+        };
+        let category = c"logStatusError";
+        let text = CString::new(message.replace('\0', " ")).unwrap_or_default();
+        // SAFETY: the master's callback, with its environment and two NUL-terminated strings.
+        unsafe { log(self.environment, status as i32, category.as_ptr(), text.as_ptr()) };
+    }
+}
+
+const ERROR: Fmi3Status = Status::Error as i32;
+const FATAL: Fmi3Status = Status::Fatal as i32;
+
+/// Runs `body` on the instance behind `instance`; Error for a null instance, Fatal on a panic.
+unsafe fn with(
+    instance: *mut c_void,
+    call: &str,
+    body: impl FnOnce(&mut Instance) -> Result<(), FmuError>,
+) -> Fmi3Status {
+    guard(FATAL, || {
+        // SAFETY: the master passes an instance this library made, or null.
+        let Some(h) = (unsafe { host::<Fmi3Host>(instance) }) else {
+            return ERROR;
+        };
+        let result = body(h.instance());
+        h.report(call, result) as i32
+    })
+}
+
+#[no_mangle]
+pub extern "C" fn fmi3GetVersion() -> *const c_char {
+    c"3.0".as_ptr()
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3SetDebugLogging(
+    instance: *mut c_void,
+    _logging_on: Fmi3Boolean,
+    _n_categories: usize,
+    _categories: *const *const c_char,
+) -> Fmi3Status {
+    // Errors are always logged; there is no debug output to switch.
+    unsafe { with(instance, "fmi3SetDebugLogging", |_| Ok(())) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
+    _instance_name: *const c_char,
+    token: *const c_char,
+    _resource_path: *const c_char,
+    _visible: Fmi3Boolean,
+    _logging_on: Fmi3Boolean,
+    event_mode_used: Fmi3Boolean,
+    _early_return_allowed: Fmi3Boolean,
+    _required_intermediate_variables: *const ValueReference,
+    _n_required_intermediate_variables: usize,
+    instance_environment: *mut c_void,
+    log_message: Option<LogMessage>,
+    _intermediate_update: *mut c_void,
+) -> *mut c_void {
+    guard(std::ptr::null_mut(), || {
+        let h = Fmi3Host {
+            environment: instance_environment,
+            log_message,
+            instance: match Instance::new() {
+                Ok(instance) => instance,
+                Err(_) => return std::ptr::null_mut(),
+            },
+        };
+        let expected = instantiation_token();
+        let token = (!token.is_null())
+            // SAFETY: a non-null token is a NUL-terminated string (the standard's contract).
+            .then(|| unsafe { CStr::from_ptr(token) }.to_string_lossy().into_owned());
+        if token.as_deref() != Some(expected.as_str()) {
+            h.log(
+                Status::Error,
+                &format!(
+                    "fmi3InstantiateCoSimulation: instantiation token {token:?} is not this library's {expected}"
+                ),
+            );
+            return std::ptr::null_mut();
+        }
+        if event_mode_used != 0 {
+            h.log(
+                Status::Error,
+                "fmi3InstantiateCoSimulation: event mode is not supported (hasEventMode=\"false\")",
+            );
+            return std::ptr::null_mut();
+        }
+        Box::into_raw(Box::new(h)).cast()
+    })
+}
+
+#[no_mangle]
+pub extern "C" fn fmi3InstantiateModelExchange(
+    _instance_name: *const c_char,
+    _token: *const c_char,
+    _resource_path: *const c_char,
+    _visible: Fmi3Boolean,
+    _logging_on: Fmi3Boolean,
+    _environment: *mut c_void,
+    _log_message: Option<LogMessage>,
+) -> *mut c_void {
+    std::ptr::null_mut()
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3FreeInstance(instance: *mut c_void) {
+    guard((), || {
+        if !instance.is_null() {
+            // SAFETY: made by `Box::into_raw` in instantiate; the master frees it once.
+            drop(unsafe { Box::from_raw(instance.cast::<Fmi3Host>()) });
+        }
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3EnterInitializationMode(
+    instance: *mut c_void,
+    _tolerance_defined: Fmi3Boolean,
+    _tolerance: f64,
+    start_time: f64,
+    _stop_time_defined: Fmi3Boolean,
+    _stop_time: f64,
+) -> Fmi3Status {
+    unsafe {
+        with(instance, "fmi3EnterInitializationMode", |i| {
+            i.enter_initialization(start_time)
+        })
+    }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3ExitInitializationMode(instance: *mut c_void) -> Fmi3Status {
+    unsafe { with(instance, "fmi3ExitInitializationMode", Instance::exit_initialization) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3EnterStepMode(instance: *mut c_void) -> Fmi3Status {
+    // Without event mode the instance is in step mode after initialisation already.
+    unsafe { with(instance, "fmi3EnterStepMode", |_| Ok(())) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3Terminate(instance: *mut c_void) -> Fmi3Status {
+    unsafe { with(instance, "fmi3Terminate", Instance::terminate) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3Reset(instance: *mut c_void) -> Fmi3Status {
+    unsafe { with(instance, "fmi3Reset", Instance::reset) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3DoStep(
+    instance: *mut c_void,
+    current_communication_point: f64,
+    communication_step_size: f64,
+    _no_set_fmu_state_prior: Fmi3Boolean,
+    event_handling_needed: *mut Fmi3Boolean,
+    terminate_simulation: *mut Fmi3Boolean,
+    early_return: *mut Fmi3Boolean,
+    last_successful_time: *mut f64,
+) -> Fmi3Status {
+    unsafe {
+        with(instance, "fmi3DoStep", |i| {
+            let before = current_communication_point;
+            let result = i.do_step(current_communication_point, communication_step_size);
+            let reached = if result.is_ok() {
+                before + communication_step_size
+            } else {
+                before
+            };
+            // SAFETY: each out pointer is null or writable (the standard's contract).
+            for flag in [event_handling_needed, terminate_simulation, early_return] {
+                if let Some(flag) = flag.as_mut() {
+                    *flag = 0;
+                }
+            }
+            if let Some(time) = last_successful_time.as_mut() {
+                *time = reached;
+            }
+            result
+        })
+    }
+}
+
+/// Get and set of the types the FMU has variables of.
+macro_rules! typed_access {
+    ($get:ident, $set:ident, $t:ty, $to_c:expr, $from_c:expr) => {
+        #[no_mangle]
+        pub unsafe extern "C" fn $get(
+            instance: *mut c_void,
+            vrs: *const ValueReference,
+            n_vrs: usize,
+            values: *mut $t,
+            n_values: usize,
+        ) -> Fmi3Status {
+            unsafe {
+                with(instance, stringify!($get), |i| {
+                    let vrs = slice(vrs, n_vrs).ok_or_else(null_argument)?;
+                    let out = slice_mut(values, n_values).ok_or_else(null_argument)?;
+                    get_values(i, vrs, out, $to_c)
+                })
+            }
+        }
+
+        #[no_mangle]
+        pub unsafe extern "C" fn $set(
+            instance: *mut c_void,
+            vrs: *const ValueReference,
+            n_vrs: usize,
+            values: *const $t,
+            n_values: usize,
+        ) -> Fmi3Status {
+            unsafe {
+                with(instance, stringify!($set), |i| {
+                    let vrs = slice(vrs, n_vrs).ok_or_else(null_argument)?;
+                    let values = slice(values, n_values).ok_or_else(null_argument)?;
+                    set_values(i, vrs, values, $from_c)
+                })
+            }
+        }
+    };
+}
+
+typed_access!(
+    fmi3GetFloat64,
+    fmi3SetFloat64,
+    f64,
+    |v| match v {
+        Value::Float64(x) => Some(x),
+        _ => None,
+    },
+    |x, v| match v.kind {
+        Kind::Float64 => Ok(Value::Float64(x)),
+        _ => Err(wrong_type(v.value_reference)),
+    }
+);
+typed_access!(
+    fmi3GetInt32,
+    fmi3SetInt32,
+    i32,
+    |v| match v {
+        Value::Int32(x) => Some(x),
+        _ => None,
+    },
+    |x, v| match v.kind {
+        Kind::Int32 => Ok(Value::Int32(x)),
+        _ => Err(wrong_type(v.value_reference)),
+    }
+);
+typed_access!(
+    fmi3GetUInt32,
+    fmi3SetUInt32,
+    u32,
+    |v| match v {
+        Value::UInt32(x) => Some(x),
+        _ => None,
+    },
+    |x, v| match v.kind {
+        Kind::UInt32 => Ok(Value::UInt32(x)),
+        _ => Err(wrong_type(v.value_reference)),
+    }
+);
+typed_access!(
+    fmi3GetBoolean,
+    fmi3SetBoolean,
+    Fmi3Boolean,
+    |v| match v {
+        Value::Boolean(x) => Some(u8::from(x)),
+        _ => None,
+    },
+    |x, v| match v.kind {
+        Kind::Boolean => Ok(Value::Boolean(x != 0)),
+        _ => Err(wrong_type(v.value_reference)),
+    }
+);
+
+/// Get and set of a type the FMU has no variables of: any value reference is unknown.
+macro_rules! no_variables_of {
+    ($get:ident, $set:ident, $t:ty) => {
+        #[no_mangle]
+        pub unsafe extern "C" fn $get(
+            instance: *mut c_void,
+            vrs: *const ValueReference,
+            n_vrs: usize,
+            _values: *mut $t,
+            _n_values: usize,
+        ) -> Fmi3Status {
+            unsafe { with(instance, stringify!($get), |_| none_of(vrs, n_vrs)) }
+        }
+
+        #[no_mangle]
+        pub unsafe extern "C" fn $set(
+            instance: *mut c_void,
+            vrs: *const ValueReference,
+            n_vrs: usize,
+            _values: *const $t,
+            _n_values: usize,
+        ) -> Fmi3Status {
+            unsafe { with(instance, stringify!($set), |_| none_of(vrs, n_vrs)) }
+        }
+    };
+}
+
+/// Refuses the first value reference, if any, as another type's.
+unsafe fn none_of(vrs: *const ValueReference, n_vrs: usize) -> Result<(), FmuError> {
+    // SAFETY: the master's array of `n_vrs` value references.
+    let vrs = unsafe { slice(vrs, n_vrs) }.ok_or_else(null_argument)?;
+    match vrs.first() {
+        None => Ok(()),
+        Some(vr) => Err(match super::variable(*vr) {
+            Ok(_) => wrong_type(*vr),
+            Err(err) => err,
+        }),
+    }
+}
+
+no_variables_of!(fmi3GetFloat32, fmi3SetFloat32, f32);
+no_variables_of!(fmi3GetInt8, fmi3SetInt8, i8);
+no_variables_of!(fmi3GetUInt8, fmi3SetUInt8, u8);
+no_variables_of!(fmi3GetInt16, fmi3SetInt16, i16);
+no_variables_of!(fmi3GetUInt16, fmi3SetUInt16, u16);
+no_variables_of!(fmi3GetInt64, fmi3SetInt64, i64);
+no_variables_of!(fmi3GetUInt64, fmi3SetUInt64, u64);
+no_variables_of!(fmi3GetString, fmi3SetString, *const c_char);
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3GetBinary(
+    instance: *mut c_void,
+    vrs: *const ValueReference,
+    n_vrs: usize,
+    _sizes: *mut usize,
+    _values: *mut *const u8,
+    _n_values: usize,
+) -> Fmi3Status {
+    unsafe { with(instance, "fmi3GetBinary", |_| none_of(vrs, n_vrs)) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3SetBinary(
+    instance: *mut c_void,
+    vrs: *const ValueReference,
+    n_vrs: usize,
+    _sizes: *const usize,
+    _values: *const *const u8,
+    _n_values: usize,
+) -> Fmi3Status {
+    unsafe { with(instance, "fmi3SetBinary", |_| none_of(vrs, n_vrs)) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3GetClock(
+    instance: *mut c_void,
+    vrs: *const ValueReference,
+    n_vrs: usize,
+    _values: *mut Fmi3Boolean,
+) -> Fmi3Status {
+    unsafe { with(instance, "fmi3GetClock", |_| none_of(vrs, n_vrs)) }
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi3SetClock(
+    instance: *mut c_void,
+    vrs: *const ValueReference,
+    n_vrs: usize,
+    _values: *const Fmi3Boolean,
+) -> Fmi3Status {
+    unsafe { with(instance, "fmi3SetClock", |_| none_of(vrs, n_vrs)) }
+}
+
+/// Functions of capabilities the model description does not claim: refused in the log.
+macro_rules! unsupported {
+    ($name:ident ( $($arg:ident : $t:ty),* )) => {
+        #[no_mangle]
+        pub unsafe extern "C" fn $name(instance: *mut c_void $(, $arg: $t)*) -> Fmi3Status {
+            $(let _ = $arg;)*
+            unsafe {
+                with(instance, stringify!($name), |_| {
+                    Err(FmuError::Unsupported(stringify!($name)))
+                })
+            }
+        }
+    };
+}
+
+unsupported!(fmi3EnterEventMode());
+unsupported!(fmi3GetNumberOfVariableDependencies(vr: ValueReference, n: *mut usize));
+unsupported!(fmi3GetVariableDependencies(dependent: ValueReference, a: *mut usize, b: *mut ValueReference, c: *mut usize, d: *mut i32, n: usize));
+unsupported!(fmi3GetFMUState(state: *mut *mut c_void));
+unsupported!(fmi3SetFMUState(state: *mut c_void));
+unsupported!(fmi3FreeFMUState(state: *mut *mut c_void));
+unsupported!(fmi3SerializedFMUStateSize(state: *mut c_void, size: *mut usize));
+unsupported!(fmi3SerializeFMUState(state: *mut c_void, bytes: *mut u8, size: usize));
+unsupported!(fmi3DeserializeFMUState(bytes: *const u8, size: usize, state: *mut *mut c_void));
+unsupported!(fmi3GetDirectionalDerivative(u: *const ValueReference, nu: usize, k: *const ValueReference, nk: usize, seed: *const f64, ns: usize, out: *mut f64, no: usize));
+unsupported!(fmi3GetAdjointDerivative(u: *const ValueReference, nu: usize, k: *const ValueReference, nk: usize, seed: *const f64, ns: usize, out: *mut f64, no: usize));
+unsupported!(fmi3EnterConfigurationMode());
+unsupported!(fmi3ExitConfigurationMode());
+unsupported!(fmi3GetIntervalDecimal(vrs: *const ValueReference, n: usize, intervals: *mut f64, qualifiers: *mut i32));
+unsupported!(fmi3GetIntervalFraction(vrs: *const ValueReference, n: usize, counters: *mut u64, resolutions: *mut u64, qualifiers: *mut i32));
+unsupported!(fmi3GetShiftDecimal(vrs: *const ValueReference, n: usize, shifts: *mut f64));
+unsupported!(fmi3GetShiftFraction(vrs: *const ValueReference, n: usize, counters: *mut u64, resolutions: *mut u64));
+unsupported!(fmi3SetIntervalDecimal(vrs: *const ValueReference, n: usize, intervals: *const f64));
+unsupported!(fmi3SetIntervalFraction(vrs: *const ValueReference, n: usize, counters: *const u64, resolutions: *const u64));
+unsupported!(fmi3SetShiftDecimal(vrs: *const ValueReference, n: usize, shifts: *const f64));
+unsupported!(fmi3SetShiftFraction(vrs: *const ValueReference, n: usize, counters: *const u64, resolutions: *const u64));
+unsupported!(fmi3EvaluateDiscreteStates());
+unsupported!(fmi3UpdateDiscreteStates(a: *mut Fmi3Boolean, b: *mut Fmi3Boolean, c: *mut Fmi3Boolean, d: *mut Fmi3Boolean, e: *mut Fmi3Boolean, f: *mut f64));
+unsupported!(fmi3GetOutputDerivatives(vrs: *const ValueReference, n: usize, orders: *const i32, values: *mut f64, nv: usize));
+// Model exchange and scheduled execution are not provided (the description claims neither);
+// their functions exist because an importer may resolve every fmi3 symbol.
+unsupported!(fmi3EnterContinuousTimeMode());
+unsupported!(fmi3CompletedIntegratorStep(no_set_prior: Fmi3Boolean, enter_event_mode: *mut Fmi3Boolean, terminate: *mut Fmi3Boolean));
+unsupported!(fmi3SetTime(time: f64));
+unsupported!(fmi3SetContinuousStates(states: *const f64, n: usize));
+unsupported!(fmi3GetContinuousStateDerivatives(derivatives: *mut f64, n: usize));
+unsupported!(fmi3GetEventIndicators(indicators: *mut f64, n: usize));
+unsupported!(fmi3GetContinuousStates(states: *mut f64, n: usize));
+unsupported!(fmi3GetNominalsOfContinuousStates(nominals: *mut f64, n: usize));
+unsupported!(fmi3GetNumberOfEventIndicators(n: *mut usize));
+unsupported!(fmi3GetNumberOfContinuousStates(n: *mut usize));
+unsupported!(fmi3ActivateModelPartition(clock: ValueReference, time: f64));
+
+#[no_mangle]
+pub extern "C" fn fmi3InstantiateScheduledExecution(
+    _instance_name: *const c_char,
+    _token: *const c_char,
+    _resource_path: *const c_char,
+    _visible: Fmi3Boolean,
+    _logging_on: Fmi3Boolean,
+    _environment: *mut c_void,
+    _log_message: Option<LogMessage>,
+    _clock_update: *mut c_void,
+    _lock_preemption: *mut c_void,
+    _unlock_preemption: *mut c_void,
+) -> *mut c_void {
+    std::ptr::null_mut()
+}
