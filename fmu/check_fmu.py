@@ -17,6 +17,7 @@ Exits 1 naming the first check that failed.
 
 import csv
 import math
+from ctypes import byref
 import subprocess
 import sys
 import tempfile
@@ -25,6 +26,7 @@ from pathlib import Path
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi3 import FMU3Slave
+from fmpy.logging import addLoggerProxy
 from fmpy.validation import validate_fmu
 
 # damper-host dyno's defaults (host/src/cli/dyno.rs) and the exchange period.
@@ -38,6 +40,20 @@ TUNING_FACTORS = [0.5, 1.0, 2.0]
 def fail(message):
     print(f"check_fmu: FAILED: {message}")
     sys.exit(1)
+
+
+# FMPy's proxy that formats FMI 2's variadic log messages keeps one logger for the process:
+# one callback for every FMI 2 instance, each message filed under its instance's name.
+FMI2_LOGS = {}
+
+
+def _fmi2_log(_env, name, status, _category, message):
+    FMI2_LOGS.setdefault(name.decode(), []).append((status, message.decode()))
+
+
+FMI2_CALLBACKS = fmi2CallbackFunctions()
+FMI2_CALLBACKS.logger = fmi2CallbackLoggerTYPE(_fmi2_log)
+addLoggerProxy(byref(FMI2_CALLBACKS))
 
 
 class Damper:
@@ -64,18 +80,8 @@ class Damper:
             self.fmu.instantiate(logMessage=log)
         else:
             self.fmu = FMU2Slave(**common)
-            callbacks = fmi2CallbackFunctions()
-
-            def log(_env, _name, status, _category, message):
-                self.log.append((status, message.decode()))
-
-            callbacks.logger = fmi2CallbackLoggerTYPE(log)
-            from fmpy.logging import addLoggerProxy
-            from ctypes import byref
-
-            addLoggerProxy(byref(callbacks))
-            self.callbacks = callbacks
-            self.fmu.instantiate(callbacks=callbacks)
+            FMI2_LOGS[name] = self.log
+            self.fmu.instantiate(callbacks=FMI2_CALLBACKS)
             self.fmu.setupExperiment(startTime=0.0)
         self.fmu.enterInitializationMode()
         self.kind = {v.name: v.type for v in self.md.modelVariables}

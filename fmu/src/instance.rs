@@ -357,8 +357,12 @@ impl Instance {
             Quantity::Input(Input::Velocity) => Value::Float64(self.velocity_m_s),
             Quantity::Output(output) => output_value(&self.answer(), output),
             Quantity::Node(param) => self.node_value(param),
-            Quantity::Geometry(i) => f(GEOMETRY.get(i).map_or(0.0, |g| (g.get)(&self.settings.geometry))),
-            Quantity::Design(i) => f(DESIGN.get(i).map_or(0.0, |d| (d.get)(&self.settings.design))),
+            Quantity::Geometry(i) => f(GEOMETRY
+                .get(i)
+                .map_or(0.0, |g| (g.get)(&self.settings.geometry))),
+            Quantity::Design(i) => f(DESIGN
+                .get(i)
+                .map_or(0.0, |d| (d.get)(&self.settings.design))),
         })
     }
 
@@ -395,9 +399,7 @@ impl Instance {
             Causality::Independent
             | Causality::Output
             | Causality::CalculatedParameter
-            | Causality::Local => {
-                return Err(FmuError::NotSettable(variable.name))
-            }
+            | Causality::Local => return Err(FmuError::NotSettable(variable.name)),
         }
         if variable.variability == Variability::Fixed && self.phase == Phase::Stepping {
             return Err(FmuError::Fixed(variable.name));
@@ -411,10 +413,12 @@ impl Instance {
             (Quantity::Input(Input::Velocity), Value::Float64(v)) => self.velocity_m_s = v,
             (quantity, value) => {
                 let mut settings = self.settings;
-                settings.update(quantity, value, variable.name).map_err(|e| match e {
-                    UpdateError::WrongType => wrong_type,
-                    UpdateError::Other(e) => e,
-                })?;
+                settings
+                    .update(quantity, value, variable.name)
+                    .map_err(|e| match e {
+                        UpdateError::WrongType => wrong_type,
+                        UpdateError::Other(e) => e,
+                    })?;
                 self.configure(settings)?;
             }
         }

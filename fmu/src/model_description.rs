@@ -158,12 +158,10 @@ fn unit_definitions(x: &mut String) {
 
 fn log_categories(x: &mut String) {
     let _ = writeln!(x, "  <LogCategories>");
-    for (name, description) in [("logStatusError", "calls refused, with the reason")] {
-        let _ = writeln!(
-            x,
-            "    <Category name=\"{name}\" description=\"{description}\"/>"
-        );
-    }
+    let _ = writeln!(
+        x,
+        "    <Category name=\"logStatusError\" description=\"calls refused, with the reason\"/>"
+    );
     let _ = writeln!(x, "  </LogCategories>");
 }
 
@@ -176,7 +174,10 @@ fn default_experiment(x: &mut String, step_s: f64) {
 
 /// Whether a variable is one the master reads after initialisation (FMI's initial unknowns).
 fn is_initial_unknown(v: &Variable) -> bool {
-    matches!(v.causality, Causality::Output | Causality::CalculatedParameter)
+    matches!(
+        v.causality,
+        Causality::Output | Causality::CalculatedParameter
+    )
 }
 
 /// The modelDescription.xml of `version`.
@@ -317,7 +318,11 @@ fn model_structure(x: &mut String, all: &[Variable], version: FmiVersion) {
                 );
             }
             for v in all.iter().filter(|v| is_initial_unknown(v)) {
-                let _ = writeln!(x, "    <InitialUnknown valueReference=\"{}\"/>", v.value_reference);
+                let _ = writeln!(
+                    x,
+                    "    <InitialUnknown valueReference=\"{}\"/>",
+                    v.value_reference
+                );
             }
         }
     }

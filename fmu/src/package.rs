@@ -60,9 +60,12 @@ pub fn zip(entries: &[Entry]) -> std::io::Result<Vec<u8>> {
         central.extend_from_slice(&offset.to_le_bytes());
         central.extend_from_slice(entry.path.as_bytes());
     }
-    let count = u16::try_from(entries.len()).map_err(|_| std::io::Error::other("too many files"))?;
-    let central_size = u32::try_from(central.len()).map_err(|_| std::io::Error::other("too large"))?;
-    let central_offset = u32::try_from(out.len()).map_err(|_| std::io::Error::other("too large"))?;
+    let count =
+        u16::try_from(entries.len()).map_err(|_| std::io::Error::other("too many files"))?;
+    let central_size =
+        u32::try_from(central.len()).map_err(|_| std::io::Error::other("too large"))?;
+    let central_offset =
+        u32::try_from(out.len()).map_err(|_| std::io::Error::other("too large"))?;
     out.extend_from_slice(&central);
     out.extend_from_slice(&0x0605_4b50u32.to_le_bytes());
     out.extend_from_slice(&0u16.to_le_bytes());

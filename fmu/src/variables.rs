@@ -332,7 +332,11 @@ impl Quantity {
     /// Every quantity of the FMU, in value-reference order.
     pub fn all() -> impl Iterator<Item = Self> {
         core::iter::once(Self::Time)
-            .chain([Input::Displacement, Input::Velocity].into_iter().map(Self::Input))
+            .chain(
+                [Input::Displacement, Input::Velocity]
+                    .into_iter()
+                    .map(Self::Input),
+            )
             .chain(Output::ALL.into_iter().map(Self::Output))
             .chain(
                 ParamId::ALL
@@ -356,7 +360,9 @@ impl Quantity {
             Self::Time => 0,
             Self::Input(Input::Displacement) => 1,
             Self::Input(Input::Velocity) => 2,
-            Self::Output(o) => OUTPUT_BASE + index(Output::ALL.iter().position(|x| *x == o).unwrap_or(0)),
+            Self::Output(o) => {
+                OUTPUT_BASE + index(Output::ALL.iter().position(|x| *x == o).unwrap_or(0))
+            }
             Self::Node(p) => NODE_BASE + ValueReference::from(p.code()),
             Self::Geometry(i) => GEOMETRY_BASE + index(i),
             Self::Design(i) => DESIGN_BASE + index(i),
@@ -390,8 +396,11 @@ impl Quantity {
             }
             Self::Output(output) => output_variable(output),
             Self::Node(param) => {
-                let (kind, causality, variability) =
-                    node_role(param).unwrap_or((Kind::Float64, Causality::Local, Variability::Discrete));
+                let (kind, causality, variability) = node_role(param).unwrap_or((
+                    Kind::Float64,
+                    Causality::Local,
+                    Variability::Discrete,
+                ));
                 let limits = match param {
                     ParamId::ExchangePeriodUs => Some((1.0, f64::from(i32::MAX))),
                     _ => limits(param).map(|l| (f64::from(l.lower), f64::from(l.upper))),
@@ -521,7 +530,9 @@ mod tests {
         let all: Vec<Variable> = variables().collect();
         for (i, v) in all.iter().enumerate() {
             assert_eq!(Quantity::of(v.value_reference), Some(v.quantity));
-            assert!(all[..i].iter().all(|w| w.value_reference != v.value_reference));
+            assert!(all[..i]
+                .iter()
+                .all(|w| w.value_reference != v.value_reference));
             assert!(all[..i].iter().all(|w| w.name != v.name), "{}", v.name);
         }
         assert_eq!(Quantity::of(0), None);

@@ -7,8 +7,7 @@
 use std::ffi::{c_char, c_int, c_void, CStr, CString};
 
 use super::{
-    get_values, guard, host, null_argument, set_values, slice, slice_mut, wrong_type, Host,
-    Status,
+    get_values, guard, host, null_argument, set_values, slice, slice_mut, wrong_type, Host, Status,
 };
 use crate::instance::{FmuError, Instance, Value};
 use crate::model_description::instantiation_token;
@@ -189,7 +188,13 @@ pub unsafe extern "C" fn fmi2EnterInitializationMode(component: *mut c_void) -> 
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2ExitInitializationMode(component: *mut c_void) -> Fmi2Status {
-    unsafe { with(component, "fmi2ExitInitializationMode", Instance::exit_initialization) }
+    unsafe {
+        with(
+            component,
+            "fmi2ExitInitializationMode",
+            Instance::exit_initialization,
+        )
+    }
 }
 
 #[no_mangle]

@@ -6,8 +6,7 @@
 use std::ffi::{c_char, c_void, CStr, CString};
 
 use super::{
-    get_values, guard, host, null_argument, set_values, slice, slice_mut, wrong_type, Host,
-    Status,
+    get_values, guard, host, null_argument, set_values, slice, slice_mut, wrong_type, Host, Status,
 };
 use crate::instance::{FmuError, Instance, Value};
 use crate::model_description::instantiation_token;
@@ -15,8 +14,12 @@ use crate::variables::{Kind, ValueReference};
 
 type Fmi3Status = i32;
 type Fmi3Boolean = u8;
-type LogMessage =
-    unsafe extern "C" fn(env: *mut c_void, status: i32, category: *const c_char, message: *const c_char);
+type LogMessage = unsafe extern "C" fn(
+    env: *mut c_void,
+    status: i32,
+    category: *const c_char,
+    message: *const c_char,
+);
 
 struct Fmi3Host {
     environment: *mut c_void,
@@ -36,7 +39,14 @@ impl Host for Fmi3Host {
         let category = c"logStatusError";
         let text = CString::new(message.replace('\0', " ")).unwrap_or_default();
         // SAFETY: the master's callback, with its environment and two NUL-terminated strings.
-        unsafe { log(self.environment, status as i32, category.as_ptr(), text.as_ptr()) };
+        unsafe {
+            log(
+                self.environment,
+                status as i32,
+                category.as_ptr(),
+                text.as_ptr(),
+            )
+        };
     }
 }
 
@@ -102,7 +112,11 @@ pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
         let expected = instantiation_token();
         let token = (!token.is_null())
             // SAFETY: a non-null token is a NUL-terminated string (the standard's contract).
-            .then(|| unsafe { CStr::from_ptr(token) }.to_string_lossy().into_owned());
+            .then(|| {
+                unsafe { CStr::from_ptr(token) }
+                    .to_string_lossy()
+                    .into_owned()
+            });
         if token.as_deref() != Some(expected.as_str()) {
             h.log(
                 Status::Error,
@@ -164,7 +178,13 @@ pub unsafe extern "C" fn fmi3EnterInitializationMode(
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi3ExitInitializationMode(instance: *mut c_void) -> Fmi3Status {
-    unsafe { with(instance, "fmi3ExitInitializationMode", Instance::exit_initialization) }
+    unsafe {
+        with(
+            instance,
+            "fmi3ExitInitializationMode",
+            Instance::exit_initialization,
+        )
+    }
 }
 
 #[no_mangle]
