@@ -530,3 +530,83 @@ fn output_value((answer, valve_opening): &(StrutOutput, f32), output: Output) ->
         Output::BottomedOut => Value::Boolean(answer.status.bottomed_out),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::variables::GEOMETRY;
+
+    fn vr(q: Quantity) -> ValueReference {
+        q.value_reference()
+    }
+
+    fn stepping() -> Instance {
+        let mut i = Instance::new().unwrap();
+        i.enter_initialization(0.0).unwrap();
+        i.exit_initialization().unwrap();
+        i
+    }
+
+    #[test]
+    fn a_zero_area_is_refused_with_the_firmwares_message_and_changes_nothing() {
+        let mut i = Instance::new().unwrap();
+        let before = i.clone();
+        let rod = GEOMETRY
+            .iter()
+            .position(|g| g.name == "rod_area_m2")
+            .unwrap();
+        let err = i
+            .set(vr(Quantity::Geometry(rod)), Value::Float64(0.0))
+            .unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("damper geometry: rod_area_m2 must be finite and > 0"),
+            "{err}"
+        );
+        assert_eq!(i, before);
+    }
+
+    #[test]
+    fn the_exchange_period_is_fixed_once_stepping() {
+        let mut i = stepping();
+        let period = vr(Quantity::Node(ParamId::ExchangePeriodUs));
+        assert_eq!(
+            i.set(period, Value::UInt32(500)),
+            Err(FmuError::Fixed("exchange_period"))
+        );
+    }
+
+    #[test]
+    fn a_step_of_three_periods_takes_three_core_steps_and_half_a_period_none() {
+        let mut i = stepping();
+        i.set(vr(Quantity::Input(Input::Velocity)), Value::Float64(0.1))
+            .unwrap();
+        i.do_step(0.0, 0.003).unwrap();
+        let steps = vr(Quantity::Node(ParamId::StepCount));
+        assert_eq!(i.get(steps), Ok(Value::UInt32(3)));
+        // Z extrapolated from the held dZ by the trapezoid rule over the two later steps.
+        assert!((i.core.relative_displacement_m() - 0.0002).abs() < 1e-9);
+        assert!(matches!(
+            i.do_step(0.003, 0.0005),
+            Err(FmuError::StepSize { .. })
+        ));
+        assert_eq!(i.get(steps), Ok(Value::UInt32(3)));
+    }
+
+    #[test]
+    fn a_tuning_factor_follows_a_later_spring_and_a_pressure_does_not() {
+        let mut i = Instance::new().unwrap();
+        let spring = vr(Quantity::Node(ParamId::SpringStiffnessNPerM));
+        let pressure = vr(Quantity::Node(ParamId::ReliefPressurePa));
+        let at_front = i.get(pressure).unwrap();
+        i.set(spring, Value::Float64(4000.0)).unwrap();
+        let Value::Float64(one_dof) = i.get(pressure).unwrap() else {
+            unreachable!()
+        };
+        let expected = ReliefTuning::PAPER.relief_pressure_pa(1.0, 4000.0, &DamperGeometry::PAPER);
+        assert_eq!(one_dof, f64::from(expected));
+        i.set(pressure, at_front).unwrap();
+        i.set(spring, Value::Float64(19960.0)).unwrap();
+        assert_eq!(i.get(pressure).unwrap(), at_front);
+    }
+}

@@ -535,7 +535,7 @@ mod tests {
                 .all(|w| w.value_reference != v.value_reference));
             assert!(all[..i].iter().all(|w| w.name != v.name), "{}", v.name);
         }
-        assert_eq!(Quantity::of(0), None);
+        assert_eq!(Quantity::of(99), None);
     }
 
     #[test]
