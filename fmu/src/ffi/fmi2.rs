@@ -7,8 +7,9 @@
 use std::ffi::{c_char, c_int, c_void, CStr, CString};
 
 use super::{
-    get_values, guard, host, null_argument, set_values, slice, slice_mut, wrong_type, Host, Status,
+    get_values, guard, null_argument, set_values, slice, slice_mut, wrong_type, Host, Status,
 };
+use super::{none_of, with_host};
 use crate::instance::{FmuError, Instance, Value};
 use crate::model_description::instantiation_token;
 use crate::variables::{Kind, ValueReference};
@@ -67,22 +68,13 @@ impl Host for Fmi2Host {
     }
 }
 
-const ERROR: Fmi2Status = Status::Error as c_int;
-const FATAL: Fmi2Status = Status::Fatal as c_int;
-
 unsafe fn with(
     component: *mut c_void,
     call: &str,
     body: impl FnOnce(&mut Instance) -> Result<(), FmuError>,
 ) -> Fmi2Status {
-    guard(FATAL, || {
-        // SAFETY: the master passes a component this library made, or null.
-        let Some(h) = (unsafe { host::<Fmi2Host>(component) }) else {
-            return ERROR;
-        };
-        let result = body(h.instance());
-        h.report(call, result) as c_int
-    })
+    // SAFETY: the master passes an instance this library made, or null.
+    unsafe { with_host::<Fmi2Host>(component, call, body) }
 }
 
 #[no_mangle]
@@ -303,19 +295,6 @@ typed_access!(
         _ => Err(wrong_type(v.value_reference)),
     }
 );
-
-/// Refuses the first value reference, if any (the FMU has no String variables).
-unsafe fn none_of(vrs: *const ValueReference, n: usize) -> Result<(), FmuError> {
-    // SAFETY: the master's array of `n` value references.
-    let vrs = unsafe { slice(vrs, n) }.ok_or_else(null_argument)?;
-    match vrs.first() {
-        None => Ok(()),
-        Some(vr) => Err(match super::variable(*vr) {
-            Ok(_) => wrong_type(*vr),
-            Err(err) => err,
-        }),
-    }
-}
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetString(

@@ -6,8 +6,9 @@
 use std::ffi::{c_char, c_void, CStr, CString};
 
 use super::{
-    get_values, guard, host, null_argument, set_values, slice, slice_mut, wrong_type, Host, Status,
+    get_values, guard, null_argument, set_values, slice, slice_mut, wrong_type, Host, Status,
 };
+use super::{none_of, with_host};
 use crate::instance::{FmuError, Instance, Value};
 use crate::model_description::instantiation_token;
 use crate::variables::{Kind, ValueReference};
@@ -50,23 +51,14 @@ impl Host for Fmi3Host {
     }
 }
 
-const ERROR: Fmi3Status = Status::Error as i32;
-const FATAL: Fmi3Status = Status::Fatal as i32;
-
 /// Runs `body` on the instance behind `instance`; Error for a null instance, Fatal on a panic.
 unsafe fn with(
     instance: *mut c_void,
     call: &str,
     body: impl FnOnce(&mut Instance) -> Result<(), FmuError>,
 ) -> Fmi3Status {
-    guard(FATAL, || {
-        // SAFETY: the master passes an instance this library made, or null.
-        let Some(h) = (unsafe { host::<Fmi3Host>(instance) }) else {
-            return ERROR;
-        };
-        let result = body(h.instance());
-        h.report(call, result) as i32
-    })
+    // SAFETY: the master passes an instance this library made, or null.
+    unsafe { with_host::<Fmi3Host>(instance, call, body) }
 }
 
 #[no_mangle]
@@ -354,19 +346,6 @@ macro_rules! no_variables_of {
             unsafe { with(instance, stringify!($set), |_| none_of(vrs, n_vrs)) }
         }
     };
-}
-
-/// Refuses the first value reference, if any, as another type's.
-unsafe fn none_of(vrs: *const ValueReference, n_vrs: usize) -> Result<(), FmuError> {
-    // SAFETY: the master's array of `n_vrs` value references.
-    let vrs = unsafe { slice(vrs, n_vrs) }.ok_or_else(null_argument)?;
-    match vrs.first() {
-        None => Ok(()),
-        Some(vr) => Err(match super::variable(*vr) {
-            Ok(_) => wrong_type(*vr),
-            Err(err) => err,
-        }),
-    }
 }
 
 no_variables_of!(fmi3GetFloat32, fmi3SetFloat32, f32);

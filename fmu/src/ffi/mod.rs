@@ -134,6 +134,43 @@ pub(crate) fn set_values<T: Copy>(
     Ok(())
 }
 
+/// Runs an entry point's `body` on the host `H` behind `pointer`: Error for a null pointer,
+/// the refusal logged, Fatal on a panic.
+///
+/// # Safety
+/// As [`host`].
+pub(crate) unsafe fn with_host<H: Host>(
+    pointer: *mut std::ffi::c_void,
+    call: &str,
+    body: impl FnOnce(&mut Instance) -> Result<(), FmuError>,
+) -> i32 {
+    guard(Status::Fatal as i32, || {
+        // SAFETY: the caller's contract.
+        let Some(h) = (unsafe { host::<H>(pointer) }) else {
+            return Status::Error as i32;
+        };
+        let result = body(h.instance());
+        h.report(call, result) as i32
+    })
+}
+
+/// Refuses the first of the `n` value references at `vrs`, if any: for a type the FMU has no
+/// variables of.
+///
+/// # Safety
+/// As [`slice`].
+pub(crate) unsafe fn none_of(vrs: *const ValueReference, n: usize) -> Result<(), FmuError> {
+    // SAFETY: the caller's contract.
+    let vrs = unsafe { slice(vrs, n) }.ok_or_else(null_argument)?;
+    match vrs.first() {
+        None => Ok(()),
+        Some(vr) => Err(match variable(*vr) {
+            Ok(_) => wrong_type(*vr),
+            Err(err) => err,
+        }),
+    }
+}
+
 /// The null-pointer error of a call.
 pub(crate) fn null_argument() -> FmuError {
     FmuError::NullArgument
