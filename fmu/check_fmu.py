@@ -9,9 +9,6 @@ usage: check_fmu.py DAMPER_HOST FMU_DIR
 3. Two instances with different parameters at once share no state; a bad parameter is refused
    through the logger with the node's message and the instance stays usable; a step size that
    is not a whole number of node steps is refused.
-4. A 1-DOF quarter car (paper Table 1: 65 kg, 4000 N/m) written here, FMPy as the master and
-   the FMU as its damper, over a half-round obstacle, against the same plant with the damper
-   law written independently in Python (see QUARTER_CAR_BOUND).
 Exits 1 naming the first check that failed.
 """
 
