@@ -8,14 +8,13 @@
 //! - [`gate`]: the node's parameter gate, reached with the node's own `ParamRequest`;
 //! - [`instance`]: one instance: settings, damper core, get/set, step, the FMI phases;
 //! - [`model_description`]: modelDescription.xml for either FMI version, from the table;
-//! - [`package`]: the .fmu archive (a zip);
+//! - (the packager, `src/bin/package/`, writes the .fmu archive: a zip);
 //! - `ffi`: the C functions of FMI 3 (`fmi3*`) and FMI 2 (`fmi2*`), one shared library for
 //!   both; every entry point checks its pointers and catches any panic.
 
 pub mod gate;
 pub mod instance;
 pub mod model_description;
-pub mod package;
 pub mod variables;
 
 mod ffi;

@@ -6,8 +6,10 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+mod archive;
+
+use archive::{zip, Entry};
 use damper_fmu::model_description::{model_description, FmiVersion, MODEL_IDENTIFIER, MODEL_NAME};
-use damper_fmu::package::{zip, Entry};
 use damper_fmu::variables::variables;
 
 fn main() -> ExitCode {
