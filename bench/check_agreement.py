@@ -10,7 +10,8 @@ a peak differs from SciPy's by more than the tolerance.
   |dZ|: 7 per case, 42 in all) of our continuous coupling at its default tolerance against the
   paper's continuous equations under DOP853 at rtol 1e-12, integrated piecewise between the road
   corners with the peaks refined on the dense output (scipy_continuous.py: the reference of the
-  fair benchmark).
+  fair benchmark). First, continuous_rhs.py (the fast right-hand side of that reference and of the
+  benchmark's SciPy peer) must be bit-identical to halfcar_scipy.py's readable one on random states.
 
 usage: check_agreement.py DAMPER_HOST [--coupling sampled|continuous] [--duration S]
                           [--tolerance FRACTION]
@@ -23,7 +24,10 @@ import subprocess
 import sys
 import tempfile
 
+import numpy as np
+
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import continuous_rhs  # noqa: E402
 import halfcar_scipy  # noqa: E402
 import scipy_continuous  # noqa: E402
 
@@ -71,6 +75,27 @@ def continuous_reference(scenario, damper, duration_s):
     return scipy_continuous.peaks(segments, rhs, damper)
 
 
+def check_fast_rhs(states_per_case=2000):
+    """continuous_rhs.py (the SciPy peer's right-hand side, written for speed) against
+    halfcar_scipy.continuous_derivative (written for reading), bit for bit, on random states and
+    times before, over and after the obstacles: exits with the first difference."""
+    rng = np.random.default_rng(27)
+    for scenario in halfcar_scipy.SCENARIOS:
+        for damper in halfcar_scipy.DAMPERS:
+            relief = scipy_continuous.relief_pressures(damper)
+            fast, _ = continuous_rhs.make_rhs(scenario, *relief)
+            for _ in range(states_per_case):
+                state = rng.normal(size=8) * rng.choice([1e-3, 1e-1, 1.0, 30.0], size=8)
+                t = rng.uniform(-0.05, 0.5)
+                expected = np.asarray(halfcar_scipy.continuous_derivative(scenario, t, state, relief))
+                got = np.asarray(fast(t, state))
+                if not np.array_equal(expected.view(np.int64), got.view(np.int64)):
+                    sys.exit(f"{scenario}, {damper}: continuous_rhs.py differs from halfcar_scipy.py at "
+                             f"t = {t!r}, state {state.tolist()}: {got.tolist()} against {expected.tolist()}")
+    print(f"continuous_rhs.py: bit-identical to halfcar_scipy.py's right-hand side on "
+          f"{states_per_case} random states in each of the 6 cases")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("damper_host")
@@ -79,6 +104,8 @@ def main():
     parser.add_argument("--tolerance", type=float, default=5e-4)
     args = parser.parse_args()
     continuous = args.coupling == "continuous"
+    if continuous:
+        check_fast_rhs()
     reference_of = continuous_reference if continuous else sampled_reference
     keys = scipy_continuous.PEAK_KEYS if continuous else SAMPLED_PEAKS
     worst, compared = (0.0, ""), 0

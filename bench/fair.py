@@ -10,7 +10,9 @@ together a work-precision sweep. The error of a setting is its worst relative pe
 peaks of the reference's cases (42 with 3 road inputs and 2 dampers); a setting matches when every
 case succeeded and that error is within the threshold. Of a tool and method's settings the loosest tolerance at which it and every
 tighter one match is chosen (the cheapest in evaluations; the choice does not depend on the timing's
-noise), and reported per case and overall with its time relative to a baseline tool and method. A tool and method with no matching setting is listed with its best error. Then the
+noise), and reported per case and overall with its time relative to a baseline tool and method and
+its time per right-hand-side evaluation (with, where a tool measures it, the right-hand side's own
+cost: the SciPy peer's rhs_alone_s_per_evaluation). A tool and method with no matching setting is listed with its best error. Then the
 whole work-precision table.
 
 usage: fair.py --reference REF.json [--crosscheck FILE]... [--baseline TOOL:METHOD]
@@ -89,6 +91,16 @@ class Setting:
         cases = [case] if case else self.cases
         return sum(self.result["runs"][c]["rhs_evaluations"] for c in cases)
 
+    def per_evaluation(self, case=None):
+        """Wall time per right-hand-side evaluation, and the right-hand side's own share of it
+        where the tool measures it (rhs_alone_s_per_evaluation: the SciPy peer), else None."""
+        cases = [case] if case else self.cases
+        runs = [self.result["runs"][c] for c in cases]
+        alone = None
+        if all("rhs_alone_s_per_evaluation" in r for r in runs):
+            alone = sum(r["rhs_alone_s_per_evaluation"] * r["rhs_evaluations"] for r in runs) / self.evaluations(case)
+        return self.time(case) / self.evaluations(case), alone
+
     def error(self, case=None):
         return self.errors[case][0] if case else self.worst
 
@@ -100,6 +112,12 @@ def percent(x):
 def milliseconds(seconds):
     ms = 1e3 * seconds
     return f"{ms:,.0f}" if ms >= 100 else f"{ms:.3g}"
+
+
+def per_evaluation(setting, case):
+    """The cost per evaluation in us, "total (right-hand side alone)" where the tool measures both."""
+    total, alone = setting.per_evaluation(case)
+    return f"{1e6 * total:.3g}" + ("" if alone is None else f" ({1e6 * alone:.3g})")
 
 
 def tolerance(result):
@@ -179,19 +197,20 @@ def main():
               f"{args.threshold:g} %: no time ratios.")
 
     def table(case):
-        print("| tool | method | rtol (atol) | RHS evaluations | time (ms) | worst peak error (%) | "
-              f"{ratio_title} |")
-        print("|---|---|---|---:|---:|---:|---:|")
+        print("| tool | method | rtol (atol) | RHS evaluations | time (ms) | us / evaluation (RHS alone) | "
+              f"worst peak error (%) | {ratio_title} |")
+        print("|---|---|---|---:|---:|---:|---:|---:|")
         for (tool, method), setting in sorted(chosen.items(), key=lambda kv: kv[1].time(case) if kv[1] else math.inf):
             if setting is None:
                 best = min(groups[(tool, method)], key=lambda s: s.worst)
                 note = (f"best {percent(best.worst)} at rtol {tolerance(best.result)}" if best.ok
                         else "a case failed at every tolerance")
-                print(f"| {tool} | {method} | never within {args.threshold:g} % | | | {note} | |")
+                print(f"| {tool} | {method} | never within {args.threshold:g} % | | | | {note} | |")
                 continue
             ratio = f"{setting.time(case) / base.time(case):.2f}" if base else "–"
             print(f"| {tool} | {method} | {tolerance(setting.result)} | {setting.evaluations(case):,} | "
-                  f"{milliseconds(setting.time(case))} | {percent(setting.error(case))} | {ratio} |")
+                  f"{milliseconds(setting.time(case))} | {per_evaluation(setting, case)} | "
+                  f"{percent(setting.error(case))} | {ratio} |")
 
     print(f"\n### All {len(ref['runs'])} cases\n")
     table(None)

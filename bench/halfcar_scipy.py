@@ -103,6 +103,15 @@ def derivative(scenario, t, x, front_damper_n, rear_damper_n):
             (ff - KTF * (uf - yf)) / MUF, (fr - KTR * (ur - yr)) / MUR]
 
 
+def continuous_derivative(scenario, t, x, relief):
+    """The continuous model's right-hand side, written for reading: bench/continuous_rhs.py is the
+    same, operation for operation, written for speed. relief: the front and rear relief pressures
+    [Pa] (None: the constant orifice)."""
+    (zf, vf), (zr, vr) = struts(x)
+    return derivative(scenario, t, x, continuous_strut_force(zf, vf, relief[0]),
+                      continuous_strut_force(zr, vr, relief[1]))
+
+
 class Peaks:
     def __init__(self):
         self.heave = self.pitch = self.accel = 0.0
@@ -151,9 +160,7 @@ def run_continuous(scenario, damper, args):
     relief = (relief_pressure(KSF), relief_pressure(KSR)) if damper == "sequential" else (None, None)
 
     def rhs(t, y):
-        (zf, vf), (zr, vr) = struts(y)
-        return derivative(scenario, t, y, continuous_strut_force(zf, vf, relief[0]),
-                          continuous_strut_force(zr, vr, relief[1]))
+        return continuous_derivative(scenario, t, y, relief)
 
     start = time.perf_counter()
     sol = solve_ivp(rhs, (0.0, args.duration), np.zeros(8), method=args.method, rtol=args.rtol,

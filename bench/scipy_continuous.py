@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
-"""The paper's continuous half-car (run_continuous of bench/halfcar_scipy.py, whose constants and
-right-hand side are imported) integrated by SciPy's solve_ivp for the fair benchmark against
+"""The paper's continuous half-car (the equations of bench/halfcar_scipy.py, whose constants are
+imported; the right-hand side is continuous_rhs.py's, plain Python as fast as it allows and
+bit-identical to halfcar_scipy.py's) integrated by SciPy's solve_ivp for the fair benchmark against
 compiled peers (bench/peers/run-all, bench/fair.py); at rtol 1e-12 with DOP853 it is the reference.
 
 Integration: one solve_ivp call per segment between the road corners (the 4 times where a wheel
@@ -8,7 +9,9 @@ enters or leaves the obstacle), so that no method steps across one, with dense o
 integration is timed (dense output included: it is what the peaks are read from; DOP853's costs 3
 right-hand-side evaluations per step), best of --repeat. Every right-hand-side evaluation is
 counted by the right-hand side itself, the finite-difference Jacobians of Radau and LSODA included
-(solve_ivp's nfev leaves those out for Radau).
+(solve_ivp's nfev leaves those out for Radau). After the timing, the right-hand side's own cost
+per evaluation is measured on the accepted steps' states (rhs_alone_s_per_evaluation): the rest of
+wall_time_s / rhs_evaluations is the solver's.
 
 Peaks (every peak `damper-host simulate` writes to metrics.json, PEAK_KEYS: heave, pitch, C.G.
 acceleration = the right-hand side's derivative of state 4 at the dense output's state, and per
@@ -29,6 +32,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize_scalar
 
+import continuous_rhs
 import halfcar_scipy as hs
 
 # Obstacle lengths along the road (half-round: its diameter), where road() in halfcar_scipy.py
@@ -49,17 +53,22 @@ def relief_pressures(damper):
 
 
 def make_rhs(scenario, damper):
-    """The right-hand side of run_continuous and its evaluation counter (a one-element list)."""
-    relief = relief_pressures(damper)
-    calls = [0]
+    """The right-hand side of the continuous equations (continuous_rhs.py: plain Python, as fast as
+    it allows, bit-identical to halfcar_scipy.py's) and its evaluation counter (a one-element list)."""
+    return continuous_rhs.make_rhs(scenario, *relief_pressures(damper))
 
-    def rhs(t, y):
-        calls[0] += 1
-        (zf, vf), (zr, vr) = hs.struts(y)
-        return hs.derivative(scenario, t, y, hs.continuous_strut_force(zf, vf, relief[0]),
-                             hs.continuous_strut_force(zr, vr, relief[1]))
 
-    return rhs, calls
+def rhs_alone_s(rhs, segments, repeat=3):
+    """The right-hand side's own cost per evaluation [s], without the solver: best of `repeat`
+    passes over the accepted steps' states (each a fresh contiguous array, as solve_ivp passes it)."""
+    points = [(float(t), np.array(y)) for sol in segments for t, y in zip(sol.t, sol.y.T)]
+    best = float("inf")
+    for _ in range(repeat):
+        start = time.perf_counter()
+        for t, y in points:
+            rhs(t, y)
+        best = min(best, time.perf_counter() - start)
+    return best / len(points)
 
 
 def segment_ends(scenario, duration):
@@ -155,6 +164,7 @@ def main():
             results.append({
                 "scenario": scenario, "damper": damper, "success": True, "wall_time_s": wall,
                 "rhs_evaluations": evaluations, "accepted_steps": sum(len(s.t) - 1 for s in segments),
+                "rhs_alone_s_per_evaluation": rhs_alone_s(rhs, segments),
                 **peaks(segments, rhs, damper),
             })
     print(json.dumps({"tool": "scipy", "method": args.method, "rtol": args.rtol, "atol": args.atol,
