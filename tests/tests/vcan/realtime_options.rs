@@ -1,8 +1,9 @@
 //! The real-time options of `damper-node` (`--sched-fifo`, `--cpu`, `--mlockall`), checked
 //! from outside the process: the kernel's own account in `/proc/<pid>/stat` and
 //! `/proc/<pid>/status` while the node runs, not only the node's summary line. The VM runs
-//! the tests as root with 2 CPUs, so every option is permitted there and CPU 7 does not
-//! exist.
+//! the tests as root with one vCPU and an empty hotplug slot (`tests/vm/run`: `-smp
+//! 1,maxcpus=2`), so every option is permitted there, CPU 7 does not exist, and the kernel's
+//! mask of an unpinned process (`0-1`, every possible CPU) differs from a pinned one's (`0`).
 
 use std::collections::HashMap;
 use std::process::{Command, Stdio};
@@ -15,6 +16,21 @@ use super::{lock, require};
 
 /// SCHED_FIFO's number in the policy field of `/proc/<pid>/stat`.
 const SCHED_FIFO: u64 = 1;
+
+/// The CPU the tests pin to: the VM's first, online whatever its number of vCPUs.
+const PINNED_CPU: &str = "0";
+
+/// `Cpus_allowed_list` of this (unpinned) harness, which the processes it starts inherit: it
+/// must name more than the pinned CPU, or pinning could not be told from not pinning.
+fn unpinned_cpus() -> String {
+    let cpus = status_field(std::process::id(), "Cpus_allowed_list");
+    assert_ne!(
+        cpus, PINNED_CPU,
+        "the VM's unpinned processes may use only CPU {PINNED_CPU}: pinning cannot be checked \
+         (tests/vm/run boots a hotplug slot beside the vCPU for it)"
+    );
+    cpus
+}
 
 /// Fields 3.. of `/proc/<pid>/stat` (after the command name in parentheses, which may hold
 /// spaces): index 0 is field 3.
@@ -115,13 +131,14 @@ fn node_under_sched_fifo_pinned_and_locked_answers_and_says_so() {
     let node = NodeProcess::start_with(
         0,
         "vcan0",
-        &["--sched-fifo", "50", "--cpu", "1", "--mlockall"],
+        &["--sched-fifo", "50", "--cpu", PINNED_CPU, "--mlockall"],
     );
     let pid = node.pid().unwrap();
     // The kernel's account: policy (field 41) and real-time priority (field 40).
     assert_eq!(stat_field(pid, 41), SCHED_FIFO, "policy of damper-node");
     assert_eq!(stat_field(pid, 40), 50, "rt_priority of damper-node");
-    assert_eq!(status_field(pid, "Cpus_allowed_list"), "1");
+    unpinned_cpus();
+    assert_eq!(status_field(pid, "Cpus_allowed_list"), PINNED_CPU);
     let locked_kib: u64 = status_field(pid, "VmLck")
         .trim_end_matches("kB")
         .trim()
@@ -140,7 +157,7 @@ fn node_under_sched_fifo_pinned_and_locked_answers_and_says_so() {
     let pairs = summary_pairs(&summary, 0);
     assert_eq!(pairs["answered"], "1", "{summary}");
     assert_eq!(pairs["sched_fifo"], "50", "{summary}");
-    assert_eq!(pairs["cpu"], "1", "{summary}");
+    assert_eq!(pairs["cpu"], PINNED_CPU, "{summary}");
     assert_eq!(pairs["mlocked"], "1", "{summary}");
     assert_eq!(pairs["stack_prefault_kib"], "256", "{summary}");
     pairs["missed_ticks"].parse::<u64>().unwrap();
@@ -153,6 +170,7 @@ fn without_options_the_node_is_an_ordinary_process() {
     let node = NodeProcess::start(0, "vcan0");
     let pid = node.pid().unwrap();
     assert_ne!(stat_field(pid, 41), SCHED_FIFO);
+    assert_eq!(status_field(pid, "Cpus_allowed_list"), unpinned_cpus());
     assert_eq!(status_field(pid, "VmLck"), "0 kB");
     // Transparent huge pages are off whatever the options (a khugepaged collapse stalls the
     // process for milliseconds).
@@ -227,7 +245,7 @@ fn host_real_time_loop_under_sched_fifo_pinned_and_locked_says_so() {
             "--sched-fifo",
             "50",
             "--cpu",
-            "1",
+            PINNED_CPU,
             "--mlockall",
             "--out",
             out.to_str().unwrap(),
@@ -259,10 +277,10 @@ fn host_real_time_loop_under_sched_fifo_pinned_and_locked_says_so() {
     assert!(output.status.success(), "run failed: {stdout}");
     let (policy, priority, cpus, locked, threads) = seen.expect("the run was sampled while it ran");
     assert_eq!((policy, priority), (SCHED_FIFO, 50), "policy and priority");
-    assert_eq!(cpus, "1");
+    assert_eq!(cpus, PINNED_CPU);
     assert_ne!(locked, "0 kB", "VmLck");
     // The receiver keeps the loop's settings; the logger and the CSV writer leave them.
-    let all_cpus = status_field(std::process::id(), "Cpus_allowed_list");
+    let all_cpus = unpinned_cpus();
     let thread = |name: &str| {
         threads
             .iter()
@@ -271,7 +289,7 @@ fn host_real_time_loop_under_sched_fifo_pinned_and_locked_says_so() {
     };
     let receiver = thread(damper_host::coupling::bus::socket::RECEIVER_THREAD);
     assert_eq!((receiver.policy, receiver.priority), (SCHED_FIFO, 50));
-    assert_eq!(receiver.cpus, "1");
+    assert_eq!(receiver.cpus, PINNED_CPU);
     let logger = thread(damper_host::coupling::bus::socket::LOGGER_THREAD);
     assert_eq!(
         (logger.policy, logger.priority),
@@ -289,15 +307,14 @@ fn host_real_time_loop_under_sched_fifo_pinned_and_locked_says_so() {
     assert_eq!(writer.cpus, all_cpus, "CSV writer: the process's CPUs");
     let bus = &system_tests::metrics(&out)["runs"][0]["bus"];
     assert_eq!(bus["realtime"]["sched_fifo_priority"], 50);
-    assert_eq!(bus["realtime"]["cpu"], 1);
+    assert_eq!(bus["realtime"]["cpu"], 0);
     assert_eq!(bus["realtime"]["memory_locked"], true);
     assert_eq!(bus["realtime"]["timer_slack_ns"], 1);
     assert_eq!(bus["realtime"]["transparent_huge_pages_disabled"], true);
-    // Every exchange was made; timing is judged by the timing checks (real_time.rs), in a VM
-    // with one vCPU. In this two-vCPU VM late frames were seen under SCHED_FIFO (6 of 6,000
-    // once with the logger at the loop's priority on its CPU; 2 of 6,000 once with a CSV
-    // writer at the ordinary policy), which two vCPUs under instruction counting can cause:
-    // a busy vCPU holds the other's timer interrupts until its turn ends.
+    // Every exchange was made; timing is judged by the timing checks (real_time.rs). (In a
+    // two-vCPU VM late frames were seen here under SCHED_FIFO, 6 of 6,000 once with the logger
+    // at the loop's priority on its CPU and 2 of 6,000 once with a CSV writer at the ordinary
+    // policy: under instruction counting a busy vCPU holds the other's timer interrupts.)
     assert_eq!(bus["exchanges"], 3000, "{bus}");
     assert_eq!(summary_pairs(&nodes, 0)["sched_fifo"], "60");
 }
