@@ -568,7 +568,7 @@ fn real_time_1khz_in_virtual_time_is_on_time_twice_and_matches_lockstep() {
         1000,
         u64::from(SECONDS),
     );
-    // Virtual time is not bit-identical from run to run (two vCPUs, timer interrupts): the
+    // Virtual time is not bit-identical from run to run (timer interrupts): the
     // spread between the two runs is bounded instead.
     for (key, bound_us) in [("latency_p99_us", 60), ("latency_max_us", 150)] {
         let (a, b) = (first.count(key), second.count(key));
