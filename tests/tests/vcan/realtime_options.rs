@@ -82,6 +82,18 @@ fn threads_by_name(pid: u32) -> Vec<ThreadView> {
         .collect()
 }
 
+/// The CPUs a helper thread that leaves the loop's pin gets back: the process's mask as
+/// sched_getaffinity reports it, which the kernel limits to the online CPUs (`0` in the
+/// one-vCPU VM, where the return therefore cannot be told from the pin: the workspace test
+/// `a_helper_thread_gets_the_cpus_back_and_the_pinned_thread_keeps_its_cpu` of
+/// damper-realtime checks it on the host's CPUs).
+fn online_cpus() -> String {
+    std::fs::read_to_string("/sys/devices/system/cpu/online")
+        .unwrap()
+        .trim()
+        .to_owned()
+}
+
 /// The value of `name:` in `/proc/<pid>/status`.
 fn status_field(pid: u32, name: &str) -> String {
     let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
@@ -280,7 +292,8 @@ fn host_real_time_loop_under_sched_fifo_pinned_and_locked_says_so() {
     assert_eq!(cpus, PINNED_CPU);
     assert_ne!(locked, "0 kB", "VmLck");
     // The receiver keeps the loop's settings; the logger and the CSV writer leave them.
-    let all_cpus = unpinned_cpus();
+    unpinned_cpus();
+    let all_cpus = online_cpus();
     let thread = |name: &str| {
         threads
             .iter()
