@@ -34,8 +34,9 @@ use support::front_node as node;
 
 const MOTION_ID: u16 = 0x100;
 const PARAM_ID: u16 = 0x600;
-/// The node's XCP command id: taken and handed to its XCP handler (here none: no answer).
+/// The node's XCP command id: taken and handed to its XCP slave.
 const XCP_COMMAND_ID: u16 = 0x200;
+const XCP_RESPONSE_ID: u16 = 0x280;
 
 /// What the fuzzer sends next.
 #[derive(Debug, Clone)]
@@ -375,8 +376,12 @@ fn run_against_the_model(actions: &[Action]) -> Result<(), TestCaseError> {
             (Expected::Corrupt, FrameOutcome::Dropped(DropReason::Corrupt(_)))
             | (Expected::Repeated, FrameOutcome::Dropped(DropReason::Repeated))
             | (Expected::WrongSequence, FrameOutcome::Dropped(DropReason::WrongSequence))
-            | (Expected::Xcp, FrameOutcome::Xcp)
             | (Expected::NotForUs, FrameOutcome::NotForUs) => prop_assert!(sent.is_empty()),
+            (Expected::Xcp, FrameOutcome::Xcp) => {
+                // The slave's answer, if any (node_xcp.rs and fuzz_xcp.rs check what it says).
+                prop_assert!(sent.len() <= 1);
+                prop_assert!(sent.iter().all(|f| f.raw_id() == XCP_RESPONSE_ID));
+            }
             (expected, outcome) => {
                 return Err(TestCaseError::fail(format!(
                     "frame {id:#05x}: the model expected {expected:?}, the node gave {outcome:?}"
@@ -399,15 +404,16 @@ fn run_against_the_model(actions: &[Action]) -> Result<(), TestCaseError> {
         + u64::from(model.xcp_commands);
     prop_assert_eq!(accounted, model.frames);
     // What the node sent: one Force per answer, one acknowledge per request served, the
-    // heartbeats, nothing else.
+    // heartbeats, at most one XCP response per XCP command, nothing else.
     let transmitted = node.bus().tx.clone();
     let count = |id: u16| transmitted.iter().filter(|f| f.raw_id() == id).count() as u32;
     prop_assert_eq!(count(0x180), model.counters.answered);
     prop_assert_eq!(count(0x580), model.params_served);
     prop_assert_eq!(count(0x700), model.heartbeats);
+    prop_assert!(count(XCP_RESPONSE_ID) <= model.xcp_commands);
     prop_assert_eq!(
         transmitted.len() as u32,
-        model.counters.answered + model.params_served + model.heartbeats
+        model.counters.answered + model.params_served + model.heartbeats + count(XCP_RESPONSE_ID)
     );
     let c = model.counters;
     let case = [

@@ -9,8 +9,7 @@
     clippy::indexing_slicing
 )]
 
-use damper_firmware::node::{DropReason, FrameOutcome, Node, NodeConfig};
-use damper_firmware::recording::{RecordingPin, RecordingValve};
+use damper_firmware::node::{DropReason, FrameOutcome};
 use damper_firmware::{DamperCore, MotionSample};
 use damper_protocol::fd::any::{AnyFrame, FrameFormat};
 use damper_protocol::fd::e2e::counter_for_step;
@@ -20,41 +19,9 @@ use damper_protocol::frame::motion::Motion;
 use damper_protocol::frame::param::{Command, ParamAck, ParamId, ParamRequest, ParamValue};
 use damper_protocol::{AliveCounter, FrameId, NodeId};
 
-/// A port that keeps what the node sends.
-#[derive(Debug, Default)]
-struct MockPort {
-    tx: Vec<AnyFrame>,
-}
+mod support;
 
-impl embedded_can::nb::Can for MockPort {
-    type Frame = AnyFrame;
-    type Error = embedded_can::ErrorKind;
-    fn transmit(&mut self, frame: &AnyFrame) -> nb::Result<Option<AnyFrame>, Self::Error> {
-        self.tx.push(*frame);
-        Ok(None)
-    }
-    fn receive(&mut self) -> nb::Result<AnyFrame, Self::Error> {
-        Err(nb::Error::WouldBlock)
-    }
-}
-
-type TestNode = Node<MockPort, RecordingValve, RecordingPin>;
-
-fn node(format: FrameFormat) -> TestNode {
-    let config = NodeConfig {
-        format,
-        ..NodeConfig::paper(NodeId::FRONT)
-    };
-    let mut node = Node::new(
-        config,
-        MockPort::default(),
-        RecordingValve::default(),
-        RecordingPin::default(),
-    )
-    .unwrap();
-    node.start().unwrap();
-    node
-}
+use support::front_node_on as node;
 
 fn motion_fd(step: u64, dz: f32, z: f32) -> AnyFrame {
     let (bytes, _) = MotionFd::new(counter_for_step(step), dz, z).emit(NodeId::FRONT);

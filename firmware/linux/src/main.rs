@@ -10,6 +10,10 @@
 //! line why it cannot and exits with status 1. SIGINT/SIGTERM end it cleanly (within one
 //! period) with a summary line of its counters, what missed its tick and what was in force.
 //!
+//! Every node is an XCP-on-CAN slave (commands on 0x200 + node, responses and DAQ on
+//! 0x280 + node; packets up to 8 bytes, 64 with `--fd`), as the A2L of `damper-host a2l`
+//! describes it.
+//!
 //! With `--fd` the node speaks the CAN FD frame set (MotionFd in, ForceFd out, parameter
 //! frames and heartbeats as FD frames); without it, the classic set. Either way it listens on
 //! a CAN FD socket, so that a frame of the other format on its ids is refused and counted
@@ -162,7 +166,7 @@ fn run(args: &Args) -> Result<(), String> {
     writeln!(
         std::io::stdout().lock(),
         "damper-node {}: steps {} answered {} corrupt {} lost {} repeated {} wrong_sequence {} \
-         watchdog_trips {} rejected_params {} foreign {} wrong_format {} valve_duty {} missed_ticks {} {}",
+         watchdog_trips {} rejected_params {} foreign {} wrong_format {} xcp_dropped {} valve_duty {} missed_ticks {} {}",
         args.node,
         node.core().steps(),
         c.answered,
@@ -174,6 +178,7 @@ fn run(args: &Args) -> Result<(), String> {
         c.rejected_params,
         c.foreign_frames,
         c.wrong_format,
+        c.xcp_dropped,
         node.valve().duty,
         waiter.missed_ticks(),
         applied

@@ -3,8 +3,8 @@
 //! frame in the node's format: classic frames on a classic node, FD frames with bit-rate
 //! switching on an FD node (the interface then needs an MTU of 72: `ip link set vcan0 mtu 72`).
 //!
-//! The kernel's filters pass only the node's Motion and parameter-request ids, as the board's
-//! acceptance filters do: the other node's traffic and foreign ids never wake the process (at
+//! The kernel's filters pass only the node's Motion, parameter-request and XCP command ids, as
+//! the board's acceptance filters do: the other node's traffic and foreign ids never wake the process (at
 //! 5 kHz that was two wake-ups per exchange, 20,000 in a 2 s run, on the one CPU the loop has
 //! in the VM's timing checks).
 
@@ -38,8 +38,12 @@ impl Port {
         }
         // The whole 11-bit id, and the bits that tell extended ids and remote frames apart.
         let exactly = CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG;
-        let filters = [FrameId::Motion(node), FrameId::ParamRequest(node)]
-            .map(|id| CanFilter::new(u32::from(id.raw()), exactly));
+        let filters = [
+            FrameId::Motion(node),
+            FrameId::ParamRequest(node),
+            FrameId::XcpCommand(node),
+        ]
+        .map(|id| CanFilter::new(u32::from(id.raw()), exactly));
         socket.set_filters(&filters)?;
         Ok(Self { socket, format })
     }

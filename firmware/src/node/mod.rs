@@ -4,7 +4,8 @@
 //! - [`Node::handle_frame`] for every received frame: a valid Motion frame triggers exactly one
 //!   fixed step of the [`DamperCore`] and one Force frame back (the exchange is the step);
 //!   parameter requests are applied between two steps and acknowledged; XCP commands go to
-//!   the node's [`XcpHandler`] ([`xcp`]), which is also told of every exchange and tick.
+//!   the node's XCP slave ([`xcp`]), whose "exchange" DAQ event follows every Force frame and
+//!   whose "tick" event follows every tick.
 //! - [`Node::tick`] once per exchange period from a timer: the watchdog (no valid Motion for
 //!   `watchdog_periods` ticks puts the node in failsafe) and the periodic heartbeat.
 //!
@@ -25,9 +26,9 @@
 //! [`Node::poll`] are for classic controllers (the STM32F4 board's bxCAN is classic-only).
 
 mod counters;
+mod memory;
 mod params;
-pub mod xcp;
-mod xcp_memory;
+mod xcp;
 
 use damper_protocol::e2e::E2eCheck;
 use damper_protocol::exchange::{AnyForce, AnyMotion, ExchangeFrameError, ForceSignals};
@@ -43,11 +44,13 @@ use embedded_hal::digital::OutputPin;
 use embedded_hal::pwm::SetDutyCycle;
 
 pub use self::counters::NodeCounters;
+use self::memory::NodeMemory;
 pub use self::params::{limits, ParamLimits};
-pub use self::xcp::{NoXcp, XcpContext, XcpEvent, XcpHandler, XcpOutbox, XcpPacket};
 use crate::config::{ConfigError, StrutConfig};
 use crate::integrator::{DamperCore, MotionSample, StepInput};
 use crate::tuning::ReliefTuning;
+use crate::xcp::daq::{EVENT_EXCHANGE, EVENT_TICK};
+use crate::xcp::XcpSlave;
 
 /// Valve opening commanded in `Init` and `Failsafe` (1 = fully open).
 pub const FAILSAFE_VALVE_OPENING: f32 = 1.0;
@@ -178,9 +181,9 @@ impl From<ExchangeFrameError> for DropReason {
     }
 }
 
-/// The node: core, bus, valve actuator, status pin and XCP handler (none by default).
+/// The node: core, bus, valve actuator, status pin and XCP slave.
 #[derive(Debug)]
-pub struct Node<C, P, S, X = NoXcp>
+pub struct Node<C, P, S>
 where
     C: embedded_can::nb::Can,
 {
@@ -197,7 +200,7 @@ where
     heartbeat_counter: AliveCounter,
     ack_counter: AliveCounter,
     counters: NodeCounters,
-    xcp: X,
+    xcp: XcpSlave,
 }
 
 type Result<T, C, P, S> = core::result::Result<
@@ -215,7 +218,7 @@ where
     P: SetDutyCycle,
     S: OutputPin,
 {
-    /// A node in `Init`, valve in its failsafe state, without an XCP slave. Rejects an
+    /// A node in `Init`, valve in its failsafe state, its XCP slave disconnected. Rejects an
     /// invalid configuration.
     pub fn new(
         config: NodeConfig,
@@ -238,41 +241,21 @@ where
             heartbeat_counter: AliveCounter::default(),
             ack_counter: AliveCounter::default(),
             counters: NodeCounters::default(),
-            xcp: NoXcp,
+            xcp: xcp::slave_for(&config),
         })
     }
 
-    /// The same node with `xcp` as its XCP handler: frames on its XCP command id go to it.
-    pub fn with_xcp<X: XcpHandler>(self, xcp: X) -> Node<C, P, S, X> {
-        Node {
-            config: self.config,
-            core: self.core,
-            bus: self.bus,
-            valve: self.valve,
-            status_pin: self.status_pin,
+    /// The node's fields other than the bus, the actuators and the XCP slave, borrowed as one
+    /// view, beside the slave and the bus.
+    fn parts(&mut self) -> (NodeMemory<'_>, &mut XcpSlave, &mut C) {
+        let memory = NodeMemory {
+            config: &mut self.config,
+            core: &mut self.core,
+            motion_check: &mut self.motion_check,
             state: self.state,
-            motion_check: self.motion_check,
-            ticks_since_motion: self.ticks_since_motion,
-            good_streak: self.good_streak,
-            ticks_since_heartbeat: self.ticks_since_heartbeat,
-            heartbeat_counter: self.heartbeat_counter,
-            ack_counter: self.ack_counter,
-            counters: self.counters,
-            xcp,
-        }
-    }
-}
-
-impl<C, P, S, X> Node<C, P, S, X>
-where
-    C: embedded_can::nb::Can,
-    P: SetDutyCycle,
-    S: OutputPin,
-    X: XcpHandler,
-{
-    /// The XCP handler (e.g. to read a slave's state in tests).
-    pub fn xcp(&mut self) -> &mut X {
-        &mut self.xcp
+            counters: &mut self.counters,
+        };
+        (memory, &mut self.xcp, &mut self.bus)
     }
 
     /// Drives the valve and the status pin to the state's outputs. Call once after `new`.
@@ -377,46 +360,8 @@ where
             self.ticks_since_heartbeat = 0;
             self.send_heartbeat()?;
         }
-        self.report_xcp_event(XcpEvent::Tick);
+        self.raise_xcp_event(EVENT_TICK);
         Ok(())
-    }
-
-    /// Hands an XCP command to the handler and sends its response, if any.
-    fn handle_xcp_command(&mut self, command: &[u8]) {
-        let ctx = XcpContext {
-            config: &self.config,
-            core: &self.core,
-            state: self.state,
-            counters: &self.counters,
-        };
-        if let Some(response) = self.xcp.on_command(command, &ctx) {
-            self.send_xcp(&response);
-        }
-    }
-
-    /// Tells the handler of an event and sends the packets it queued.
-    fn report_xcp_event(&mut self, event: XcpEvent) {
-        let ctx = XcpContext {
-            config: &self.config,
-            core: &self.core,
-            state: self.state,
-            counters: &self.counters,
-        };
-        let mut outbox = XcpOutbox::new();
-        self.xcp.on_event(event, &ctx, &mut outbox);
-        for packet in outbox.packets() {
-            self.send_xcp(packet);
-        }
-    }
-
-    /// Sends an XCP packet on the node's response id. A refused packet is counted (in
-    /// `transmit_dropped` when the controller is busy) and never fails the exchange or the
-    /// tick that triggered it.
-    fn send_xcp(&mut self, packet: &XcpPacket) {
-        let id = FrameId::XcpResponse(self.config.node);
-        if self.transmit(id, packet.as_bytes()).is_err() {
-            self.counters.xcp_dropped = self.counters.xcp_dropped.saturating_add(1);
-        }
     }
 
     /// Sends a heartbeat now.
@@ -450,7 +395,7 @@ where
             .emit(self.config.node);
         self.transmit(FrameId::Force(self.config.node), payload.as_bytes())?;
         self.counters.answered = self.counters.answered.saturating_add(1);
-        self.report_xcp_event(XcpEvent::Exchange);
+        self.raise_xcp_event(EVENT_EXCHANGE);
         Ok(match sent {
             AnyForce::Classic(force) => FrameOutcome::Answered(force),
             AnyForce::Fd(force) => FrameOutcome::AnsweredFd(force),
@@ -566,7 +511,7 @@ where
             }
         };
         let ack = match parsed {
-            ParsedRequest::Request(request) => params::serve(self, &request),
+            ParsedRequest::Request(request) => params::serve(&mut self.parts().0, &request),
             ParsedRequest::Undefined {
                 param_code,
                 sequence,
@@ -601,29 +546,54 @@ where
     }
 
     fn transmit(&mut self, id: FrameId, bytes: &[u8]) -> Result<(), C, P, S> {
-        let frame = StandardId::new(id.raw()).and_then(|sid| C::Frame::new(sid, bytes));
-        let Some(frame) = frame else {
+        let refused = match send_frame(&mut self.bus, id, bytes) {
+            Ok(()) => return Ok(()),
+            Err(refused) => refused,
+        };
+        if refused.counts_as_transmit_dropped() {
+            self.counters.transmit_dropped = self.counters.transmit_dropped.saturating_add(1);
+        }
+        match refused {
             // Unreachable with the protocol's ids (all < 0x800) and 8 bytes, and for an FD
             // node's frame type with its FD lengths; counted anyway (a classic-only frame
             // type cannot carry a ForceFd).
-            self.counters.transmit_dropped = self.counters.transmit_dropped.saturating_add(1);
-            return Ok(());
-        };
-        match self.bus.transmit(&frame) {
-            Ok(_) => Ok(()),
-            Err(nb::Error::WouldBlock) => {
-                self.counters.transmit_dropped = self.counters.transmit_dropped.saturating_add(1);
-                Err(NodeError::TransmitBusy)
-            }
-            Err(nb::Error::Other(e)) => Err(NodeError::Bus(e)),
+            Refused::NoFrame => Ok(()),
+            Refused::Busy => Err(NodeError::TransmitBusy),
+            Refused::Bus(e) => Err(NodeError::Bus(e)),
         }
     }
+}
 
-    /// Replaces the strut configuration (at a step boundary: between two frames).
-    fn reconfigure(&mut self, strut: StrutConfig) -> core::result::Result<(), ConfigError> {
-        self.core.reconfigure(&strut)?;
-        self.config.strut = strut;
-        Ok(())
+/// Why a frame did not go out.
+#[derive(Debug, Clone, Copy)]
+enum Refused<E> {
+    /// The bus's frame type cannot carry the id or that many bytes.
+    NoFrame,
+    /// No room in the controller: the frame was dropped.
+    Busy,
+    /// The controller failed.
+    Bus(E),
+}
+
+impl<E> Refused<E> {
+    /// Whether the refusal counts in [`NodeCounters::transmit_dropped`].
+    fn counts_as_transmit_dropped(&self) -> bool {
+        matches!(self, Self::NoFrame | Self::Busy)
+    }
+}
+
+/// Sends `bytes` on `id` without waiting: a full controller refuses the frame.
+fn send_frame<C: embedded_can::nb::Can>(
+    bus: &mut C,
+    id: FrameId,
+    bytes: &[u8],
+) -> core::result::Result<(), Refused<C::Error>> {
+    let frame = StandardId::new(id.raw()).and_then(|sid| C::Frame::new(sid, bytes));
+    let frame = frame.ok_or(Refused::NoFrame)?;
+    match bus.transmit(&frame) {
+        Ok(_) => Ok(()),
+        Err(nb::Error::WouldBlock) => Err(Refused::Busy),
+        Err(nb::Error::Other(e)) => Err(Refused::Bus(e)),
     }
 }
 

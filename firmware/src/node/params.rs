@@ -4,11 +4,8 @@ use damper_protocol::frame::param::{
     Command, ParamAck, ParamId, ParamRequest, ParamValue, RejectReason,
 };
 use damper_protocol::AliveCounter;
-use embedded_hal::digital::OutputPin;
-use embedded_hal::pwm::SetDutyCycle;
 
-use super::xcp::XcpHandler;
-use super::Node;
+use super::memory::NodeMemory;
 use crate::config::{DamperMode, StrutConfig};
 
 /// Longest valve time constant accepted [s].
@@ -17,13 +14,7 @@ pub const MAX_VALVE_TIME_CONSTANT_S: f32 = 10.0;
 pub const MAX_WATCHDOG_PERIODS: u32 = 60_000;
 
 /// Serves a request; the acknowledge's counter is filled in by the caller.
-pub(super) fn serve<C, P, S, X>(node: &mut Node<C, P, S, X>, request: &ParamRequest) -> ParamAck
-where
-    C: embedded_can::nb::Can,
-    P: SetDutyCycle,
-    S: OutputPin,
-    X: XcpHandler,
-{
+pub(super) fn serve(node: &mut NodeMemory<'_>, request: &ParamRequest) -> ParamAck {
     let result = match request.command {
         Command::Get => Ok(()),
         Command::Set => set(node, request.param, request.value),
@@ -99,17 +90,11 @@ fn finite(value: ParamValue) -> Result<f32, RejectReason> {
 
 /// The gate: validates `value` for `param` and applies it, or says why not. `ParamRequest`
 /// set and XCP calibration writes both come through here.
-pub(super) fn set<C, P, S, X>(
-    node: &mut Node<C, P, S, X>,
+pub(super) fn set(
+    node: &mut NodeMemory<'_>,
     param: ParamId,
     value: ParamValue,
-) -> Result<(), RejectReason>
-where
-    C: embedded_can::nb::Can,
-    P: SetDutyCycle,
-    S: OutputPin,
-    X: XcpHandler,
-{
+) -> Result<(), RejectReason> {
     if param.is_read_only() {
         return Err(RejectReason::ReadOnly);
     }
@@ -150,14 +135,8 @@ where
 }
 
 /// The value of `param` in force, as the acknowledge reads it back.
-pub(super) fn read<C, P, S, X>(node: &Node<C, P, S, X>, param: ParamId) -> ParamValue
-where
-    C: embedded_can::nb::Can,
-    P: SetDutyCycle,
-    S: OutputPin,
-    X: XcpHandler,
-{
-    let config = &node.config;
+pub(super) fn read(node: &NodeMemory<'_>, param: ParamId) -> ParamValue {
+    let config = &*node.config;
     let strut = &config.strut;
     match param {
         ParamId::Mode => strut.mode.to_value(),

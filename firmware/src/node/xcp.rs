@@ -1,147 +1,115 @@
-//! The node's hook for a third kind of frame: XCP on CAN (issue 26). Frames on the node's
-//! XCP command id ([`FrameId::XcpCommand`](damper_protocol::FrameId)) go to the
-//! [`XcpHandler`] the node holds, which answers on the node's XCP response id; after every
-//! answered Motion and every tick the handler is told the event, for its DAQ lists. The node
-//! holds [`NoXcp`] unless it is given another ([`Node::with_xcp`](super::Node::with_xcp)):
-//! it answers nothing. Fixed capacities, no heap: a packet is at most 64 bytes (XCP on CAN
-//! FD), an event sends at most [`XcpOutbox::CAPACITY`] packets.
+//! The node as an XCP-on-CAN slave (issue 26): every node holds an [`XcpSlave`], so that the
+//! loopback nodes, `damper-node` and the board all answer XCP. Frames on the node's XCP
+//! command id ([`FrameId::XcpCommand`]) go to the slave, with the node's values as its memory
+//! ([`NodeMemory`]: parameters through the same gate as `ParamRequest`); its responses go out
+//! on the node's XCP response id ([`FrameId::XcpResponse`]). After every answered Motion
+//! (once its Force is sent) the node raises the slave's "exchange" event, after every tick its
+//! "tick" event: the DAQ packets due are sampled and sent one at a time, straight to the bus
+//! (no outbox), at most one per ODT ([`MAX_ODTS`](crate::xcp::daq::MAX_ODTS)). A packet the controller refuses is
+//! counted ([`NodeCounters::xcp_dropped`](super::NodeCounters)) and never fails the exchange
+//! or the tick; nothing waits for room.
+//!
+//! Packets are at most 8 bytes on a classic node and 64 on an FD node (MAX_CTO = MAX_DTO);
+//! on FD a packet whose length no DLC codes is padded with zeros to the next FD length, as
+//! XCP on CAN FD allows.
 
 use damper_protocol::fd::any::FrameFormat;
-use damper_protocol::frame::heartbeat::NodeState;
-use damper_protocol::NodeId;
+use damper_protocol::fd::frame::padded_len;
+use damper_protocol::FrameId;
+use embedded_hal::digital::OutputPin;
+use embedded_hal::pwm::SetDutyCycle;
 
-use super::{NodeConfig, NodeCounters};
-use crate::integrator::DamperCore;
+use super::{send_frame, Node, NodeConfig};
+#[cfg(doc)]
+use crate::xcp::daq::{EVENT_EXCHANGE, EVENT_TICK};
+use crate::xcp::map::a2l_name;
+use crate::xcp::packet::{CLASSIC_MAX_PACKET_BYTES, MAX_PACKET_BYTES};
+use crate::xcp::XcpSlave;
 
-/// Largest XCP packet [bytes]: a CAN FD frame's payload.
-pub const MAX_PACKET_LEN: usize = 64;
-
-/// One XCP packet (a response, an error, an event or a DAQ packet), up to 64 bytes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct XcpPacket {
-    bytes: [u8; MAX_PACKET_LEN],
-    len: usize,
+/// The slave of a node: packets as long as its frame format carries, and the A2L's name.
+pub(super) fn slave_for(config: &NodeConfig) -> XcpSlave {
+    let max_packet_bytes = match config.format {
+        FrameFormat::Classic => CLASSIC_MAX_PACKET_BYTES,
+        FrameFormat::Fd => MAX_PACKET_BYTES,
+    };
+    XcpSlave::new(max_packet_bytes, a2l_name(config.node))
 }
 
-impl XcpPacket {
-    /// A packet of these bytes; `None` above [`MAX_PACKET_LEN`].
-    pub fn new(bytes: &[u8]) -> Option<Self> {
-        if bytes.len() > MAX_PACKET_LEN {
-            return None;
+impl<C, P, S> Node<C, P, S>
+where
+    C: embedded_can::nb::Can,
+    P: SetDutyCycle,
+    S: OutputPin,
+{
+    /// The node's XCP slave (its session and DAQ state, e.g. for tests).
+    pub fn xcp(&self) -> &XcpSlave {
+        &self.xcp
+    }
+
+    /// Hands an XCP command to the slave and sends its response, if any.
+    pub(super) fn handle_xcp_command(&mut self, command: &[u8]) {
+        let id = FrameId::XcpResponse(self.config.node);
+        let (mut memory, xcp, bus) = self.parts();
+        let Some(response) = xcp.handle(command, &mut memory) else {
+            return;
+        };
+        let sent = send_packet(bus, id, &response);
+        self.count_xcp_sent(sent);
+    }
+
+    /// Raises DAQ event `event` ([`EVENT_EXCHANGE`] or [`EVENT_TICK`]): each due
+    /// ODT is sampled and sent at once.
+    pub(super) fn raise_xcp_event(&mut self, event: u16) {
+        if !self.xcp.daq_running() {
+            return;
         }
-        let mut packet = [0u8; MAX_PACKET_LEN];
-        for (slot, byte) in packet.iter_mut().zip(bytes) {
-            *slot = *byte;
-        }
-        Some(Self {
-            bytes: packet,
-            len: bytes.len(),
-        })
+        let id = FrameId::XcpResponse(self.config.node);
+        let (memory, xcp, bus) = self.parts();
+        let mut sent = XcpSent::default();
+        xcp.on_event(event, &memory, |packet| {
+            sent.add(send_packet(bus, id, packet))
+        });
+        self.count_xcp_sent(sent);
     }
 
-    /// The packet's bytes.
-    pub fn as_bytes(&self) -> &[u8] {
-        self.bytes.get(..self.len).unwrap_or(&[])
-    }
-}
-
-/// The events a node reports to its XCP handler (the issue's DAQ events).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum XcpEvent {
-    /// A Motion was answered with its Force: once per exchange, after the Force went out.
-    Exchange,
-    /// One exchange period elapsed ([`Node::tick`](super::Node::tick)).
-    Tick,
-}
-
-/// What the node shows its XCP handler during one command or event: read-only views of the
-/// node, so that a handler cannot disturb the exchange. (Calibration writes, which must pass
-/// the parameter gate, are issue 26's to add.)
-#[derive(Debug)]
-pub struct XcpContext<'a> {
-    /// The node's configuration in force (its id and frame format among it).
-    pub config: &'a NodeConfig,
-    /// The damper core, its strut and its last step.
-    pub core: &'a DamperCore,
-    /// The node's state.
-    pub state: NodeState,
-    /// The node's counters.
-    pub counters: &'a NodeCounters,
-}
-
-impl XcpContext<'_> {
-    /// The node the handler serves.
-    pub fn node(&self) -> NodeId {
-        self.config.node
-    }
-
-    /// The frame format its packets travel in: classic (packets up to 8 bytes) or FD (up to 64).
-    pub fn format(&self) -> FrameFormat {
-        self.config.format
-    }
-
-    /// The longest packet the node's bus carries [bytes].
-    pub fn max_packet_len(&self) -> usize {
-        match self.config.format {
-            FrameFormat::Classic => damper_protocol::PAYLOAD_LEN,
-            FrameFormat::Fd => MAX_PACKET_LEN,
-        }
+    fn count_xcp_sent(&mut self, sent: XcpSent) {
+        let c = &mut self.counters;
+        c.xcp_dropped = c.xcp_dropped.saturating_add(sent.dropped);
+        c.transmit_dropped = c.transmit_dropped.saturating_add(sent.busy);
     }
 }
 
-/// The packets an event sends, in order; at most [`XcpOutbox::CAPACITY`].
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct XcpOutbox {
-    packets: [Option<XcpPacket>; XcpOutbox::CAPACITY],
+/// What sending XCP packets gave: packets refused, and of them those refused for want of
+/// room (the controller busy).
+#[derive(Debug, Clone, Copy, Default)]
+struct XcpSent {
+    dropped: u32,
+    busy: u32,
 }
 
-impl XcpOutbox {
-    /// Packets one event can send.
-    pub const CAPACITY: usize = 8;
-
-    pub(super) fn new() -> Self {
-        Self {
-            packets: [None; Self::CAPACITY],
-        }
-    }
-
-    /// Queues a packet; hands it back when the outbox is full (the handler counts the overrun).
-    pub fn push(&mut self, packet: XcpPacket) -> Result<(), XcpPacket> {
-        match self.packets.iter_mut().find(|slot| slot.is_none()) {
-            Some(slot) => {
-                *slot = Some(packet);
-                Ok(())
-            }
-            None => Err(packet),
-        }
-    }
-
-    /// The queued packets, in order.
-    pub fn packets(&self) -> impl Iterator<Item = &XcpPacket> {
-        self.packets.iter().map_while(Option::as_ref)
+impl XcpSent {
+    fn add(&mut self, other: Self) {
+        self.dropped = self.dropped.saturating_add(other.dropped);
+        self.busy = self.busy.saturating_add(other.busy);
     }
 }
 
-/// An XCP slave plugged into the node. Both calls must return promptly (they run in the
-/// exchange's path) and must not panic.
-pub trait XcpHandler {
-    /// A packet on the node's XCP command id (its data bytes, as received): the response to
-    /// send on the node's XCP response id, if any.
-    fn on_command(&mut self, command: &[u8], ctx: &XcpContext<'_>) -> Option<XcpPacket>;
-
-    /// An event happened: the DAQ packets it triggers go in `outbox` (sent in order on the
-    /// response id). By default nothing is sent.
-    fn on_event(&mut self, event: XcpEvent, ctx: &XcpContext<'_>, outbox: &mut XcpOutbox) {
-        let _ = (event, ctx, outbox);
+/// Sends one packet on `id`, padded to a length the bus's frames can carry.
+fn send_packet<C: embedded_can::nb::Can>(bus: &mut C, id: FrameId, packet: &[u8]) -> XcpSent {
+    let mut bytes = [0u8; MAX_PACKET_BYTES];
+    for (slot, byte) in bytes.iter_mut().zip(packet) {
+        *slot = *byte;
     }
-}
-
-/// The node's default XCP handler: no XCP slave; commands get no answer, events send nothing.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct NoXcp;
-
-impl XcpHandler for NoXcp {
-    fn on_command(&mut self, _command: &[u8], _ctx: &XcpContext<'_>) -> Option<XcpPacket> {
-        None
+    let padded = padded_len(packet.len()).and_then(|len| bytes.get(..len));
+    let result = match padded {
+        Some(padded) => send_frame(bus, id, padded),
+        None => Err(super::Refused::NoFrame),
+    };
+    match result {
+        Ok(()) => XcpSent::default(),
+        Err(refused) => XcpSent {
+            dropped: 1,
+            busy: u32::from(refused.counts_as_transmit_dropped()),
+        },
     }
 }

@@ -25,24 +25,33 @@ pub fn refused(reason: RejectReason) -> XcpError {
     }
 }
 
-/// Reads `out.len()` bytes from `address` (the identification string or the map).
+/// Reads `out.len()` bytes from `address` (the identification string or the map). Each word
+/// is read from `memory` once however many of its bytes are read (a measurement may cost an
+/// evaluation of the force law).
 pub fn read(
     memory: &impl XcpMemory,
     identification: &[u8],
     address: u32,
     out: &mut [u8],
 ) -> Result<(), XcpError> {
+    let mut last_word = None;
     for (i, slot) in out.iter_mut().enumerate() {
         let at = u32::try_from(i)
             .ok()
             .and_then(|i| address.checked_add(i))
             .ok_or(XcpError::AccessDenied)?;
-        *slot = read_byte(memory, identification, at)?;
+        *slot = read_byte(memory, identification, at, &mut last_word)?;
     }
     Ok(())
 }
 
-fn read_byte(memory: &impl XcpMemory, identification: &[u8], address: u32) -> Result<u8, XcpError> {
+/// The byte at `address`; `last_word` holds the word read last, with its value.
+fn read_byte(
+    memory: &impl XcpMemory,
+    identification: &[u8],
+    address: u32,
+    last_word: &mut Option<(Word, u32)>,
+) -> Result<u8, XcpError> {
     if let Some(offset) = address.checked_sub(IDENTIFICATION_BASE) {
         if let Some(b) = usize::try_from(offset)
             .ok()
@@ -52,9 +61,16 @@ fn read_byte(memory: &impl XcpMemory, identification: &[u8], address: u32) -> Re
         }
     }
     let (word, offset) = Word::at(address).ok_or(XcpError::AccessDenied)?;
-    let raw = match word {
-        Word::Parameter(param) => memory.read_parameter(param),
-        Word::Measurement(m) => memory.read_measurement(m),
+    let raw = match *last_word {
+        Some((last, raw)) if last == word => raw,
+        _ => {
+            let raw = match word {
+                Word::Parameter(param) => memory.read_parameter(param),
+                Word::Measurement(m) => memory.read_measurement(m),
+            };
+            *last_word = Some((word, raw));
+            raw
+        }
     };
     let bytes = raw.to_le_bytes();
     usize::try_from(offset)

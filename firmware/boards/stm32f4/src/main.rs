@@ -3,7 +3,7 @@
 //!
 //! | peripheral | use |
 //! | --- | --- |
-//! | CAN1, PB8 = RX, PB9 = TX | the bus, to a transceiver; filters pass only this node's Motion and parameter ids |
+//! | CAN1, PB8 = RX, PB9 = TX | the bus, to a transceiver; filters pass only this node's Motion, parameter and XCP command ids |
 //! | TIM3 CH1, PA6, 20 kHz | valve actuator PWM, duty = valve opening (100 % in init/failsafe) |
 //! | PC1 | status LED, on while running |
 //! | TIM2 update interrupt | the 1 kHz tick: watchdog of Motion frames, heartbeat, feeds the IWDG |
@@ -86,16 +86,18 @@ fn main() -> ! {
     {
         let node = config::NODE_ID;
         let accept = |id: FrameId| StandardId::new(id.raw()).map(ListEntry16::data_frames_with_id);
-        if let (Some(motion), Some(param)) = (
+        if let (Some(motion), Some(param), Some(xcp)) = (
             accept(FrameId::Motion(node)),
             accept(FrameId::ParamRequest(node)),
+            accept(FrameId::XcpCommand(node)),
         ) {
+            // Bank 0 in 16-bit list mode holds four ids; the fourth repeats the Motion's.
             #[cfg(not(feature = "fault-foreign-filter"))]
-            let last = param;
+            let last = motion;
             #[cfg(feature = "fault-foreign-filter")]
-            let last = accept(FrameId::Motion(config::OTHER_NODE_ID)).unwrap_or(param);
+            let last = accept(FrameId::Motion(config::OTHER_NODE_ID)).unwrap_or(motion);
             can.modify_filters()
-                .enable_bank(0, Fifo::Fifo0, [motion, param, motion, last]);
+                .enable_bank(0, Fifo::Fifo0, [motion, param, xcp, last]);
         }
     }
     can.enable_interrupt(CanInterrupt::Fifo0MessagePending);

@@ -8,7 +8,9 @@
 //! [`LoopbackBus::paper_nodes`] puts on it the nodes `damper-node --node N --period-us P`
 //! (with `--fd` for [`FrameFormat::Fd`]) would run: the host then configures them over the bus
 //! exactly as it does on SocketCAN. The bus speaks its nodes' frame set: on an FD bus every
-//! frame crosses as an FD frame, as on SocketCAN with `run --fd`.
+//! frame crosses as an FD frame, as on SocketCAN with `run --fd`. Each node is an XCP slave
+//! as on SocketCAN: an XCP command sent on the bus reaches the node it names, and its
+//! responses and DAQ packets come back with the node's other frames.
 
 use std::collections::VecDeque;
 use std::time::Instant;
@@ -163,5 +165,38 @@ impl Transport for LoopbackBus {
 
     fn format(&self) -> FrameFormat {
         self.format
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Sends `command` to `node`'s XCP command id; the frames the bus hands back.
+    fn xcp(bus: &mut LoopbackBus, node: NodeId, command: &[u8]) -> Vec<BusFrame> {
+        let frame = BusFrame::new_of(bus.format, FrameId::XcpCommand(node).raw(), command)
+            .expect("a command fits a frame");
+        bus.send(&frame).expect("the loopback takes every frame");
+        std::iter::from_fn(|| bus.to_host.pop_front().map(|r| r.frame)).collect()
+    }
+
+    #[test]
+    fn every_loopback_node_is_an_xcp_slave_of_its_frame_set() {
+        for (format, max_packet) in [(FrameFormat::Classic, 8), (FrameFormat::Fd, 64)] {
+            let period = ExchangePeriod::from_micros(1000).expect("1 ms");
+            let mut bus = LoopbackBus::paper_nodes(&[NodeId::FRONT, NodeId::REAR], period, format)
+                .expect("paper nodes");
+            let answers = xcp(&mut bus, NodeId::REAR, &[0xFF, 0x00]);
+            let ids: Vec<u16> = answers.iter().map(BusFrame::raw_id).collect();
+            assert_eq!(
+                ids,
+                [FrameId::XcpResponse(NodeId::REAR).raw()],
+                "{format:?}"
+            );
+            assert_eq!(answers[0].format(), format);
+            assert_eq!(answers[0].bytes()[..4], [0xFF, 0x05, 0x80, max_packet]);
+            // The front node was not addressed: still silent.
+            assert!(xcp(&mut bus, NodeId::FRONT, &[0xFD]).is_empty());
+        }
     }
 }

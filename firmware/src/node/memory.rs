@@ -1,30 +1,37 @@
-//! The node as the XCP engine's memory: parameters through the gate, measurements from the
-//! core's state.
+//! The node's values apart from its peripherals and its XCP slave: a split borrow of the
+//! node ([`NodeMemory`]) that the parameter gate works on and that the XCP slave reads and
+//! calibrates as its memory (parameters through the gate, measurements from the core's
+//! state). One view, so that a `ParamRequest` and an XCP DOWNLOAD reach the same code.
 
 use damper_protocol::frame::heartbeat::NodeState;
 use damper_protocol::frame::param::{ParamId, ParamValue, RejectReason};
-use embedded_hal::digital::OutputPin;
-use embedded_hal::pwm::SetDutyCycle;
+use damper_protocol::E2eReceiver;
 
-use super::{params, Node, XcpHandler, FAILSAFE_VALVE_OPENING};
+use super::{params, NodeConfig, NodeCounters, FAILSAFE_VALVE_OPENING};
+use crate::config::{ConfigError, StrutConfig};
+use crate::integrator::DamperCore;
 use crate::strut::StrutOutput;
 use crate::xcp::map::Measurement;
 use crate::xcp::XcpMemory;
 
-fn raw(value: ParamValue) -> u32 {
-    match value {
-        ParamValue::Float(v) => v.to_bits(),
-        ParamValue::Count(n) => n,
-    }
+/// The node's configuration, core, sequence check, state and counters, borrowed together.
+#[derive(Debug)]
+pub(super) struct NodeMemory<'a> {
+    pub(super) config: &'a mut NodeConfig,
+    pub(super) core: &'a mut DamperCore,
+    pub(super) motion_check: &'a mut E2eReceiver,
+    pub(super) state: NodeState,
+    pub(super) counters: &'a mut NodeCounters,
 }
 
-impl<C, P, S, X> Node<C, P, S, X>
-where
-    C: embedded_can::nb::Can,
-    P: SetDutyCycle,
-    S: OutputPin,
-    X: XcpHandler,
-{
+impl NodeMemory<'_> {
+    /// Replaces the strut configuration (at a step boundary: between two frames).
+    pub(super) fn reconfigure(&mut self, strut: StrutConfig) -> Result<(), ConfigError> {
+        self.core.reconfigure(&strut)?;
+        self.config.strut = strut;
+        Ok(())
+    }
+
     /// The valve opening the actuator holds: the failsafe opening outside `Run`.
     fn held_opening(&self) -> (f32, bool) {
         if self.state == NodeState::Run {
@@ -48,13 +55,14 @@ where
     }
 }
 
-impl<C, P, S, X> XcpMemory for Node<C, P, S, X>
-where
-    C: embedded_can::nb::Can,
-    P: SetDutyCycle,
-    S: OutputPin,
-    X: XcpHandler,
-{
+fn raw(value: ParamValue) -> u32 {
+    match value {
+        ParamValue::Float(v) => v.to_bits(),
+        ParamValue::Count(n) => n,
+    }
+}
+
+impl XcpMemory for NodeMemory<'_> {
     fn read_parameter(&self, param: ParamId) -> u32 {
         raw(params::read(self, param))
     }
