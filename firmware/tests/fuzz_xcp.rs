@@ -5,14 +5,25 @@
 //!
 //! The model keeps the DAQ configuration as nested lists (lists of ODTs of entry sizes)
 //! rather than the engine's flat pools, and its memory as a byte-addressed view.
+//!
+//! The same traffic then goes THROUGH a node, as frames on its XCP command id interleaved
+//! with Motions and ticks: no Force frame differs from those of a node that got no XCP
+//! frame (each DOWNLOAD carries a NaN, which the gate refuses: a calibration that the gate
+//! accepts is meant to change the force, and `node_xcp.rs` checks that it does).
 
 #![allow(clippy::unwrap_used, clippy::indexing_slicing, clippy::panic)]
 
 use damper_firmware::xcp::map::{Measurement, MEASUREMENT_BASE, PARAMETER_BASE};
 use damper_firmware::xcp::packet::command::SERVED;
 use damper_firmware::xcp::{XcpMemory, XcpSlave};
+use damper_protocol::frame::motion::Motion;
 use damper_protocol::frame::param::{ParamId, RejectReason};
+use damper_protocol::{AliveCounter, CanFrame, FrameId, NodeId};
 use proptest::prelude::*;
+
+mod support;
+
+use support::{front_node, RecordingBus};
 
 const NAME: &str = "DamperNodeFront";
 const ID_BASE: u32 = 0x0003_0000;
@@ -549,5 +560,69 @@ proptest! {
                 }
             }
         }
+    }
+}
+
+/// `command` with its DOWNLOAD data (if it is one) replaced by NaN words, which no
+/// parameter accepts.
+fn refused_download(command: &[u8]) -> Vec<u8> {
+    let mut c = command.to_vec();
+    if c.first() == Some(&0xF0) {
+        let nan = f32::NAN.to_bits().to_le_bytes();
+        for (i, byte) in c.iter_mut().enumerate().skip(2) {
+            *byte = nan[(i - 2) % 4];
+        }
+    }
+    c
+}
+
+fn forces(bus: &RecordingBus) -> Vec<CanFrame> {
+    let force = FrameId::Force(NodeId::FRONT).raw();
+    bus.tx
+        .iter()
+        .filter(|f| f.raw_id() == force)
+        .copied()
+        .collect()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(500))]
+
+    #[test]
+    fn random_xcp_traffic_through_a_node_never_changes_a_force_frame(steps in session()) {
+        let mut quiet = front_node();
+        let mut busy = front_node();
+        let mut exchanges = 0u64;
+        for step in &steps {
+            let (exchange, tick) = match step {
+                Step::Command(c) => {
+                    let c = refused_download(c);
+                    if let Some(frame) = CanFrame::new_standard(FrameId::XcpCommand(NodeId::FRONT).raw(), &c) {
+                        busy.handle_frame(&frame).unwrap();
+                    }
+                    // Every third command is followed by an exchange.
+                    (c.len() % 3 == 0, false)
+                }
+                Step::Event(e) => (*e != 1, *e != 0),
+            };
+            if exchange {
+                let dz = 2.0 * (exchanges as f32 * 0.37).sin();
+                let (bytes, _) = Motion::new(AliveCounter::for_step(exchanges), dz, 0.01)
+                    .emit(NodeId::FRONT);
+                let motion = CanFrame::of(FrameId::Motion(NodeId::FRONT), &bytes);
+                prop_assert_eq!(quiet.handle_frame(&motion), busy.handle_frame(&motion));
+                exchanges += 1;
+            }
+            if tick {
+                quiet.tick().unwrap();
+                busy.tick().unwrap();
+            }
+        }
+        let xcp = FrameId::XcpResponse(NodeId::FRONT).raw();
+        let answered = busy.bus().tx.iter().filter(|f| f.raw_id() == xcp).count();
+        prop_assert!(answered >= 9, "the setup's nine commands are answered");
+        prop_assert_eq!(forces(quiet.bus()), forces(busy.bus()));
+        prop_assert_eq!(quiet.state(), busy.state());
+        prop_assert_eq!(quiet.config(), busy.config());
     }
 }

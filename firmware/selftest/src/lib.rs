@@ -9,6 +9,7 @@
 use damper_firmware::integrator::{DamperCore, MotionSample};
 use damper_firmware::node::{Node, NodeConfig};
 use damper_firmware::recording::{RecordingPin, RecordingValve};
+use damper_firmware::xcp::map::{a2l_name, parameter_address, Measurement};
 use damper_firmware::{DamperGeometry, ReliefTuning, Strut, StrutConfig, ValveDynamics};
 use damper_protocol::frame::force::Force;
 use damper_protocol::frame::heartbeat::NodeState;
@@ -30,7 +31,7 @@ pub struct Outcome {
 pub type Check = (&'static str, fn() -> Outcome);
 
 /// Every check, in a fixed order.
-pub const CHECKS: [Check; 9] = [
+pub const CHECKS: [Check; 10] = [
     ("paper_constants", paper_constants),
     ("constant_orifice_force", constant_orifice_force),
     ("relief_cap_holds", relief_cap_holds),
@@ -40,6 +41,7 @@ pub const CHECKS: [Check; 9] = [
     ("corrupt_and_repeated_dropped", corrupt_and_repeated_dropped),
     ("failsafe_and_recovery", failsafe_and_recovery),
     ("live_tuning", live_tuning),
+    ("xcp_session", xcp_session),
 ];
 
 #[derive(Debug, Clone, Copy)]
@@ -200,11 +202,13 @@ fn integrator_trapezoid() -> Outcome {
     d.outcome()
 }
 
-/// A mock CAN port: remembers the last frame transmitted and how many.
+/// A mock CAN port: remembers the last two frames transmitted and how many.
 #[derive(Debug, Default)]
 pub struct TestBus {
     /// The last frame transmitted.
     pub last: Option<CanFrame>,
+    /// The frame transmitted before the last.
+    pub previous: Option<CanFrame>,
     /// Frames transmitted.
     pub sent: u32,
 }
@@ -213,7 +217,7 @@ impl embedded_can::nb::Can for TestBus {
     type Frame = CanFrame;
     type Error = embedded_can::ErrorKind;
     fn transmit(&mut self, frame: &CanFrame) -> nb::Result<Option<CanFrame>, Self::Error> {
-        self.last = Some(*frame);
+        self.previous = self.last.replace(*frame);
         self.sent += 1;
         Ok(None)
     }
@@ -244,7 +248,8 @@ pub fn motion_test_frame(step: u64, dz: f32, z: f32) -> CanFrame {
     CanFrame::of(FrameId::Motion(NodeId::FRONT), &bytes)
 }
 
-/// Feeds one Motion frame to the node and returns the Force it answered, if any.
+/// Feeds one Motion frame to the node and returns the Force it answered, if any (with a DAQ
+/// list of one ODT on the exchange event running, too).
 pub fn exchange(node: &mut TestNode, step: u64, dz: f32, z: f32) -> Option<Force> {
     let (bytes, _) = Motion::new(AliveCounter::for_step(step), dz, z).emit(NodeId::FRONT);
     let before = node.bus().sent;
@@ -253,8 +258,14 @@ pub fn exchange(node: &mut TestNode, step: u64, dz: f32, z: f32) -> Option<Force
     if node.bus().sent == before {
         return None;
     }
-    let last = node.bus().last?;
-    Force::parse(NodeId::FRONT, last.data()).ok()
+    // The Force, or the Force before the DAQ packet that followed it.
+    let bus = node.bus();
+    let force = FrameId::Force(NodeId::FRONT).raw();
+    let sent = [bus.last, bus.previous]
+        .into_iter()
+        .flatten()
+        .find(|f| f.raw_id() == force)?;
+    Force::parse(NodeId::FRONT, sent.data()).ok()
 }
 
 fn digest_force(d: &mut Digest, force: &Option<Force>) {
@@ -363,5 +374,105 @@ fn live_tuning() -> Outcome {
     } else {
         d.check(false);
     }
+    d.outcome()
+}
+
+/// Sends an XCP command to the front node: the bytes of its one response, if it sent one.
+fn xcp(node: &mut TestNode, command: &[u8]) -> Option<[u8; 8]> {
+    let frame = CanFrame::new_standard(FrameId::XcpCommand(NodeId::FRONT).raw(), command)?;
+    let before = node.bus().sent;
+    node.handle_frame(&frame).ok()?;
+    let last = node.bus().last.filter(|_| node.bus().sent == before + 1)?;
+    if last.raw_id() != FrameId::XcpResponse(NodeId::FRONT).raw() {
+        return None;
+    }
+    let mut bytes = [0u8; 8];
+    for (slot, byte) in bytes.iter_mut().zip(last.data()) {
+        *slot = *byte;
+    }
+    Some(bytes)
+}
+
+/// The positive response to `command` (its bytes after the PID), recorded in the digest.
+fn xcp_ok(d: &mut Digest, node: &mut TestNode, command: &[u8]) -> [u8; 8] {
+    let response = xcp(node, command).unwrap_or([0xFE; 8]);
+    d.bytes(&response);
+    d.check(response[0] == 0xFF);
+    response
+}
+
+fn address_command(code: u8, count: u8, address: u32) -> [u8; 8] {
+    let a = address.to_le_bytes();
+    [code, count, 0, 0, a[0], a[1], a[2], a[3]]
+}
+
+/// One XCP session through the node on the mock bus: CONNECT, GET_ID and its name, an
+/// upload and a download of the relief pressure, a refused download, DAQ of the force on the
+/// exchange event (each packet right after its Force frame, with its force), DISCONNECT.
+fn xcp_session() -> Outcome {
+    let mut d = Digest::new();
+    let Some(mut node) = test_node() else {
+        d.check(false);
+        return d.outcome();
+    };
+    let connect = xcp_ok(&mut d, &mut node, &[0xFF, 0]);
+    d.check(connect == [0xFF, 0x05, 0x80, 8, 8, 0, 1, 1]);
+    let id = xcp_ok(&mut d, &mut node, &[0xFA, 1]);
+    d.check(id[4] == 15);
+    let name = a2l_name(NodeId::FRONT).as_bytes();
+    for chunk in name.chunks(7) {
+        let count = chunk.len() as u8;
+        let r = xcp_ok(&mut d, &mut node, &[0xF5, count]);
+        d.check(r.get(1..=chunk.len()) == Some(chunk));
+    }
+    let relief = parameter_address(ParamId::ReliefPressurePa);
+    let r = xcp_ok(&mut d, &mut node, &address_command(0xF4, 4, relief));
+    let pressure = f32::from_le_bytes([r[1], r[2], r[3], r[4]]);
+    d.check(pressure == node.config().strut.relief_pressure_pa);
+    xcp_ok(&mut d, &mut node, &address_command(0xF6, 0, relief));
+    let lower = (0.5 * pressure).to_le_bytes();
+    xcp_ok(
+        &mut d,
+        &mut node,
+        &[0xF0, 4, lower[0], lower[1], lower[2], lower[3]],
+    );
+    let cap = node.core().strut().force_cap_n();
+    xcp_ok(&mut d, &mut node, &address_command(0xF6, 0, relief));
+    let refused = xcp(&mut node, &[0xF0, 4, 0, 0, 0x80, 0xBF]);
+    d.check(refused.is_some_and(|r| r[..2] == [0xFE, 0x22]));
+    d.check(node.config().strut.relief_pressure_pa == 0.5 * pressure);
+    let force = Measurement::ForceN.address().to_le_bytes();
+    for command in [
+        &[0xD6][..],
+        &[0xD5, 0, 1, 0],
+        &[0xD4, 0, 0, 0, 1],
+        &[0xD3, 0, 0, 0, 0, 1],
+        &[0xE2, 0, 0, 0, 0, 0],
+        &[0xE1, 0xFF, 4, 0, force[0], force[1], force[2], force[3]],
+        &[0xE0, 0, 0, 0, 0, 0, 1, 0],
+        &[0xDE, 1, 0, 0],
+    ] {
+        xcp_ok(&mut d, &mut node, command);
+    }
+    for step in 0..20u64 {
+        let sent = exchange(&mut node, step, 3.0, 0.0);
+        digest_force(&mut d, &sent);
+        let (previous, last) = (node.bus().previous, node.bus().last);
+        let daq = last.filter(|f| f.raw_id() == FrameId::XcpResponse(NodeId::FRONT).raw());
+        let answer = previous.and_then(|f| Force::parse(NodeId::FRONT, f.data()).ok());
+        match (daq, answer, sent) {
+            (Some(daq), Some(answer), Some(sent)) if daq.data().len() == 5 => {
+                let b = daq.data();
+                let sampled = f32::from_le_bytes([b[1], b[2], b[3], b[4]]);
+                d.f32(sampled);
+                d.check(answer == sent && (sampled - sent.force_n).abs() <= 0.005);
+                d.check((sent.force_n - sent.gas_force_n - cap).abs() < 1.0);
+            }
+            _ => d.check(false),
+        }
+    }
+    xcp_ok(&mut d, &mut node, &[0xFE]);
+    let after = exchange(&mut node, 20, 3.0, 0.0);
+    d.check(after.is_some() && xcp(&mut node, &[0xFD]).is_none());
     d.outcome()
 }
