@@ -460,10 +460,12 @@ fn xcp_session() -> Outcome {
         let (previous, last) = (node.bus().previous, node.bus().last);
         let daq = last.filter(|f| f.raw_id() == FrameId::XcpResponse(NodeId::FRONT).raw());
         let answer = previous.and_then(|f| Force::parse(NodeId::FRONT, f.data()).ok());
-        match (daq, answer, sent) {
-            (Some(daq), Some(answer), Some(sent)) if daq.data().len() == 5 => {
-                let b = daq.data();
-                let sampled = f32::from_le_bytes([b[1], b[2], b[3], b[4]]);
+        let sampled = daq
+            .filter(|f| f.data().len() == 5)
+            .and_then(|f| <[u8; 4]>::try_from(f.data().get(1..5)?).ok())
+            .map(f32::from_le_bytes);
+        match (sampled, answer, sent) {
+            (Some(sampled), Some(answer), Some(sent)) => {
                 d.f32(sampled);
                 d.check(answer == sent && (sampled - sent.force_n).abs() <= 0.005);
                 d.check((sent.force_n - sent.gas_force_n - cap).abs() < 1.0);
