@@ -6,6 +6,8 @@
 //! increasing absolute order (ERR_SEQUENCE otherwise), so that an ODT's index in the pool is
 //! its absolute ODT number, the packet identifier of its data packets.
 
+use core::ops::Range;
+
 use heapless::Vec;
 
 use super::packet::XcpError;
@@ -23,8 +25,9 @@ pub const EVENT_EXCHANGE: u16 = 0;
 /// Event channel of the tick.
 pub const EVENT_TICK: u16 = 1;
 
-/// One ODT entry: `size` bytes at `address`.
+/// One ODT entry: `size` bytes at `address` (packed: 5 bytes in the pool, not 8).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(C, packed)]
 pub struct OdtEntry {
     /// Address of the first byte.
     pub address: u32,
@@ -34,14 +37,14 @@ pub struct OdtEntry {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 struct Odt {
-    first_entry: usize,
-    entries: usize,
+    first_entry: u8,
+    entries: u8,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 struct DaqList {
-    first_odt: usize,
-    odts: usize,
+    first_odt: u8,
+    odts: u8,
     event: Option<u16>,
     prescaler: u8,
     countdown: u8,
@@ -56,6 +59,31 @@ struct Pointer {
     start: usize,
     end: usize,
 }
+
+impl Odt {
+    /// Its entries' indices in the entry pool.
+    fn range(&self) -> Range<usize> {
+        wide(self.first_entry)..wide(self.first_entry) + wide(self.entries)
+    }
+}
+
+impl DaqList {
+    /// Its ODTs' indices in the ODT pool (their absolute numbers).
+    fn range(&self) -> Range<usize> {
+        wide(self.first_odt)..wide(self.first_odt) + wide(self.odts)
+    }
+}
+
+/// A pool index as stored (every pool holds fewer than 256).
+fn narrow(index: usize) -> u8 {
+    u8::try_from(index).unwrap_or(u8::MAX)
+}
+
+fn wide(index: u8) -> usize {
+    usize::from(index)
+}
+
+const _: () = assert!(MAX_ODTS < 256 && MAX_ODT_ENTRIES < 256);
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Phase {
@@ -139,8 +167,8 @@ impl Daq {
                 .map_err(|_| XcpError::MemoryOverflow)?;
         }
         if let Some(l) = self.lists.get_mut(index) {
-            l.first_odt = first_odt;
-            l.odts = usize::from(count);
+            l.first_odt = narrow(first_odt);
+            l.odts = count;
         }
         self.phase = Phase::Odts;
         Ok(())
@@ -165,8 +193,8 @@ impl Daq {
                 .map_err(|_| XcpError::MemoryOverflow)?;
         }
         if let Some(o) = self.odts.get_mut(absolute) {
-            o.first_entry = first_entry;
-            o.entries = usize::from(count);
+            o.first_entry = narrow(first_entry);
+            o.entries = count;
         }
         self.phase = Phase::Entries;
         Ok(())
@@ -177,10 +205,10 @@ impl Daq {
             .lists
             .get(usize::from(list))
             .ok_or(XcpError::OutOfRange)?;
-        if usize::from(odt) >= l.odts {
+        if odt >= l.odts {
             return Err(XcpError::OutOfRange);
         }
-        Ok(l.first_odt + usize::from(odt))
+        Ok(wide(l.first_odt) + usize::from(odt))
     }
 
     fn list(&self, list: u16) -> Result<&DaqList, XcpError> {
@@ -199,13 +227,14 @@ impl Daq {
             .get(self.absolute_odt(list, odt)?)
             .copied()
             .ok_or(XcpError::OutOfRange)?;
-        if usize::from(entry) >= o.entries {
+        if entry >= o.entries {
             return Err(XcpError::OutOfRange);
         }
+        let range = o.range();
         self.pointer = Some(Pointer {
-            at: o.first_entry + usize::from(entry),
-            start: o.first_entry,
-            end: o.first_entry + o.entries,
+            at: range.start + usize::from(entry),
+            start: range.start,
+            end: range.end,
         });
         Ok(())
     }
@@ -268,7 +297,7 @@ impl Daq {
             .lists
             .iter()
             .take(usize::from(list))
-            .map(|l| l.odts)
+            .map(|l| wide(l.odts))
             .sum();
         let first_pid = u8::try_from(before).map_err(|_| XcpError::OutOfRange)?;
         if let Some(l) = self.lists.get_mut(usize::from(list)) {
@@ -288,14 +317,14 @@ impl Daq {
     fn configured(&self, list: &DaqList) -> bool {
         let odts = self
             .odts
-            .get(list.first_odt..list.first_odt + list.odts)
+            .get(list.range())
             .unwrap_or(&[]);
         list.odts > 0
             && odts.iter().all(|o| {
                 o.entries > 0
                     && self
                         .entries
-                        .get(o.first_entry..o.first_entry + o.entries)
+                        .get(o.range())
                         .is_some_and(|es| es.iter().all(|e| e.size > 0))
             })
     }
@@ -334,14 +363,11 @@ impl Daq {
                 continue;
             }
             l.countdown = l.prescaler.saturating_sub(1);
-            for absolute in l.first_odt..l.first_odt + l.odts {
+            for absolute in l.range() {
                 let Some(o) = self.odts.get(absolute) else {
                     continue;
                 };
-                let entries = self
-                    .entries
-                    .get(o.first_entry..o.first_entry + o.entries)
-                    .unwrap_or(&[]);
+                let entries = self.entries.get(o.range()).unwrap_or(&[]);
                 if let Ok(pid) = u8::try_from(absolute) {
                     odt(pid, entries);
                 }

@@ -12,6 +12,7 @@ use crate::clock::{self, Cycles};
 const MOTION_BASE: u32 = 0x100;
 const FORCE_BASE: u32 = 0x180;
 const PARAM_REQUEST_BASE: u32 = 0x600;
+const XCP_COMMAND_BASE: u32 = 0x200;
 const HEARTBEAT_BASE: u32 = 0x700;
 
 /// An event of the emulated board.
@@ -101,10 +102,14 @@ impl Histogram {
 
 /// Motion arrivals kept for pairing with their Force: more are never pending on a FIFO of 3.
 const ARRIVALS_KEPT: usize = 64;
-/// Ids a node may own: Motion and parameter request of nodes 0..=63.
+/// The bases of the ids a node owns (its Motion, parameter request and XCP command).
+const OWNED_BASES: [u32; 3] = [MOTION_BASE, PARAM_REQUEST_BASE, XCP_COMMAND_BASE];
+
+/// Ids a node may own: Motion, parameter request and XCP command of nodes 0..=63.
 fn may_be_owned(id: u32) -> bool {
-    (MOTION_BASE..MOTION_BASE + 0x40).contains(&id)
-        || (PARAM_REQUEST_BASE..PARAM_REQUEST_BASE + 0x40).contains(&id)
+    OWNED_BASES
+        .iter()
+        .any(|base| (*base..*base + 0x40).contains(&id))
 }
 
 /// Collects events and statistics.
@@ -270,7 +275,7 @@ impl Recorder {
     pub fn foreign_passed(&self) -> u64 {
         let owned = |id: u32| self.passed_ownable.get(&id).copied().unwrap_or(0);
         let owned = self.node.map_or(0, |node| {
-            owned(MOTION_BASE + node) + owned(PARAM_REQUEST_BASE + node)
+            OWNED_BASES.iter().map(|base| owned(base + node)).sum()
         });
         self.passed - owned
     }

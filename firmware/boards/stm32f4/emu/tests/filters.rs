@@ -7,9 +7,10 @@ use common::*;
 use stm32f4_emu::bxcan::Frame;
 use stm32f4_emu::machine::Outcome;
 
-/// Every standard id but node 0's Motion (0x100) and parameter request (0x600).
+/// Every standard id but node 0's Motion (0x100), parameter request (0x600) and XCP command
+/// (0x200; `xcp.rs` has its session).
 fn foreign_ids() -> impl Iterator<Item = u16> {
-    (0..0x800u16).filter(|id| ![0x100, 0x600].contains(id))
+    (0..0x800u16).filter(|id| ![0x100, 0x600, 0x200].contains(id))
 }
 
 fn with_foreign_frames(variant: &str) -> Run {
