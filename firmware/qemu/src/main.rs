@@ -105,6 +105,114 @@ fn instructions_per_tick(syst: &SYST) -> f32 {
     (2 * iterations) as f32 / ticks_elapsed(start, end) as f32
 }
 
+/// What the benchmark loop gave.
+struct ExchangeRun {
+    /// SysTick ticks the loop took.
+    ticks: u32,
+    /// Motions the handler's outcome says were answered.
+    outcomes_answered: u32,
+    /// Frames the mock port transmitted (it counts them itself).
+    transmitted: u32,
+    /// The node's own count of answers.
+    counted: u32,
+    /// Whether the last frame on the bus is the Force echoing the last Motion's counter.
+    last_is_the_answer: bool,
+}
+
+/// Runs the benchmark's Motions through a node. Never inlined: its node and frames live on
+/// the stack only while it runs, not under the printing of the results.
+#[inline(never)]
+fn run_exchanges() -> Option<ExchangeRun> {
+    let frames: [_; 15] = core::array::from_fn(|i| {
+        let dz = (i as f32 - 7.0) * 0.15;
+        motion_test_frame(i as u64, dz, 0.001 * i as f32)
+    });
+    let mut node = test_node()?;
+    let mut outcomes_answered = 0u32;
+    let start = SYST::get_current();
+    for k in 0..EXCHANGES {
+        // Tallying the outcome is part of the measured loop: the count errs high, not low.
+        let outcome = node.handle_frame(&frames[(k % 15) as usize]);
+        outcomes_answered += u32::from(matches!(outcome, Ok(FrameOutcome::Answered(_))));
+    }
+    let ticks = ticks_elapsed(start, SYST::get_current());
+    let last_is_the_answer = node.bus().last.is_some_and(|frame| {
+        let force_id = FrameId::Force(NodeId::FRONT).raw();
+        matches!(frame.id(), Id::Standard(id) if id.as_raw() == force_id)
+            && Force::parse(NodeId::FRONT, frame.data()).is_ok_and(|force| {
+                force.counter == AliveCounter::for_step(u64::from((EXCHANGES - 1) % 15))
+            })
+    });
+    Some(ExchangeRun {
+        ticks,
+        outcomes_answered,
+        transmitted: node.bus().sent,
+        counted: node.counters().answered,
+        last_is_the_answer,
+    })
+}
+
+/// Measures one node exchange (decode Motion, E2E check, integrate, force and slope, encode
+/// Force) over the benchmark's Motions and checks that every one was answered (by the
+/// handler's outcomes, the mock port's count and the node's counter, the last frame the last
+/// Motion's Force); the bounds not met.
+fn benchmark_exchanges(per_tick: f32) -> u32 {
+    let mut over = 0u32;
+    if let Some(run) = run_exchanges() {
+        let ExchangeRun {
+            ticks,
+            outcomes_answered,
+            transmitted,
+            counted,
+            last_is_the_answer,
+        } = run;
+        let per_exchange = ticks as f32 * per_tick / EXCHANGES as f32;
+        hprintln!("cycles: exchange {:.0} instructions", per_exchange);
+        for rate in [1_000.0f32, 5_000.0, 10_000.0] {
+            hprintln!(
+                "cycles: share of a 168 MHz core at {:.0} kHz: {:.3} %",
+                rate / 1000.0,
+                per_exchange * rate / 168.0e6 * 100.0
+            );
+        }
+        let instructions = (per_exchange + 0.5) as u32;
+        if !bound(
+            "exchange_instructions",
+            instructions,
+            EXCHANGE_BUDGET_INSTRUCTIONS,
+            instructions <= EXCHANGE_BUDGET_INSTRUCTIONS,
+            "instructions",
+        ) {
+            over += 1;
+        }
+        hprintln!(
+            "exchanges answered: {} by outcome, {} frames transmitted, {} by the node's counter; \
+             last frame the Force of the last Motion: {}",
+            outcomes_answered,
+            transmitted,
+            counted,
+            last_is_the_answer
+        );
+        let answered = outcomes_answered.min(transmitted).min(counted);
+        if !bound(
+            "exchanges_answered",
+            answered,
+            EXCHANGES,
+            outcomes_answered == EXCHANGES
+                && transmitted == EXCHANGES
+                && counted == EXCHANGES
+                && last_is_the_answer,
+            "Motion frames answered",
+        ) {
+            over += 1;
+        }
+    } else {
+        hprintln!("bound exchange_instructions FAILED: the benchmark node did not start");
+        over += 1;
+    }
+    over
+}
+
 /// Prints a bound's verdict; true if `measured` is within it.
 fn bound(name: &str, measured: u32, limit: u32, within: bool, unit: &str) -> bool {
     if within {
@@ -154,78 +262,8 @@ fn main() -> ! {
         per_tick
     );
 
-    // One exchange: decode Motion, E2E check, integrate, force and slope, encode Force.
-    let frames: [_; 15] = core::array::from_fn(|i| {
-        let dz = (i as f32 - 7.0) * 0.15;
-        motion_test_frame(i as u64, dz, 0.001 * i as f32)
-    });
     // Bounds not met (a missing measurement counts as one).
-    let mut over = 0u32;
-    if let Some(mut node) = test_node() {
-        let mut outcomes_answered = 0u32;
-        let start = SYST::get_current();
-        for k in 0..EXCHANGES {
-            // Tallying the outcome is part of the measured loop: the count errs high, not low.
-            let outcome = node.handle_frame(&frames[(k % 15) as usize]);
-            outcomes_answered += u32::from(matches!(outcome, Ok(FrameOutcome::Answered(_))));
-        }
-        let ticks = ticks_elapsed(start, SYST::get_current());
-        let per_exchange = ticks as f32 * per_tick / EXCHANGES as f32;
-        hprintln!("cycles: exchange {:.0} instructions", per_exchange);
-        for rate in [1_000.0f32, 5_000.0, 10_000.0] {
-            hprintln!(
-                "cycles: share of a 168 MHz core at {:.0} kHz: {:.3} %",
-                rate / 1000.0,
-                per_exchange * rate / 168.0e6 * 100.0
-            );
-        }
-        let instructions = (per_exchange + 0.5) as u32;
-        if !bound(
-            "exchange_instructions",
-            instructions,
-            EXCHANGE_BUDGET_INSTRUCTIONS,
-            instructions <= EXCHANGE_BUDGET_INSTRUCTIONS,
-            "instructions",
-        ) {
-            over += 1;
-        }
-        // Every benchmark Motion answered: by the handler's outcomes, by the frames the mock
-        // port transmitted (it counts them itself), by the node's own counter, and the last
-        // frame on the bus is the Force echoing the last Motion's counter.
-        let transmitted = node.bus().sent;
-        let counted = node.counters().answered;
-        let last_is_the_answer = node.bus().last.is_some_and(|frame| {
-            let force_id = FrameId::Force(NodeId::FRONT).raw();
-            matches!(frame.id(), Id::Standard(id) if id.as_raw() == force_id)
-                && Force::parse(NodeId::FRONT, frame.data()).is_ok_and(|force| {
-                    force.counter == AliveCounter::for_step(u64::from((EXCHANGES - 1) % 15))
-                })
-        });
-        hprintln!(
-            "exchanges answered: {} by outcome, {} frames transmitted, {} by the node's counter; \
-             last frame the Force of the last Motion: {}",
-            outcomes_answered,
-            transmitted,
-            counted,
-            last_is_the_answer
-        );
-        let answered = outcomes_answered.min(transmitted).min(counted);
-        if !bound(
-            "exchanges_answered",
-            answered,
-            EXCHANGES,
-            outcomes_answered == EXCHANGES
-                && transmitted == EXCHANGES
-                && counted == EXCHANGES
-                && last_is_the_answer,
-            "Motion frames answered",
-        ) {
-            over += 1;
-        }
-    } else {
-        hprintln!("bound exchange_instructions FAILED: the benchmark node did not start");
-        over += 1;
-    }
+    let mut over = benchmark_exchanges(per_tick);
     if let Ok(mut core) = DamperCore::new(&StrutConfig::sequential(6.04524e5), 1e-3) {
         let start = SYST::get_current();
         for k in 0..EXCHANGES {

@@ -229,7 +229,9 @@ impl embedded_can::nb::Can for TestBus {
 /// The node the frame checks (and the cycle benchmark of `firmware/qemu`) run.
 pub type TestNode = Node<TestBus, RecordingValve, RecordingPin>;
 
-/// A front node on mock peripherals, started.
+/// A front node on mock peripherals, started. Never inlined: the node is built and moved in
+/// this function's frame, which is gone before the check that called it steps the node.
+#[inline(never)]
 pub fn test_node() -> Option<TestNode> {
     let mut node = Node::new(
         NodeConfig::paper(NodeId::FRONT),
@@ -286,13 +288,15 @@ fn digest_force(d: &mut Digest, force: &Option<Force>) {
 
 fn motion_frame_answered() -> Outcome {
     let mut d = Digest::new();
-    let Some(mut node) = test_node() else {
+    // The node stays in its `Option`: one copy on the stack, not two.
+    let mut built = test_node();
+    let Some(node) = built.as_mut() else {
         d.check(false);
         return d.outcome();
     };
     for step in 0..50u16 {
         let dz = 0.04 * f32::from(step) - 1.0;
-        let force = exchange(&mut node, u64::from(step), dz, 0.001 * f32::from(step));
+        let force = exchange(node, u64::from(step), dz, 0.001 * f32::from(step));
         d.check(force.is_some_and(|f| f.counter == AliveCounter::for_step(u64::from(step))));
         digest_force(&mut d, &force);
     }
@@ -302,12 +306,14 @@ fn motion_frame_answered() -> Outcome {
 
 fn corrupt_and_repeated_dropped() -> Outcome {
     let mut d = Digest::new();
-    let Some(mut node) = test_node() else {
+    // The node stays in its `Option`: one copy on the stack, not two.
+    let mut built = test_node();
+    let Some(node) = built.as_mut() else {
         d.check(false);
         return d.outcome();
     };
-    d.check(exchange(&mut node, 0, 0.3, 0.0).is_some());
-    d.check(exchange(&mut node, 0, 0.3, 0.0).is_none());
+    d.check(exchange(node, 0, 0.3, 0.0).is_some());
+    d.check(exchange(node, 0, 0.3, 0.0).is_none());
     let (mut bytes, _) = Motion::new(AliveCounter::for_step(1), 0.3, 0.0).emit(NodeId::FRONT);
     if let Some(byte) = bytes.get_mut(4) {
         *byte ^= 0x01;
@@ -325,17 +331,19 @@ fn corrupt_and_repeated_dropped() -> Outcome {
 
 fn failsafe_and_recovery() -> Outcome {
     let mut d = Digest::new();
-    let Some(mut node) = test_node() else {
+    // The node stays in its `Option`: one copy on the stack, not two.
+    let mut built = test_node();
+    let Some(node) = built.as_mut() else {
         d.check(false);
         return d.outcome();
     };
-    exchange(&mut node, 0, 1.0, 0.0);
+    exchange(node, 0, 1.0, 0.0);
     for _ in 0..11 {
         let _ = node.tick();
     }
     d.check(node.state() == NodeState::Failsafe && node.valve().duty == 1000);
     for step in 20..23u64 {
-        let force = exchange(&mut node, step, 1.0, 0.0);
+        let force = exchange(node, step, 1.0, 0.0);
         digest_force(&mut d, &force);
         d.check(force.is_some_and(|f| f.failsafe == (step < 22)));
     }
@@ -345,11 +353,13 @@ fn failsafe_and_recovery() -> Outcome {
 
 fn live_tuning() -> Outcome {
     let mut d = Digest::new();
-    let Some(mut node) = test_node() else {
+    // The node stays in its `Option`: one copy on the stack, not two.
+    let mut built = test_node();
+    let Some(node) = built.as_mut() else {
         d.check(false);
         return d.outcome();
     };
-    let before = exchange(&mut node, 0, 2.0, 0.0);
+    let before = exchange(node, 0, 2.0, 0.0);
     let request = ParamRequest {
         counter: AliveCounter::default(),
         command: Command::Set,
@@ -365,7 +375,7 @@ fn live_tuning() -> Outcome {
         ))
         .is_ok(),
     );
-    let after = exchange(&mut node, 1, 2.0, 0.0);
+    let after = exchange(node, 1, 2.0, 0.0);
     digest_force(&mut d, &before);
     digest_force(&mut d, &after);
     if let (Some(b), Some(a)) = (before, after) {
@@ -411,34 +421,36 @@ fn address_command(code: u8, count: u8, address: u32) -> [u8; 8] {
 /// exchange event (each packet right after its Force frame, with its force), DISCONNECT.
 fn xcp_session() -> Outcome {
     let mut d = Digest::new();
-    let Some(mut node) = test_node() else {
+    // The node stays in its `Option`: one copy on the stack, not two.
+    let mut built = test_node();
+    let Some(node) = built.as_mut() else {
         d.check(false);
         return d.outcome();
     };
-    let connect = xcp_ok(&mut d, &mut node, &[0xFF, 0]);
+    let connect = xcp_ok(&mut d, node, &[0xFF, 0]);
     d.check(connect == [0xFF, 0x05, 0x80, 8, 8, 0, 1, 1]);
-    let id = xcp_ok(&mut d, &mut node, &[0xFA, 1]);
+    let id = xcp_ok(&mut d, node, &[0xFA, 1]);
     d.check(id[4] == 15);
     let name = a2l_name(NodeId::FRONT).as_bytes();
     for chunk in name.chunks(7) {
         let count = chunk.len() as u8;
-        let r = xcp_ok(&mut d, &mut node, &[0xF5, count]);
+        let r = xcp_ok(&mut d, node, &[0xF5, count]);
         d.check(r.get(1..=chunk.len()) == Some(chunk));
     }
     let relief = parameter_address(ParamId::ReliefPressurePa);
-    let r = xcp_ok(&mut d, &mut node, &address_command(0xF4, 4, relief));
+    let r = xcp_ok(&mut d, node, &address_command(0xF4, 4, relief));
     let pressure = f32::from_le_bytes([r[1], r[2], r[3], r[4]]);
     d.check(pressure == node.config().strut.relief_pressure_pa);
-    xcp_ok(&mut d, &mut node, &address_command(0xF6, 0, relief));
+    xcp_ok(&mut d, node, &address_command(0xF6, 0, relief));
     let lower = (0.5 * pressure).to_le_bytes();
     xcp_ok(
         &mut d,
-        &mut node,
+        node,
         &[0xF0, 4, lower[0], lower[1], lower[2], lower[3]],
     );
     let cap = node.core().strut().force_cap_n();
-    xcp_ok(&mut d, &mut node, &address_command(0xF6, 0, relief));
-    let refused = xcp(&mut node, &[0xF0, 4, 0, 0, 0x80, 0xBF]);
+    xcp_ok(&mut d, node, &address_command(0xF6, 0, relief));
+    let refused = xcp(node, &[0xF0, 4, 0, 0, 0x80, 0xBF]);
     d.check(refused.is_some_and(|r| r[..2] == [0xFE, 0x22]));
     d.check(node.config().strut.relief_pressure_pa == 0.5 * pressure);
     let force = Measurement::ForceN.address().to_le_bytes();
@@ -452,10 +464,10 @@ fn xcp_session() -> Outcome {
         &[0xE0, 0, 0, 0, 0, 0, 1, 0],
         &[0xDE, 1, 0, 0],
     ] {
-        xcp_ok(&mut d, &mut node, command);
+        xcp_ok(&mut d, node, command);
     }
     for step in 0..20u64 {
-        let sent = exchange(&mut node, step, 3.0, 0.0);
+        let sent = exchange(node, step, 3.0, 0.0);
         digest_force(&mut d, &sent);
         let (previous, last) = (node.bus().previous, node.bus().last);
         let daq = last.filter(|f| f.raw_id() == FrameId::XcpResponse(NodeId::FRONT).raw());
@@ -473,8 +485,8 @@ fn xcp_session() -> Outcome {
             _ => d.check(false),
         }
     }
-    xcp_ok(&mut d, &mut node, &[0xFE]);
-    let after = exchange(&mut node, 20, 3.0, 0.0);
-    d.check(after.is_some() && xcp(&mut node, &[0xFD]).is_none());
+    xcp_ok(&mut d, node, &[0xFE]);
+    let after = exchange(node, 20, 3.0, 0.0);
+    d.check(after.is_some() && xcp(node, &[0xFD]).is_none());
     d.outcome()
 }

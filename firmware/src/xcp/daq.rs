@@ -315,10 +315,7 @@ impl Daq {
 
     /// Whether every entry of a list's ODTs has been written.
     fn configured(&self, list: &DaqList) -> bool {
-        let odts = self
-            .odts
-            .get(list.range())
-            .unwrap_or(&[]);
+        let odts = self.odts.get(list.range()).unwrap_or(&[]);
         list.odts > 0
             && odts.iter().all(|o| {
                 o.entries > 0
