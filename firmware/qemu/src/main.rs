@@ -46,8 +46,8 @@ const EXCHANGES: u32 = 1500;
 /// Force) [instructions]: the README's target.
 const EXCHANGE_BUDGET_INSTRUCTIONS: u32 = 1500;
 
-/// Deepest stack use allowed [bytes]: with the board's statics (288 B) RAM in use stays
-/// under 4 KiB.
+/// Deepest stack use allowed [bytes]: with the board's statics (828 B with the XCP slave) RAM
+/// in use stays under 4.5 KiB.
 const STACK_BOUND_BYTES: u32 = 3584;
 
 const STACK_PAINT: u32 = 0x5afe_c0de;

@@ -57,9 +57,9 @@ fn commands(lower_pressure: f32) -> Vec<(u64, Vec<u8>)> {
     };
     let v = lower_pressure.to_le_bytes();
     let session = [
-        vec![0xFF, 0],                           // CONNECT
-        vec![0xFA, 1],                           // GET_ID: the A2L's name
-        vec![0xF5, 7],                           // UPLOAD
+        vec![0xFF, 0], // CONNECT
+        vec![0xFA, 1], // GET_ID: the A2L's name
+        vec![0xF5, 7], // UPLOAD
         vec![0xF5, 7],
         vec![0xF5, 1],
         with_address(0xF4, 4, RELIEF_PRESSURE), // SHORT_UPLOAD
@@ -87,7 +87,11 @@ fn commands(lower_pressure: f32) -> Vec<(u64, Vec<u8>)> {
         .map(|(i, c)| (first + i as u64, c))
         .collect();
     let daq_first = DAQ_FROM - daq.len() as u64;
-    all.extend(daq.into_iter().enumerate().map(|(i, c)| (daq_first + i as u64, c)));
+    all.extend(
+        daq.into_iter()
+            .enumerate()
+            .map(|(i, c)| (daq_first + i as u64, c)),
+    );
     all.push((DISCONNECT_AT, vec![0xFE]));
     all
 }
@@ -149,10 +153,16 @@ fn a_calibration_tool_connects_calibrates_and_records_daq_equal_to_the_force_fra
     assert!(responses.iter().all(|r| r[0] == 0xFF), "{responses:02x?}");
     assert_eq!(responses[0], [0xFF, 0x05, 0x80, 8, 8, 0, 1, 1], "CONNECT");
     assert_eq!(responses[1][4], 15, "GET_ID: the name's length");
-    let name: Vec<u8> = responses[2..5].iter().flat_map(|r| r[1..].to_vec()).collect();
+    let name: Vec<u8> = responses[2..5]
+        .iter()
+        .flat_map(|r| r[1..].to_vec())
+        .collect();
     assert_eq!(name, b"DamperNodeFront");
     let pressure = f32_at(&responses[5], 1);
-    assert!((pressure / PAPER_FRONT_RELIEF_PA - 1.0).abs() < 1e-5, "{pressure}");
+    assert!(
+        (pressure / PAPER_FRONT_RELIEF_PA - 1.0).abs() < 1e-5,
+        "{pressure}"
+    );
     let old_cap = f32_at(&responses[6], 1);
     assert_eq!(responses.last().unwrap(), &[0xFF], "DISCONNECT");
 
@@ -163,8 +173,14 @@ fn a_calibration_tool_connects_calibrates_and_records_daq_equal_to_the_force_fra
         .collect();
     assert_eq!(forces.len(), EXCHANGES as usize);
     let capped = |f: &Force| f.force_n - f.gas_force_n;
-    let (before, after) = (&forces[DOWNLOAD_AT as usize].1, &forces[DOWNLOAD_AT as usize + 1].1);
-    assert!((capped(before) - old_cap).abs() < 1.0, "{before:?} {old_cap}");
+    let (before, after) = (
+        &forces[DOWNLOAD_AT as usize].1,
+        &forces[DOWNLOAD_AT as usize + 1].1,
+    );
+    assert!(
+        (capped(before) - old_cap).abs() < 1.0,
+        "{before:?} {old_cap}"
+    );
     assert!(
         (capped(after) - 0.5 * old_cap).abs() < 1.0,
         "the next Force is capped at the new value: {after:?}, cap {}",
@@ -180,21 +196,31 @@ fn a_calibration_tool_connects_calibrates_and_records_daq_equal_to_the_force_fra
         if force.id != FORCE {
             continue;
         }
-        let k = forces.iter().position(|(at, _)| *at == frames[i].0).unwrap() as u64;
+        let k = forces
+            .iter()
+            .position(|(at, _)| *at == frames[i].0)
+            .unwrap() as u64;
         let in_daq = (DAQ_FROM..=DISCONNECT_AT).contains(&k);
         let daq_follows = odt0.id == XCP_RESPONSE && odt0.payload()[0] == 0;
         assert_eq!(daq_follows, in_daq, "exchange {k}");
         if !in_daq {
             continue;
         }
-        assert_eq!((odt0.payload().len(), odt1.payload()[..1].to_vec()), (5, vec![1]));
+        assert_eq!(
+            (odt0.payload().len(), odt1.payload()[..1].to_vec()),
+            (5, vec![1])
+        );
         let sent = Force::parse(NodeId::FRONT, force.payload()).unwrap();
         let (again, _) = Force {
             force_n: f32_at(odt0.payload(), 1),
             ..sent
         }
         .emit(NodeId::FRONT);
-        assert_eq!(again[2..5], force.payload()[2..5], "exchange {k}: the sampled force");
+        assert_eq!(
+            again[2..5],
+            force.payload()[2..5],
+            "exchange {k}: the sampled force"
+        );
         let opening = f32_at(odt1.payload(), 1);
         assert!((0.0..=1.0).contains(&opening), "exchange {k}: {opening}");
         daq_samples += 1;
