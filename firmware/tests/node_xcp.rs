@@ -26,7 +26,7 @@ use damper_protocol::frame::param::{
     Command, ParamAck, ParamId, ParamRequest, ParamValue, RejectReason,
 };
 use damper_protocol::{AliveCounter, FrameId, NodeId};
-use support::{front_node_on as node, AnyPort};
+use support::{front_node_on as node, one_odt_daq_list, AnyPort};
 
 type XcpNode = Node<AnyPort, RecordingValve, RecordingPin>;
 
@@ -333,39 +333,41 @@ fn a_calibration_write_meets_the_same_gate_as_a_parameter_request() {
 }
 
 /// Configures DAQ list 0 on the exchange event: force and valve opening, in one ODT where a
-/// packet holds both (FD), else one ODT each (classic: 7 data bytes per packet).
+/// packet holds both (FD), else one ODT each (classic: 7 data bytes per packet). The ODTs.
 fn start_daq_of_force_and_opening(node: &mut XcpNode) -> usize {
-    let force = Measurement::ForceN.address().to_le_bytes();
-    let opening = Measurement::ValveOpening.address().to_le_bytes();
-    let entry = |a: [u8; 4]| vec![0xE1, 0xFF, 4, 0, a[0], a[1], a[2], a[3]];
-    let odts: u8 = match format_of(node) {
-        FrameFormat::Classic => 2,
-        FrameFormat::Fd => 1,
+    let (force, opening) = (
+        Measurement::ForceN.address(),
+        Measurement::ValveOpening.address(),
+    );
+    let commands = match format_of(node) {
+        FrameFormat::Fd => one_odt_daq_list(&[force, opening], 0),
+        FrameFormat::Classic => {
+            let entry = |a: u32| {
+                let a = a.to_le_bytes();
+                vec![0xE1, 0xFF, 4, 0, a[0], a[1], a[2], a[3]]
+            };
+            vec![
+                vec![0xD6],
+                vec![0xD5, 0, 1, 0],
+                vec![0xD4, 0, 0, 0, 2],
+                vec![0xD3, 0, 0, 0, 0, 1],
+                vec![0xD3, 0, 0, 0, 1, 1],
+                vec![0xE2, 0, 0, 0, 0, 0],
+                entry(force),
+                vec![0xE2, 0, 0, 0, 1, 0],
+                entry(opening),
+                vec![0xE0, 0, 0, 0, 0, 0, 1, 0],
+            ]
+        }
     };
-    let mut commands = vec![vec![0xD6], vec![0xD5, 0, 1, 0], vec![0xD4, 0, 0, 0, odts]];
-    if odts == 2 {
-        commands.extend([
-            vec![0xD3, 0, 0, 0, 0, 1],
-            vec![0xD3, 0, 0, 0, 1, 1],
-            vec![0xE2, 0, 0, 0, 0, 0],
-            entry(force),
-            vec![0xE2, 0, 0, 0, 1, 0],
-            entry(opening),
-        ]);
-    } else {
-        commands.extend([
-            vec![0xD3, 0, 0, 0, 0, 2],
-            vec![0xE2, 0, 0, 0, 0, 0],
-            entry(force),
-            entry(opening),
-        ]);
-    }
-    commands.push(vec![0xE0, 0, 0, 0, 0, 0, 1, 0]);
     for command in &commands {
         assert_eq!(xcp(node, command), [OK], "{command:02x?}");
     }
     assert_eq!(xcp(node, &[0xDE, 1, 0, 0]), [OK, 0]);
-    usize::from(odts)
+    match format_of(node) {
+        FrameFormat::Fd => 1,
+        FrameFormat::Classic => 2,
+    }
 }
 
 /// The f32s of a run of DAQ packets (PID first, then the entries' bytes).
@@ -542,16 +544,7 @@ fn another_nodes_xcp_command_is_not_ours_and_the_other_format_is_refused() {
 #[test]
 fn a_tick_list_samples_once_per_tick_after_the_heartbeat() {
     let mut node = connected(FrameFormat::Classic);
-    let state = Measurement::State.address().to_le_bytes();
-    for command in [
-        vec![0xD6],
-        vec![0xD5, 0, 1, 0],
-        vec![0xD4, 0, 0, 0, 1],
-        vec![0xD3, 0, 0, 0, 0, 1],
-        vec![0xE2, 0, 0, 0, 0, 0],
-        vec![0xE1, 0xFF, 4, 0, state[0], state[1], state[2], state[3]],
-        vec![0xE0, 0, 0, 0, 1, 0, 1, 0],
-    ] {
+    for command in one_odt_daq_list(&[Measurement::State.address()], 1) {
         assert_eq!(xcp(&mut node, &command), [OK]);
     }
     assert_eq!(xcp(&mut node, &[0xDE, 1, 0, 0]), [OK, 0]);

@@ -82,3 +82,23 @@ pub fn front_node_on(format: FrameFormat) -> Node<AnyPort, RecordingValve, Recor
     node.start().unwrap();
     node
 }
+
+/// The XCP commands that set up DAQ list 0 as one ODT of 4-byte entries at `addresses`,
+/// sampled on `event` at every occurrence (FREE_DAQ to SET_DAQ_LIST_MODE; each is answered
+/// with a bare positive response). START_STOP_DAQ_LIST is the caller's.
+pub fn one_odt_daq_list(addresses: &[u32], event: u8) -> Vec<Vec<u8>> {
+    let entries = u8::try_from(addresses.len()).unwrap();
+    let mut commands = vec![
+        vec![0xD6],
+        vec![0xD5, 0, 1, 0],
+        vec![0xD4, 0, 0, 0, 1],
+        vec![0xD3, 0, 0, 0, 0, entries],
+        vec![0xE2, 0, 0, 0, 0, 0],
+    ];
+    commands.extend(addresses.iter().map(|address| {
+        let a = address.to_le_bytes();
+        vec![0xE1, 0xFF, 4, 0, a[0], a[1], a[2], a[3]]
+    }));
+    commands.push(vec![0xE0, 0, 0, 0, event, 0, 1, 0]);
+    commands
+}
