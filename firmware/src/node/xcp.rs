@@ -5,9 +5,9 @@
 //! on the node's XCP response id ([`FrameId::XcpResponse`]). After every answered Motion
 //! (once its Force is sent) the node raises the slave's "exchange" event, after every tick its
 //! "tick" event: the DAQ packets due are sampled and sent one at a time, straight to the bus
-//! (no outbox), at most one per ODT ([`MAX_ODTS`](crate::xcp::daq::MAX_ODTS)). A packet the controller refuses is
-//! counted ([`NodeCounters::xcp_dropped`](super::NodeCounters)) and never fails the exchange
-//! or the tick; nothing waits for room.
+//! (no outbox), at most one per ODT ([`MAX_ODTS`](crate::xcp::daq::MAX_ODTS)). A packet the
+//! controller refuses is counted ([`NodeCounters::xcp_dropped`](super::NodeCounters)) and
+//! never fails the exchange or the tick; nothing waits for room.
 //!
 //! Packets are at most 8 bytes on a classic node and 64 on an FD node (MAX_CTO = MAX_DTO);
 //! on FD a packet whose length no DLC codes is padded with zeros to the next FD length, as
