@@ -149,7 +149,7 @@ pub enum FrameOutcome {
     AnsweredFd(ForceFd),
     /// A parameter request was served (accepted or rejected).
     Parameter,
-    /// An XCP command went to the node's XCP slave (answered or not: before CONNECT it is silent).
+    /// An XCP command went to the node's XCP slave (answered, or silent before CONNECT).
     Xcp,
     /// The frame was dropped, with the reason.
     Dropped(DropReason),
