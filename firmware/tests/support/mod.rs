@@ -1,10 +1,14 @@
 //! What the node's integration tests share: a classic bus that records what the node sends and
-//! hands it queued frames, and the paper's front node on it.
+//! hands it queued frames, the paper's front node on it, and a port of either frame format
+//! that can refuse the frames of one id.
+
+#![allow(dead_code)] // each test binary uses a part of these helpers
 
 use std::collections::VecDeque;
 
 use damper_firmware::node::{Node, NodeConfig};
 use damper_firmware::recording::{RecordingPin, RecordingValve};
+use damper_protocol::fd::any::{AnyFrame, FrameFormat};
 use damper_protocol::{CanFrame, NodeId};
 
 /// A classic bus: `rx` is what the node will receive, `tx` what it sent.
@@ -37,4 +41,64 @@ pub fn front_node() -> Node<RecordingBus, RecordingValve, RecordingPin> {
     .unwrap();
     node.start().unwrap();
     node
+}
+
+/// A port of an FD-capable controller: keeps what the node sends; a frame on `refused_id`
+/// finds the controller full (WouldBlock) and is not kept.
+#[derive(Debug, Default)]
+pub struct AnyPort {
+    pub tx: Vec<AnyFrame>,
+    pub refused_id: Option<u16>,
+}
+
+impl embedded_can::nb::Can for AnyPort {
+    type Frame = AnyFrame;
+    type Error = embedded_can::ErrorKind;
+    fn transmit(&mut self, frame: &AnyFrame) -> nb::Result<Option<AnyFrame>, Self::Error> {
+        if self.refused_id == Some(frame.raw_id()) {
+            return Err(nb::Error::WouldBlock);
+        }
+        self.tx.push(*frame);
+        Ok(None)
+    }
+    fn receive(&mut self) -> nb::Result<AnyFrame, Self::Error> {
+        Err(nb::Error::WouldBlock)
+    }
+}
+
+/// The paper's front node speaking `format` on an [`AnyPort`], started.
+pub fn front_node_on(format: FrameFormat) -> Node<AnyPort, RecordingValve, RecordingPin> {
+    let config = NodeConfig {
+        format,
+        ..NodeConfig::paper(NodeId::FRONT)
+    };
+    let mut node = Node::new(
+        config,
+        AnyPort::default(),
+        RecordingValve::default(),
+        RecordingPin::default(),
+    )
+    .unwrap();
+    node.start().unwrap();
+    node
+}
+
+/// The XCP commands that set up DAQ list 0 as one ODT of 4-byte entries at `addresses`,
+/// sampled on `event` at every occurrence (FREE_DAQ to SET_DAQ_LIST_MODE; each is answered
+/// with a bare positive response). START_STOP_DAQ_LIST is the caller's.
+pub fn one_odt_daq_list(addresses: &[u32], event: u8) -> Vec<Vec<u8>> {
+    let entries = u8::try_from(addresses.len()).unwrap();
+    let mut commands = vec![
+        vec![0xD6],
+        vec![0xD5, 0, 1, 0],
+        vec![0xD4, 0, 0, 0, 1],
+        vec![0xD3, 0, 0, 0, 0, entries],
+        vec![0xE2, 0, 0, 0, 0, 0],
+    ];
+    commands.extend(addresses.iter().map(|address| {
+        let a = address.to_le_bytes();
+        vec![0xE1, 0xFF, 4, 0, a[0], a[1], a[2], a[3]]
+    }));
+    commands.push(vec![0xE0, 0, 0, 0, event, 0, 1, 0]);
+    commands
 }
