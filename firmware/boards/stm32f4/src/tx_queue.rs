@@ -44,6 +44,20 @@ impl<I: Instance> QueuedCan<I> {
         }
     }
 
+    /// Puts a frame displaced from its mailbox at the head of the queue; hands it back when
+    /// the queue is full.
+    fn wait_first(&mut self, displaced: Frame) -> Option<Frame> {
+        if self.len >= DEPTH {
+            return Some(displaced);
+        }
+        self.waiting.rotate_right(1);
+        if let Some(first) = self.waiting.first_mut() {
+            *first = Some(displaced);
+        }
+        self.len += 1;
+        None
+    }
+
     fn same_id_waiting(&self, frame: &Frame) -> bool {
         self.waiting
             .iter()
@@ -58,10 +72,15 @@ impl<I: Instance> embedded_can::nb::Can for QueuedCan<I> {
 
     /// Straight to a mailbox if bxcan accepts it (a Force outranks a waiting heartbeat) and
     /// no frame of its id waits; else into the queue (WouldBlock only when that is full).
+    /// A lower-priority frame that bxcan takes out of its mailbox for this one (a DAQ packet
+    /// for a Force, say) waits at the head of the queue, as the oldest; it is handed back
+    /// only when the queue is full.
     fn transmit(&mut self, frame: &Frame) -> nb::Result<Option<Frame>, OverrunError> {
         if !self.same_id_waiting(frame) {
             if let Ok(status) = self.can.transmit(frame) {
-                return Ok(status.dequeued_frame().cloned());
+                return Ok(status
+                    .dequeued_frame()
+                    .and_then(|d| self.wait_first(d.clone())));
             }
         }
         let slot = self
