@@ -3,7 +3,9 @@
 use std::path::PathBuf;
 
 use damper_host::cancel::CancelToken;
+use damper_host::config::Coupling;
 use damper_host::coupling::bus::BusChoice;
+use damper_host::output::output_dir::RunEnd;
 use damper_host::studies::dyno::rig::{check_drive, dyno, DynoSpec};
 use damper_protocol::NodeId;
 
@@ -63,8 +65,9 @@ pub fn run(args: &Args, cancel: &CancelToken) -> Result<(), CommandError> {
     check_drive(&spec, &config)?;
     args.output.run_study(
         &args.out,
-        "dyno",
+        // The dyno's dampers answer once per period, in-process or on a bus: sampled.
+        ("dyno", &config, Coupling::Sampled),
         |output, out| dyno(&spec, &config, cancel, output, out),
-        |_| cancel.interruption().map(|i| i.to_string()),
+        |_| RunEnd::stopped_early_if(cancel.interruption().map(|i| i.to_string())),
     )
 }

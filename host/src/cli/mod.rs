@@ -20,7 +20,7 @@ pub mod tune;
 use std::path::{Path, PathBuf};
 
 use damper_host::config::{Config, Coupling, DamperKind, ReliefSetting};
-use damper_host::output::output_dir::{OutputDir, RunEnd};
+use damper_host::output::output_dir::{OutputDir, RunEnd, RunOrigin};
 use damper_host::output::tables::shortened_number;
 use damper_host::studies::StudyError;
 
@@ -95,31 +95,43 @@ pub struct OutputArgs {
 }
 
 impl OutputArgs {
-    /// Prepares `dir` for a run of `command` (see [`OutputDir::prepare`]); the manifest records
-    /// this process's command line.
-    pub fn prepare(&self, dir: &Path, command: &str) -> Result<OutputDir, CommandError> {
+    /// Prepares `dir` for a run of `command` with `config` and `coupling` (see
+    /// [`OutputDir::prepare`]); the manifest records this process's command line.
+    pub fn prepare(
+        &self,
+        dir: &Path,
+        command: &str,
+        config: &Config,
+        coupling: Coupling,
+    ) -> Result<OutputDir, CommandError> {
         let arguments = std::env::args_os()
             .skip(1)
             .map(|a| a.to_string_lossy().into_owned())
             .collect();
-        Ok(OutputDir::prepare(dir, command, arguments, self.force)?)
+        let origin = RunOrigin {
+            command,
+            arguments,
+            config,
+            coupling,
+        };
+        Ok(OutputDir::prepare(dir, origin, self.force)?)
     }
 
-    /// Prepares `dir` for `command`, runs `study` into it (its table to stdout), and ends the
-    /// manifest: failed if the study failed, stopped early if `stopped_early` gives a reason
-    /// for its value, complete otherwise. The study's value, or the manifest's write error.
+    /// Prepares `dir` for `command` with `config` and `coupling`, runs `study` into it (its
+    /// table to stdout), and ends the manifest: failed if the study failed, else as `end` says
+    /// of its value. The study's value, or the manifest's write error.
     pub fn run_study<T>(
         &self,
         dir: &Path,
-        command: &str,
+        (command, config, coupling): (&str, &Config, Coupling),
         study: impl FnOnce(&mut OutputDir, &mut console::Stdout) -> Result<T, StudyError>,
-        stopped_early: impl FnOnce(&T) -> Option<String>,
+        end: impl FnOnce(&T) -> RunEnd,
     ) -> Result<T, CommandError> {
-        let mut output = self.prepare(dir, command)?;
+        let mut output = self.prepare(dir, command, config, coupling)?;
         let result = study(&mut output, &mut console::stdout());
         let end = match &result {
             Err(e) => RunEnd::Failed(e.to_string()),
-            Ok(value) => stopped_early(value).map_or(RunEnd::Complete, RunEnd::StoppedEarly),
+            Ok(value) => end(value),
         };
         let finished = output.finish(end);
         let value = result?;

@@ -3,7 +3,9 @@
 use std::path::PathBuf;
 
 use damper_host::cancel::CancelToken;
+use damper_host::config::Coupling;
 use damper_host::model::road::Scenario;
+use damper_host::output::output_dir::RunEnd;
 use damper_host::studies::half_car_run::{check_on_the_road, DEFAULT_DURATION_S};
 use damper_host::studies::simulate::{simulate, SimulateSpec};
 use damper_host::studies::StudyError;
@@ -48,8 +50,8 @@ pub fn run(args: &Args, cancel: &CancelToken) -> Result<(), CommandError> {
     };
     args.output.run_study(
         &args.out,
-        "simulate",
+        ("simulate", &config, config.coupling_or(Coupling::Sampled)),
         |output, out| simulate(&spec, &config, cancel, output, out),
-        |_| cancel.interruption().map(|i| i.to_string()),
+        |_| RunEnd::stopped_early_if(cancel.interruption().map(|i| i.to_string())),
     )
 }

@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use damper_host::cancel::CancelToken;
 use damper_host::config::DamperKind;
+use damper_host::output::output_dir::RunEnd;
 use damper_host::studies::transmissibility::sweep::{sweep, Start, SweepSpec};
 use damper_host::studies::transmissibility::{Model, SteadyState};
 
@@ -76,8 +77,8 @@ pub fn run(args: &Args, cancel: &CancelToken) -> Result<(), CommandError> {
     };
     args.output.run_study(
         &args.out,
-        "transmissibility",
+        ("transmissibility", &config, config.design_study_coupling()),
         |output, out| sweep(&spec, &config, cancel, output, out),
-        |_| cancel.interruption().map(|i| i.to_string()),
+        |_| RunEnd::stopped_early_if(cancel.interruption().map(|i| i.to_string())),
     )
 }

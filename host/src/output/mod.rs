@@ -7,6 +7,7 @@ pub mod metrics;
 pub mod output_dir;
 pub mod plot;
 pub mod run_check;
+pub mod run_record;
 pub mod segment_metrics;
 pub mod segment_peaks;
 pub mod tables;

@@ -6,9 +6,12 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::config::{Config, Coupling};
 use crate::files::input::{read_input_text, InputKind, Links};
 pub use crate::files::output::WriteError;
 use crate::files::output::{output_directory, write_whole};
+use crate::output::coupling_record::CouplingRecord;
+use crate::output::run_record::{params_text, MachineRecord, ToolRecord, PARAMS_FILE};
 
 /// Writes a value as pretty JSON, whole (see [`write_whole`]).
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), WriteError> {
@@ -50,8 +53,22 @@ pub struct Manifest {
     pub arguments: Vec<String>,
     /// Start of the run, seconds since the Unix epoch.
     pub started_unix_s: u64,
+    /// The build that ran it (absent in manifests of older builds).
+    #[serde(default)]
+    pub tool: Option<ToolRecord>,
+    /// The machine it ran on (absent in manifests of older builds).
+    #[serde(default)]
+    pub machine: Option<MachineRecord>,
+    /// How the plant met its dampers, with the coupling's settings, as metrics.json records
+    /// it (absent in manifests of older builds).
+    #[serde(default)]
+    pub coupling: Option<serde_json::Value>,
     /// True once every output is written and the run did what was asked.
     pub complete: bool,
+    /// Why a complete run's figures are not to be trusted as they stand (a real-time run with
+    /// late Force frames, whose previous forces were held).
+    #[serde(default)]
+    pub degraded: Option<String>,
     /// Why the run stopped before its end (a signal, a node that went silent): what it
     /// finished is written and marked so.
     pub stopped_early: Option<String>,
@@ -67,10 +84,33 @@ pub struct Manifest {
 pub enum RunEnd {
     /// Everything asked for was done and written.
     Complete,
+    /// Everything was done and written, but the run was degraded (the reason).
+    Degraded(String),
     /// Stopped before its end; what was finished is written (the reason).
     StoppedEarly(String),
     /// Failed; the files are partial (the error).
     Failed(String),
+}
+
+impl RunEnd {
+    /// Stopped early for `reason` if there is one, else complete.
+    pub fn stopped_early_if(reason: Option<String>) -> Self {
+        reason.map_or(Self::Complete, Self::StoppedEarly)
+    }
+}
+
+/// How a run is made, as its directory records it (manifest.json and params.toml).
+#[derive(Debug, Clone)]
+pub struct RunOrigin<'a> {
+    /// The command (`simulate`, `run`, ...).
+    pub command: &'a str,
+    /// The command line after the program name.
+    pub arguments: Vec<String>,
+    /// The configuration the run uses, every flag applied.
+    pub config: &'a Config,
+    /// The coupling the run uses (the command's default when the configuration leaves it
+    /// unset); params.toml names it.
+    pub coupling: Coupling,
 }
 
 /// An output directory that holds one run only: empty when the run starts (or emptied of the
@@ -84,16 +124,12 @@ pub struct OutputDir {
 }
 
 impl OutputDir {
-    /// Prepares `path` for a run of `command` started with `arguments`. A missing directory is
-    /// created; an empty one is used; a non-empty one is refused unless `replace`, and then
-    /// only if its manifest lists every file in it (plus [`REPORT_FILE`]): those are removed.
-    /// Nothing is removed when the directory is refused.
-    pub fn prepare(
-        path: &Path,
-        command: &str,
-        arguments: Vec<String>,
-        replace: bool,
-    ) -> Result<Self, WriteError> {
+    /// Prepares `path` for the run `origin` describes. A missing directory is created; an
+    /// empty one is used; a non-empty one is refused unless `replace`, and then only if its
+    /// manifest lists every file in it (plus [`REPORT_FILE`]): those are removed. Nothing is
+    /// removed when the directory is refused. The manifest records the command line, this
+    /// build, the machine and the coupling; [`PARAMS_FILE`] the resolved parameters.
+    pub fn prepare(path: &Path, origin: RunOrigin<'_>, replace: bool) -> Result<Self, WriteError> {
         let created = output_directory(path)?;
         let entries = directory_entries(path)?;
         if !entries.is_empty() {
@@ -105,13 +141,21 @@ impl OutputDir {
         let started_unix_s = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.as_secs());
-        let dir = Self {
+        let mut config = *origin.config;
+        config.numerics.coupling = Some(origin.coupling);
+        let coupling = serde_json::to_value(CouplingRecord::of(&config, origin.coupling))
+            .map_err(|e| WriteError::at(&path.join(MANIFEST_FILE), e))?;
+        let mut dir = Self {
             path: path.to_path_buf(),
             manifest: Manifest {
-                command: command.to_string(),
-                arguments,
+                command: origin.command.to_string(),
+                arguments: origin.arguments,
                 started_unix_s,
+                tool: Some(ToolRecord::this_build()),
+                machine: Some(MachineRecord::this_machine()),
+                coupling: Some(coupling),
                 complete: false,
+                degraded: None,
                 stopped_early: None,
                 error: None,
                 files: Vec::new(),
@@ -119,6 +163,9 @@ impl OutputDir {
             created,
         };
         dir.write_manifest()?;
+        let params = dir.file(PARAMS_FILE)?;
+        let text = params_text(&config).map_err(|e| WriteError::at(&params, e))?;
+        write_whole(&params, text.as_bytes())?;
         Ok(dir)
     }
 
@@ -141,8 +188,9 @@ impl OutputDir {
     }
 
     /// Writes the final manifest: how the run ended and every file in the directory with its
-    /// size. A run that failed before it wrote any file leaves nothing behind (its manifest is
-    /// removed, and the directory if the run created it).
+    /// size. A run that failed before it wrote any file but its parameters leaves nothing
+    /// behind (its manifest and params.toml are removed, and the directory if the run created
+    /// it).
     pub fn finish(mut self, end: RunEnd) -> Result<(), WriteError> {
         let mut files = Vec::new();
         for (name, is_file) in directory_entries(&self.path)? {
@@ -160,7 +208,12 @@ impl OutputDir {
             });
         }
         files.sort_by(|a, b| a.name.cmp(&b.name));
-        if files.is_empty() && matches!(end, RunEnd::Failed(_)) {
+        let only_params = files.iter().all(|f| f.name == PARAMS_FILE);
+        if only_params && matches!(end, RunEnd::Failed(_)) {
+            for file in &files {
+                let path = self.path.join(&file.name);
+                std::fs::remove_file(&path).map_err(|e| WriteError::at(&path, e))?;
+            }
             let manifest = self.path.join(MANIFEST_FILE);
             std::fs::remove_file(&manifest).map_err(|e| WriteError::at(&manifest, e))?;
             if self.created {
@@ -170,9 +223,10 @@ impl OutputDir {
             return Ok(());
         }
         self.manifest.files = files;
-        self.manifest.complete = end == RunEnd::Complete;
+        self.manifest.complete = matches!(end, RunEnd::Complete | RunEnd::Degraded(_));
         match end {
             RunEnd::Complete => {}
+            RunEnd::Degraded(reason) => self.manifest.degraded = Some(reason),
             RunEnd::StoppedEarly(reason) => self.manifest.stopped_early = Some(reason),
             RunEnd::Failed(error) => self.manifest.error = Some(error),
         }

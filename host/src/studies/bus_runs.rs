@@ -236,8 +236,18 @@ struct BusRun {
     failed: bool,
 }
 
+/// How the runs against the nodes ended, when they wrote their outputs.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct NodesOutcome {
+    /// Why a run stopped early, if one did (the runs after it were not made).
+    pub stopped_early: Option<String>,
+    /// Why the runs were degraded, if one was: late Force frames whose previous forces were
+    /// held, counted per damper.
+    pub degraded: Option<String>,
+}
+
 /// Runs each damper of `spec` on the bus with `pacing` and writes the outputs into `output`;
-/// why a run stopped early, if one did (the runs after it are not made).
+/// whether a run stopped early or was degraded.
 pub fn run_on_nodes(
     spec: &BusRunSpec,
     config: &Config,
@@ -245,7 +255,7 @@ pub fn run_on_nodes(
     applied: &AppliedRealTime,
     output: &mut OutputDir,
     out: &mut impl Write,
-) -> Result<Option<String>, StudyError> {
+) -> Result<NodesOutcome, StudyError> {
     let log = output.file("traffic.log")?;
     let RunPlan {
         pacing,
@@ -279,7 +289,28 @@ pub fn run_on_nodes(
         print_bus_figures(out, run.kind, &run.bus)?;
     }
     write_run_outputs(spec, config, pacing, output, out, &runs)?;
-    Ok(stopped)
+    Ok(NodesOutcome {
+        stopped_early: stopped,
+        degraded: degradation(&runs),
+    })
+}
+
+/// Why the runs were degraded, one clause per degraded damper run; `None` if none was.
+fn degradation(runs: &[BusRun]) -> Option<String> {
+    let clauses: Vec<String> = runs
+        .iter()
+        .filter(|r| r.bus.degraded)
+        .map(|r| {
+            format!(
+                "{} run: {} late Force frames of {} (previous force held), {} deadline misses",
+                r.kind.name(),
+                r.bus.stats.late,
+                r.bus.stats.motions_sent,
+                r.bus.stats.deadline_misses
+            )
+        })
+        .collect();
+    (!clauses.is_empty()).then(|| format!("degraded real-time run: {}", clauses.join("; ")))
 }
 
 /// One run of `kind` on `bus`, its time series streamed into `output`.

@@ -6,11 +6,16 @@ mod pacing;
 use std::io::Write;
 use std::path::PathBuf;
 
+use damper_host::config::Coupling;
 use damper_host::coupling::bus::BusChoice;
 use damper_host::model::road::Scenario;
-use damper_host::studies::bus_runs::{check_geometry, plan_pacing, run_on_nodes, BusRunSpec};
+use damper_host::output::output_dir::RunEnd;
+use damper_host::studies::bus_runs::{
+    check_geometry, plan_pacing, run_on_nodes, BusRunSpec, NodesOutcome,
+};
 use damper_host::studies::half_car_run::{check_on_the_road, DEFAULT_DURATION_S};
 use damper_host::studies::StudyError;
+use damper_host::warning::warn;
 use damper_realtime::RealTimeOptions;
 
 use super::parse::parse_duration;
@@ -45,6 +50,11 @@ pub struct Args {
     /// receiver and logger threads inherit them).
     #[command(flatten)]
     realtime: RealTimeOptions,
+    /// Exit with status 1 when the run was degraded (late Force frames whose previous force was
+    /// held), after writing its outputs; without it a degraded run is a warning on stderr and
+    /// in the report, and exits 0.
+    #[arg(long)]
+    fail_on_degraded: bool,
 }
 
 /// Runs the closed loop and writes the same outputs as `simulate`, plus the traffic log.
@@ -69,15 +79,42 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
     check_on_the_road(&config, args.scenario, args.duration).map_err(StudyError::from)?;
     let applied = damper_realtime::apply(&args.realtime)?;
     writeln!(out, "real time: {applied}")?;
-    let stopped = args.output.run_study(
+    // Nodes on a bus answer once per exchange: a bus run is always sampled.
+    let origin = ("run", &config, Coupling::Sampled);
+    let outcome = args.output.run_study(
         &args.out,
-        "run",
+        origin,
         |output, out| run_on_nodes(&spec, &config, plan, &applied, output, out),
-        Clone::clone,
+        run_end,
     )?;
-    match stopped {
+    let written = args.out.display();
+    if let Some(reason) = outcome.stopped_early {
         // The outputs hold what was recorded; the exit status says the run failed.
-        Some(reason) => Err(format!("{reason} (outputs written to {})", args.out.display()).into()),
+        return Err(format!("{reason} (outputs written to {written})").into());
+    }
+    match outcome.degraded {
+        Some(reason) if args.fail_on_degraded => {
+            Err(format!("{reason} (--fail-on-degraded; outputs written to {written})").into())
+        }
+        Some(reason) => {
+            warn(&format!("warning: {reason} (outputs written to {written})"));
+            Ok(())
+        }
         None => Ok(()),
+    }
+}
+
+/// How the manifest records the runs' end: stopped early, degraded, or complete.
+fn run_end(outcome: &NodesOutcome) -> RunEnd {
+    match outcome {
+        NodesOutcome {
+            stopped_early: Some(reason),
+            ..
+        } => RunEnd::StoppedEarly(reason.clone()),
+        NodesOutcome {
+            degraded: Some(reason),
+            ..
+        } => RunEnd::Degraded(reason.clone()),
+        _ => RunEnd::Complete,
     }
 }

@@ -7,7 +7,8 @@ mod settings;
 use std::path::PathBuf;
 
 use damper_host::cancel::CancelToken;
-use damper_host::studies::tune::sweep::{check_inputs_reached, tune, TuneSpec};
+use damper_host::output::output_dir::RunEnd;
+use damper_host::studies::tune::sweep::{check_inputs_reached, road_coupling, tune, TuneSpec};
 
 use super::{CommandError, CouplingArgs, ModelArgs, OutputArgs};
 use campaign::CampaignArgs;
@@ -61,9 +62,9 @@ pub fn run(args: &Args, cancel: &CancelToken) -> Result<(), CommandError> {
     check_inputs_reached(&spec, &config)?;
     let concluded = args.output.run_study(
         &args.out,
-        "tune",
+        ("tune", &config, road_coupling(&spec, &config)),
         |output, out| tune(&spec, &config, cancel, output, out),
-        |_| cancel.interruption().map(|i| i.to_string()),
+        |_| RunEnd::stopped_early_if(cancel.interruption().map(|i| i.to_string())),
     )?;
     if !concluded {
         let out = args.out.display();

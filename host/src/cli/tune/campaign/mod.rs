@@ -7,6 +7,7 @@ use std::io::Write;
 use std::path::Path;
 
 use damper_host::cancel::CancelToken;
+use damper_host::output::output_dir::RunEnd;
 use damper_host::studies::campaign::file::Campaign;
 use damper_host::studies::campaign::slurm::{slurm_script, SlurmJob};
 use damper_host::studies::campaign::study::{merge_shards, run_shard, run_whole, Prepared};
@@ -51,14 +52,14 @@ pub fn run(
     }
     let concluded = output.run_study(
         out,
-        "tune",
+        ("tune", &config, config.design_study_coupling()),
         |dir, w| {
             Ok(match args.merge.as_slice() {
                 [] => run_whole(&prepared, cancel, dir, w)?,
                 paths => merge_shards(&prepared, paths, dir, w)?,
             })
         },
-        |_| cancel.interruption().map(|i| i.to_string()),
+        |_| RunEnd::stopped_early_if(cancel.interruption().map(|i| i.to_string())),
     )?;
     if !concluded {
         let out = out.display();
