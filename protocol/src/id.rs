@@ -116,6 +116,23 @@ impl FrameId {
         })
     }
 
+    /// The frame's message name in the DBC files without its node suffix (`Motion`, `Force`,
+    /// `ParamRequest`, `ParamAck`, `Heartbeat`, `XcpCommand`, `XcpResponse`); on the CAN FD
+    /// set the exchange frames are `MotionFd` and `ForceFd`.
+    pub fn dbc_base_name(self, fd: bool) -> &'static str {
+        match (self, fd) {
+            (Self::Motion(_), false) => "Motion",
+            (Self::Motion(_), true) => "MotionFd",
+            (Self::Force(_), false) => "Force",
+            (Self::Force(_), true) => "ForceFd",
+            (Self::ParamRequest(_), _) => "ParamRequest",
+            (Self::ParamAck(_), _) => "ParamAck",
+            (Self::Heartbeat(_), _) => "Heartbeat",
+            (Self::XcpCommand(_), _) => "XcpCommand",
+            (Self::XcpResponse(_), _) => "XcpResponse",
+        }
+    }
+
     /// The node the frame concerns.
     pub fn node(self) -> NodeId {
         match self {
@@ -157,6 +174,19 @@ mod tests {
         }
         assert_eq!(FrameId::from_raw(0x240), None);
         assert_eq!(FrameId::from_raw(0x2c0), None);
+    }
+
+    #[test]
+    fn frames_are_named_as_the_dbcs_name_them() {
+        assert_eq!(
+            FrameId::Motion(NodeId::FRONT).dbc_base_name(false),
+            "Motion"
+        );
+        assert_eq!(FrameId::Force(NodeId::REAR).dbc_base_name(true), "ForceFd");
+        assert_eq!(
+            FrameId::Heartbeat(NodeId::REAR).dbc_base_name(true),
+            "Heartbeat"
+        );
     }
 
     #[test]

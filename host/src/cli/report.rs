@@ -49,7 +49,7 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
         )
         .into());
     }
-    let html = html_page(dir, &files, manifest.as_ref(), &findings)?;
+    let html = html_page(dir, &files, manifest.as_ref(), &findings, &report_out)?;
     write_whole(&report_out, html.as_bytes()).map_err(|e| format!("report: {e}"))?;
     writeln!(
         crate::cli::console::stdout(),

@@ -40,11 +40,13 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
 }
 
-/// One panel: a title, a y-axis label and its series.
+/// One panel: a title, axis labels and its series.
 #[derive(Debug, Clone)]
 pub struct Panel {
     /// Caption above the panel.
     pub title: String,
+    /// x-axis description with unit, where it is not the one all panels of the plot share.
+    pub x_label: Option<String>,
     /// y-axis description with unit.
     pub y_label: String,
     /// Lines.
@@ -75,14 +77,84 @@ fn draw_err(path: &Path) -> impl Fn(String) -> PlotError + '_ {
     }
 }
 
-const COLORS: [RGBColor; 6] = [
+/// The series colours, in order (Tableau's ten, distinct from each other); past ten, a series
+/// repeats a colour dashed.
+const COLORS: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
     RGBColor(255, 127, 14),
     RGBColor(148, 103, 189),
     RGBColor(23, 190, 207),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
 ];
+
+/// Width of the legend column to the right of each panel's chart, off the data [px].
+const LEGEND_WIDTH_PX: u32 = 190;
+
+/// How a legend entry is drawn.
+#[derive(Debug, Clone, Copy)]
+enum Mark {
+    /// A line of the colour (dashed for a repeated colour).
+    Line { dashed: bool },
+    /// A filled box of the colour (histogram bars).
+    Bar,
+}
+
+/// Draws the legend `entries` (label, colour, mark) top-down in `area`, a column beside the
+/// chart: it never covers the data. Labels too long for the column are shortened.
+fn draw_legend(
+    area: &DrawingArea<BitMapBackend<'_>, Shift>,
+    entries: &[(String, RGBColor, Mark)],
+) -> Result<(), String> {
+    let style = ("sans-serif", 14).into_font().color(&BLACK);
+    let max_chars = 22;
+    for (i, (label, color, mark)) in entries.iter().enumerate() {
+        let y = 42 + 18 * i as i32;
+        match mark {
+            Mark::Line { dashed: false } => area
+                .draw(&PathElement::new(
+                    vec![(6, y), (30, y)],
+                    color.stroke_width(3),
+                ))
+                .map_err(|e| e.to_string())?,
+            Mark::Line { dashed: true } => {
+                for x in [6, 16, 26] {
+                    area.draw(&PathElement::new(
+                        vec![(x, y), (x + 5, y)],
+                        color.stroke_width(3),
+                    ))
+                    .map_err(|e| e.to_string())?;
+                }
+            }
+            Mark::Bar => area
+                .draw(&Rectangle::new([(6, y - 5), (30, y + 5)], color.filled()))
+                .map_err(|e| e.to_string())?,
+        }
+        let text: String = if label.chars().count() > max_chars {
+            label.chars().take(max_chars - 1).chain(['…']).collect()
+        } else {
+            label.clone()
+        };
+        area.draw(&Text::new(text, (36, y - 8), style.clone()))
+            .map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
+/// A panel's area split into the chart and the legend column to its right.
+type ChartAndLegend<'a> = (
+    DrawingArea<BitMapBackend<'a>, Shift>,
+    DrawingArea<BitMapBackend<'a>, Shift>,
+);
+
+fn chart_and_legend<'a>(area: &DrawingArea<BitMapBackend<'a>, Shift>) -> ChartAndLegend<'a> {
+    let width = area.dim_in_pixel().0;
+    area.split_horizontally(width.saturating_sub(LEGEND_WIDTH_PX))
+}
 
 /// Largest magnitude a plot axis takes [in the axis' unit]. Far beyond any physical value of
 /// these runs, and small enough that the axis' span and its tick spacing stay finite and
@@ -170,7 +242,13 @@ fn draw_panel(
     log_x: bool,
 ) -> Result<(), String> {
     let ((x0, x1), (y0, y1)) = bounds(panel, log_x)?;
-    let mut builder = ChartBuilder::on(area);
+    let x_label = panel.x_label.as_deref().unwrap_or(x_label);
+    let (chart_area, legend_area) = chart_and_legend(area);
+    let style = |i: usize| {
+        let color = COLORS[i % COLORS.len()];
+        (color, i >= COLORS.len())
+    };
+    let mut builder = ChartBuilder::on(&chart_area);
     builder
         .caption(&panel.title, ("sans-serif", 20))
         .margin(10)
@@ -186,26 +264,22 @@ fn draw_panel(
                 .draw()
                 .map_err(|e| e.to_string())?;
             for (i, series) in panel.series.iter().enumerate() {
-                let color = COLORS[i % COLORS.len()];
-                chart
-                    .draw_series(LineSeries::new(
-                        series
-                            .points
-                            .iter()
-                            .copied()
-                            .filter(|&(x, y)| plottable(x, y, log_x)),
-                        color.stroke_width(2),
-                    ))
-                    .map_err(|e| e.to_string())?
-                    .label(series.label.as_str())
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+                let (color, dashed) = style(i);
+                let points = series
+                    .points
+                    .iter()
+                    .copied()
+                    .filter(|&(x, y)| plottable(x, y, log_x));
+                if dashed {
+                    chart
+                        .draw_series(DashedLineSeries::new(points, 8, 5, color.stroke_width(2)))
+                        .map_err(|e| e.to_string())?;
+                } else {
+                    chart
+                        .draw_series(LineSeries::new(points, color.stroke_width(2)))
+                        .map_err(|e| e.to_string())?;
+                }
             }
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()
-                .map_err(|e| e.to_string())?;
         }};
     }
     if log_x {
@@ -217,7 +291,16 @@ fn draw_panel(
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(|e| e.to_string())?);
     }
-    Ok(())
+    let entries: Vec<(String, RGBColor, Mark)> = panel
+        .series
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let (color, dashed) = style(i);
+            (s.label.clone(), color, Mark::Line { dashed })
+        })
+        .collect();
+    draw_legend(&legend_area, &entries)
 }
 
 /// Draws panels stacked vertically into a PNG at `path`.
@@ -232,14 +315,15 @@ pub fn draw_panels(
     })
 }
 
-/// Draws one panel per item, stacked vertically (300 px each), into a PNG at `path`.
+/// Draws one panel per item, stacked vertically (300 px each, the legend in a column to the
+/// right of each chart), into a PNG at `path`.
 fn draw_stacked<T>(
     path: &Path,
     panels: &[T],
     draw: impl Fn(&DrawingArea<BitMapBackend<'_>, Shift>, &T) -> Result<(), String>,
 ) -> Result<(), PlotError> {
     ensure_font()?;
-    let (width, height) = (1000, 300 * panels.len().max(1) as u32);
+    let (width, height) = (1000 + LEGEND_WIDTH_PX, 300 * panels.len().max(1) as u32);
     let mut rgb = vec![0u8; width as usize * height as usize * 3];
     {
         let root = BitMapBackend::with_buffer(&mut rgb, (width, height)).into_drawing_area();
@@ -281,19 +365,30 @@ pub struct HistogramPanel {
     pub counted: String,
     /// A vertical marker and its legend text.
     pub marker: Option<(u32, String)>,
+    /// Where the x axis ends, if before the last bin: bins from here on are not drawn (the
+    /// caller says in the title how many it left out).
+    pub clip_at: Option<u32>,
 }
 
 fn draw_histogram_panel(
     area: &DrawingArea<BitMapBackend<'_>, Shift>,
     panel: &HistogramPanel,
 ) -> Result<(), String> {
-    let last_bin = panel.bins.last().map_or(1, |(x, _)| *x + 1);
+    let (area, legend_area) = chart_and_legend(area);
+    let shown: Vec<(u32, u64)> = panel
+        .bins
+        .iter()
+        .copied()
+        .filter(|(x, _)| panel.clip_at.is_none_or(|clip| *x < clip))
+        .collect();
+    let last_bin = shown.last().map_or(1, |(x, _)| *x + 1);
     let x_max = panel
         .marker
         .as_ref()
         .map_or(last_bin, |(x, _)| last_bin.max(*x + 1));
-    let y_max = panel.bins.iter().map(|(_, n)| *n).max().unwrap_or(1).max(1) as f64 * 2.0;
-    let mut chart = ChartBuilder::on(area)
+    let x_max = panel.clip_at.map_or(x_max, |clip| x_max.max(clip));
+    let y_max = shown.iter().map(|(_, n)| *n).max().unwrap_or(1).max(1) as f64 * 2.0;
+    let mut chart = ChartBuilder::on(&area)
         .caption(&panel.title, ("sans-serif", 20))
         .margin(10)
         .x_label_area_size(35)
@@ -308,13 +403,12 @@ fn draw_histogram_panel(
         .map_err(|e| e.to_string())?;
     let color = COLORS[0];
     chart
-        .draw_series(panel.bins.iter().map(|&(x, n)| {
+        .draw_series(shown.iter().map(|&(x, n)| {
             let x = f64::from(x);
             Rectangle::new([(x, 0.5), (x + 1.0, n as f64)], color.filled())
         }))
-        .map_err(|e| e.to_string())?
-        .label(panel.counted.as_str())
-        .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], color.filled()));
+        .map_err(|e| e.to_string())?;
+    let mut entries = vec![(panel.counted.clone(), color, Mark::Bar)];
     if let Some((at, label)) = &panel.marker {
         let red = COLORS[1];
         let at = f64::from(*at);
@@ -323,17 +417,10 @@ fn draw_histogram_panel(
                 [(at, 0.5), (at, y_max)],
                 red.stroke_width(2),
             ))
-            .map_err(|e| e.to_string())?
-            .label(label.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], red));
+            .map_err(|e| e.to_string())?;
+        entries.push((label.clone(), red, Mark::Line { dashed: false }));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| e.to_string())?;
-    Ok(())
+    draw_legend(&legend_area, &entries)
 }
 
 /// Draws histogram panels stacked vertically into a PNG at `path`.
@@ -348,6 +435,7 @@ mod tests {
     fn panel(points: Vec<(f64, f64)>) -> Panel {
         Panel {
             title: "t".into(),
+            x_label: None,
             y_label: "y".into(),
             series: vec![Series {
                 label: "s".into(),

@@ -23,6 +23,38 @@ enum Value {
     Unsettled,
 }
 
+/// Each scalar metric of metrics.json: its key, the name the tables give it, and its unit.
+pub const SCALAR_METRICS: [(&str, &str, &str); 7] = [
+    ("peak_heave_m", "peak heave |x|", "m"),
+    ("peak_pitch_rad", "peak pitch |theta|", "rad"),
+    ("peak_heave_accel_m_s2", "peak C.G. accel |x''|", "m/s^2"),
+    ("rms_heave_accel_m_s2", "RMS C.G. accel", "m/s^2"),
+    ("wk_rms_heave_accel_m_s2", "W_k RMS C.G. accel", "m/s^2"),
+    ("heave_settling_time_s", "heave settling (2 %)", "s"),
+    ("pitch_settling_time_s", "pitch settling (2 %)", "s"),
+];
+
+/// Each per-strut metric of metrics.json: its key, the name the tables give it (after the
+/// strut's name), and its unit.
+pub const STRUT_METRICS: [(&str, &str, &str); 2] = [
+    ("peak_damper_force_n", "damper force", "N"),
+    ("peak_relative_velocity_m_s", "|dZ|", "m/s"),
+];
+
+/// The name and unit of the scalar metric `key` ([`SCALAR_METRICS`]).
+fn scalar_label(key: &str) -> (&'static str, &'static str) {
+    SCALAR_METRICS
+        .iter()
+        .find(|(k, _, _)| *k == key)
+        .map_or(("?", ""), |(_, name, unit)| (name, unit))
+}
+
+/// The change of `b` against `a` in % (negative = lower), if it is a finite number.
+pub fn change_percent(a: f64, b: f64) -> Option<f64> {
+    let change = (b - a) / a * 100.0;
+    (a != 0.0 && change.is_finite()).then_some(change)
+}
+
 struct Row {
     name: String,
     unit: &'static str,
@@ -30,17 +62,17 @@ struct Row {
 }
 
 fn rows(columns: &[Column<'_>]) -> Vec<Row> {
-    let scalar = |name: &str, unit, get: &dyn Fn(&Metrics) -> f64| Row {
-        name: name.to_string(),
-        unit,
+    let scalar = |key: &str, get: &dyn Fn(&Metrics) -> f64| Row {
+        name: scalar_label(key).0.to_string(),
+        unit: scalar_label(key).1,
         values: columns
             .iter()
             .map(|c| Some(Value::Number(get(c.metrics))))
             .collect(),
     };
-    let settling = |name: &str, get: &dyn Fn(&Metrics) -> Option<f64>| Row {
-        name: name.to_string(),
-        unit: "s",
+    let settling = |key: &str, get: &dyn Fn(&Metrics) -> Option<f64>| Row {
+        name: scalar_label(key).0.to_string(),
+        unit: scalar_label(key).1,
         values: columns
             .iter()
             .map(|c| match (c.input_reached, get(c.metrics)) {
@@ -51,17 +83,13 @@ fn rows(columns: &[Column<'_>]) -> Vec<Row> {
             .collect(),
     };
     let mut rows = vec![
-        scalar("peak heave |x|", "m", &|m| m.peak_heave_m),
-        scalar("peak pitch |theta|", "rad", &|m| m.peak_pitch_rad),
-        scalar("peak C.G. accel |x''|", "m/s^2", &|m| {
-            m.peak_heave_accel_m_s2
-        }),
-        scalar("RMS C.G. accel", "m/s^2", &|m| m.rms_heave_accel_m_s2),
-        scalar("W_k RMS C.G. accel", "m/s^2", &|m| {
-            m.wk_rms_heave_accel_m_s2
-        }),
-        settling("heave settling (2 %)", &|m| m.heave_settling_time_s),
-        settling("pitch settling (2 %)", &|m| m.pitch_settling_time_s),
+        scalar("peak_heave_m", &|m| m.peak_heave_m),
+        scalar("peak_pitch_rad", &|m| m.peak_pitch_rad),
+        scalar("peak_heave_accel_m_s2", &|m| m.peak_heave_accel_m_s2),
+        scalar("rms_heave_accel_m_s2", &|m| m.rms_heave_accel_m_s2),
+        scalar("wk_rms_heave_accel_m_s2", &|m| m.wk_rms_heave_accel_m_s2),
+        settling("heave_settling_time_s", &|m| m.heave_settling_time_s),
+        settling("pitch_settling_time_s", &|m| m.pitch_settling_time_s),
     ];
     let strut_count = columns.first().map_or(0, |c| c.metrics.struts.len());
     for i in 0..strut_count {
@@ -75,14 +103,15 @@ fn rows(columns: &[Column<'_>]) -> Vec<Row> {
                 .map(|c| c.metrics.struts.get(i).map(|s| Value::Number(get(s))))
                 .collect()
         };
+        let [(_, force, force_unit), (_, speed, speed_unit)] = STRUT_METRICS;
         rows.push(Row {
-            name: format!("peak {name} damper force"),
-            unit: "N",
+            name: format!("peak {name} {force}"),
+            unit: force_unit,
             values: strut(|s| s.peak_damper_force_n),
         });
         rows.push(Row {
-            name: format!("peak {name} |dZ|"),
-            unit: "m/s",
+            name: format!("peak {name} {speed}"),
+            unit: speed_unit,
             values: strut(|s| s.peak_relative_velocity_m_s),
         });
     }
@@ -138,13 +167,8 @@ pub fn metrics_table(columns: &[Column<'_>]) -> String {
         }
         if compare {
             let change = match (row.values.first(), row.values.get(1)) {
-                (Some(Some(Value::Number(a))), Some(Some(Value::Number(b)))) if *a != 0.0 => {
-                    let change = (b - a) / a * 100.0;
-                    if change.is_finite() {
-                        format!("{change:+.1}")
-                    } else {
-                        "-".to_string()
-                    }
+                (Some(Some(Value::Number(a))), Some(Some(Value::Number(b)))) => {
+                    change_percent(*a, *b).map_or("-".to_string(), |c| format!("{c:+.1}"))
                 }
                 _ => "-".to_string(),
             };

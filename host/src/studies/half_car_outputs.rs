@@ -163,7 +163,12 @@ pub fn write_outputs<E: Serialize>(
     let png = output.file(&format!("{}.png", scenario.name()))?;
     let labels: Vec<&str> = runs.iter().map(|r| r.kind.name()).collect();
     let traces: Vec<&HalfCarRun> = runs.iter().map(|r| r.run).collect();
-    match draw_panels(&png, &panels(&labels, &traces), "time [s]", false) {
+    let case = format!(
+        "{} input, {}",
+        scenario.name(),
+        config.relief_setting().describe()
+    );
+    match draw_panels(&png, &panels(&labels, &traces, &case), "time [s]", false) {
         Ok(()) => writeln!(out, "wrote {}", png.display())?,
         Err(err) => warn(&format!("warning: no plot: {err}")),
     }
@@ -217,9 +222,11 @@ fn print_table<E>(
 
 type Pick = fn(&TraceRow<2>) -> f64;
 
-fn panels(labels: &[&str], runs: &[&HalfCarRun]) -> Vec<Panel> {
+/// The plot's panels, one per quantity, each title followed by `case` (input and setting).
+fn panels(labels: &[&str], runs: &[&HalfCarRun], case: &str) -> Vec<Panel> {
     let panel = |title: &str, y_label: &str, pick: Pick| Panel {
-        title: title.to_string(),
+        title: format!("{title}: {case}"),
+        x_label: None,
         y_label: y_label.to_string(),
         series: labels
             .iter()

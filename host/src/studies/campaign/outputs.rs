@@ -288,6 +288,7 @@ fn panel(campaign: &Campaign, summaries: &[SettingSummary]) -> Panel {
             "{:?}: mean over the runs of each setting",
             campaign.criterion
         ),
+        x_label: None,
         y_label: format!("[{unit}]"),
         series,
     }

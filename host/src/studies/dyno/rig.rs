@@ -159,7 +159,13 @@ pub fn dyno(
             "stopped early: {reason}; the outputs hold the cycles recorded up to then"
         )?;
     }
-    write_files(output, out, &runs)
+    let case = format!(
+        " ({}, Z = {} m sin 2 pi f t, {})",
+        spec.node,
+        shortened_number(spec.amplitude_m),
+        config.relief_setting().describe()
+    );
+    write_files(output, out, &runs, &case)
 }
 
 /// Drives each damper in turn (a fresh bus for each), up to the cancellation.
@@ -213,11 +219,12 @@ fn run_dampers(
     Ok(runs)
 }
 
-/// metrics.json, dyno.csv and dyno.png.
+/// metrics.json, dyno.csv and dyno.png (its titles followed by `case`).
 fn write_files(
     output: &mut OutputDir,
     out: &mut impl Write,
     runs: &[DynoRun],
+    case: &str,
 ) -> Result<(), StudyError> {
     // The small summary first: it says whether the run stopped early even if the process is
     // ended while it writes the (possibly huge) sample CSV.
@@ -228,7 +235,12 @@ fn write_files(
     write_csv(&csv_path, runs)?;
     writeln!(out, "wrote {}", csv_path.display())?;
     let png = output.file("dyno.png")?;
-    match draw_panels(&png, &panels(runs), "see panel titles", false) {
+    match draw_panels(
+        &png,
+        &panels(runs, case),
+        "relative velocity dZ [m/s]",
+        false,
+    ) {
         Ok(()) => writeln!(out, "wrote {}", png.display())?,
         Err(err) => warn(&format!("warning: no plot: {err}")),
     }
@@ -288,9 +300,11 @@ impl Drive<'_> {
     }
 }
 
-fn panels(runs: &[DynoRun]) -> Vec<Panel> {
-    let loops = |title: &str, x: fn(&DynoSample) -> f64| Panel {
-        title: title.to_string(),
+/// The dyno plot's panels, each title followed by `case` (what was driven).
+fn panels(runs: &[DynoRun], case: &str) -> Vec<Panel> {
+    let loops = |title: &str, x_label: &str, x: fn(&DynoSample) -> f64| Panel {
+        title: format!("{title}{case}"),
+        x_label: Some(x_label.to_string()),
         y_label: "F_D [N]".into(),
         series: runs
             .iter()
@@ -310,14 +324,19 @@ fn panels(runs: &[DynoRun]) -> Vec<Panel> {
             .collect(),
     };
     vec![
-        loops("force against velocity dZ [m/s]", |s| {
-            s.relative_velocity_m_s
-        }),
-        loops("force against displacement Z [m]", |s| {
-            s.relative_displacement_m
-        }),
+        loops(
+            "force against relative velocity",
+            "relative velocity dZ [m/s]",
+            |s| s.relative_velocity_m_s,
+        ),
+        loops(
+            "force against relative displacement",
+            "relative displacement Z [m]",
+            |s| s.relative_displacement_m,
+        ),
         Panel {
-            title: "peak force against peak velocity [m/s]".into(),
+            title: format!("peak force against peak velocity{case}"),
+            x_label: Some("peak |dZ| [m/s]".into()),
             y_label: "peak |F_D| [N]".into(),
             series: runs
                 .iter()

@@ -207,6 +207,7 @@ fn write_files(
     let png = output.file("transmissibility.png")?;
     let panel = Panel {
         title: format!("displacement transmissibility ({:?})", file.model),
+        x_label: None,
         y_label: "|x| / X_r [-]".into(),
         series: file
             .series

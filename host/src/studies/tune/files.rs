@@ -24,6 +24,79 @@ pub(super) struct TuneFile<'a> {
     pub road_coupling: Coupling,
     pub baseline_constant_orifice: Option<&'a SettingResult>,
     pub settings: &'a [SettingResult],
+    /// The table `tune` prints, for readers of the file (the report): each setting's score
+    /// by the criterion and its value on each input.
+    pub ranking: Ranking,
+}
+
+/// The table of settings by the criterion, as `tune` prints it.
+#[derive(Serialize)]
+pub(super) struct Ranking {
+    /// What the criterion is, in words (the `--criterion` value's help).
+    pub criterion: String,
+    /// The inputs, in the order of each row's `by_input`.
+    pub inputs: Vec<&'static str>,
+    /// The constant-orifice baseline (if it ran), then each setting.
+    pub rows: Vec<RankingRow>,
+}
+
+/// One row of the [`Ranking`].
+#[derive(Serialize)]
+pub(super) struct RankingRow {
+    /// "constant orifice", "tf = 1.250", "P12_0 = 6.0452e5 Pa".
+    pub setting: String,
+    /// (P12)_0 front and rear [Pa].
+    pub relief_pressure_pa: [f64; 2],
+    /// Mean of the criterion over the inputs that define it.
+    pub score: Option<f64>,
+    /// The criterion on each input; `null` where the input does not define it or failed.
+    pub by_input: Vec<Option<f64>>,
+    /// Inputs that failed (no value).
+    pub failed_inputs: Vec<&'static str>,
+    /// Whether this is the recommended setting.
+    pub recommended: bool,
+}
+
+/// The ranking of `results` (and the `baseline`) by `criterion`, `best` the recommended one.
+pub(super) fn ranking(
+    baseline: Option<&SettingResult>,
+    inputs: &[TuneInput],
+    results: &[SettingResult],
+    criterion: Criterion,
+    best: Option<usize>,
+) -> Ranking {
+    let row = |setting: String, r: &SettingResult, recommended: bool| RankingRow {
+        setting,
+        relief_pressure_pa: r.relief_pressure_pa,
+        score: criterion.score(r),
+        by_input: r
+            .inputs
+            .iter()
+            .map(|i| i.error.is_none().then(|| criterion.of(i)).flatten())
+            .collect(),
+        failed_inputs: r
+            .inputs
+            .iter()
+            .filter(|i| i.error.is_some())
+            .map(|i| i.input)
+            .collect(),
+        recommended,
+    };
+    let mut rows: Vec<RankingRow> = baseline
+        .map(|b| row("constant orifice".to_string(), b, false))
+        .into_iter()
+        .collect();
+    for (i, r) in results.iter().enumerate() {
+        rows.push(row(describe(r.setting), r, Some(i) == best));
+    }
+    let words = clap::ValueEnum::to_possible_value(&criterion)
+        .and_then(|v| v.get_help().map(ToString::to_string))
+        .unwrap_or_default();
+    Ranking {
+        criterion: words,
+        inputs: inputs.iter().map(|i| i.name()).collect(),
+        rows,
+    }
 }
 
 pub(super) fn describe(setting: ReliefSetting) -> String {
@@ -137,6 +210,7 @@ pub(super) fn panels(results: &[SettingResult], inputs: &[TuneInput]) -> Vec<Pan
                 .collect();
             (!series.is_empty()).then(|| Panel {
                 title: title.to_string(),
+                x_label: None,
                 y_label: format!("[{unit}]"),
                 series,
             })

@@ -7,7 +7,7 @@ use std::time::Duration;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
-use super::files::{describe, panels, sweep_label, table, write_csv, TuneFile};
+use super::files::{describe, panels, ranking, sweep_label, table, write_csv, TuneFile};
 use super::{
     evaluate_in_process, failed, recommend, road_result, setting_result, Criterion, SettingResult,
     TuneInput,
@@ -127,6 +127,13 @@ pub fn tune(
         road_coupling: road_coupling(spec, config),
         baseline_constant_orifice: baseline.as_ref(),
         settings: &results,
+        ranking: ranking(
+            baseline.as_ref(),
+            &spec.inputs,
+            &results,
+            spec.criterion,
+            best,
+        ),
     };
     write_files(spec, output, out, &file)?;
     Ok(stopped_early.is_some() || best.is_some())
