@@ -93,7 +93,7 @@ const COLORS: [RGBColor; 10] = [
 ];
 
 /// Width of the legend column to the right of each panel's chart, off the data [px].
-const LEGEND_WIDTH_PX: u32 = 190;
+const LEGEND_WIDTH_PX: u32 = 220;
 
 /// How a legend entry is drawn.
 #[derive(Debug, Clone, Copy)]
@@ -111,7 +111,7 @@ fn draw_legend(
     entries: &[(String, RGBColor, Mark)],
 ) -> Result<(), String> {
     let style = ("sans-serif", 14).into_font().color(&BLACK);
-    let max_chars = 22;
+    let max_chars = 26;
     for (i, (label, color, mark)) in entries.iter().enumerate() {
         let y = 42 + 18 * i as i32;
         match mark {
@@ -250,7 +250,7 @@ fn draw_panel(
     };
     let mut builder = ChartBuilder::on(&chart_area);
     builder
-        .caption(&panel.title, ("sans-serif", 20))
+        .caption(&panel.title, ("sans-serif", 17))
         .margin(10)
         .x_label_area_size(35)
         .y_label_area_size(70);
@@ -389,7 +389,7 @@ fn draw_histogram_panel(
     let x_max = panel.clip_at.map_or(x_max, |clip| x_max.max(clip));
     let y_max = shown.iter().map(|(_, n)| *n).max().unwrap_or(1).max(1) as f64 * 2.0;
     let mut chart = ChartBuilder::on(&area)
-        .caption(&panel.title, ("sans-serif", 20))
+        .caption(&panel.title, ("sans-serif", 17))
         .margin(10)
         .x_label_area_size(35)
         .y_label_area_size(70)

@@ -242,7 +242,7 @@ pub struct NodesOutcome {
     /// Why a run stopped early, if one did (the runs after it were not made).
     pub stopped_early: Option<String>,
     /// Why the runs were degraded, if one was: late Force frames whose previous forces were
-    /// held, counted per damper.
+    /// held, counted per damper ("sequential run: 34 late Force frames of 10000 ...").
     pub degraded: Option<String>,
 }
 
@@ -310,7 +310,7 @@ fn degradation(runs: &[BusRun]) -> Option<String> {
             )
         })
         .collect();
-    (!clauses.is_empty()).then(|| format!("degraded real-time run: {}", clauses.join("; ")))
+    (!clauses.is_empty()).then(|| clauses.join("; "))
 }
 
 /// One run of `kind` on `bus`, its time series streamed into `output`.

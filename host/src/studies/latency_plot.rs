@@ -4,7 +4,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use crate::config::DamperKind;
-use crate::coupling::bus::latency::LatencyHistogram;
+use crate::coupling::bus::latency::{LatencyHistogram, CAP_US};
 use crate::model::road::Scenario;
 use crate::output::plot::{draw_histograms, HistogramPanel};
 use crate::studies::closed_loop::BusFigures;
@@ -13,10 +13,13 @@ use super::StudyError;
 use crate::warning::warn;
 
 /// Where a histogram's x axis ends: past its p99.9 bin (and past the marker, if there is
-/// one), and how many values lie beyond (not drawn); `None` when nothing lies beyond.
+/// one), at most at the histogram's cap, and how many values lie at or beyond it (not drawn);
+/// `None` when nothing does.
 fn clip(histogram: &LatencyHistogram, marker_us: Option<u32>) -> Option<(u32, u64)> {
     let p99_9 = histogram.percentile_us(99.9)?;
-    let clip_at = (p99_9 + 1).max(marker_us.map_or(0, |m| m + 1));
+    let clip_at = (p99_9.saturating_add(1))
+        .max(marker_us.map_or(0, |m| m.saturating_add(1)))
+        .min(CAP_US);
     let beyond = histogram.count_at_or_above_us(clip_at);
     (beyond > 0).then_some((clip_at, beyond))
 }
@@ -25,7 +28,7 @@ fn clip(histogram: &LatencyHistogram, marker_us: Option<u32>) -> Option<(u32, u6
 fn clipped_words(clipped: Option<(u32, u64)>, histogram: &LatencyHistogram) -> String {
     match clipped {
         Some((clip_at, beyond)) => format!(
-            "; axis to p99.9: {beyond} beyond {clip_at} us (max {} us) not drawn",
+            "; {beyond} at or past {clip_at} us (max {} us) not drawn",
             histogram.percentile_us(100.0).unwrap_or(0)
         ),
         None => String::new(),
@@ -50,7 +53,7 @@ pub fn write_latency_histograms(
     let latency_clip = clip(latency, bus.late_threshold_us);
     let mut panels = vec![HistogramPanel {
         title: format!(
-            "{} on {}, over {} ({}): Motion-to-Force latency, {} frames{}",
+            "{} on {} over {} ({}): Motion-to-Force latency, {} frames{}",
             kind.name(),
             scenario.name(),
             bus.interface,
@@ -60,7 +63,7 @@ pub fn write_latency_histograms(
         ),
         x_label: "latency [us]".into(),
         bins: latency.nonempty_bins().collect(),
-        counted: "Force frames per 1 us bin".into(),
+        counted: "Force frames / 1 us bin".into(),
         marker: late.clone(),
         clip_at: latency_clip.map(|(at, _)| at),
     }];
@@ -69,13 +72,13 @@ pub fn write_latency_histograms(
         let wakeup_clip = clip(wakeup, None);
         panels.push(HistogramPanel {
             title: format!(
-                "host wake-up lateness against the absolute deadline, {} exchanges{}",
+                "host wake-up lateness, {} exchanges{}",
                 wakeup.count(),
                 clipped_words(wakeup_clip, wakeup)
             ),
             x_label: "lateness [us]".into(),
             bins: wakeup.nonempty_bins().collect(),
-            counted: "exchanges per 1 us bin".into(),
+            counted: "exchanges / 1 us bin".into(),
             marker: None,
             clip_at: wakeup_clip.map(|(at, _)| at),
         });
@@ -104,7 +107,19 @@ mod tests {
         let (clip_at, beyond) = clip(&h, Some(800)).unwrap();
         assert_eq!((clip_at, beyond), (801, 1));
         let words = clipped_words(Some((clip_at, beyond)), &h);
-        assert!(words.contains("1 beyond 801 us (max 4085 us)"), "{words}");
+        assert!(
+            words.contains("1 at or past 801 us (max 4085 us)"),
+            "{words}"
+        );
         assert_eq!(clip(&h, Some(5000)), None, "nothing beyond the marker");
+    }
+
+    #[test]
+    fn values_over_the_cap_are_counted_past_it() {
+        let mut h = LatencyHistogram::default();
+        for us in [10, 30_000, 40_000] {
+            h.record(Duration::from_micros(us));
+        }
+        assert_eq!(clip(&h, None), Some((CAP_US, 2)));
     }
 }

@@ -94,10 +94,16 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
     }
     match outcome.degraded {
         Some(reason) if args.fail_on_degraded => {
-            Err(format!("{reason} (--fail-on-degraded; outputs written to {written})").into())
+            let why = "--fail-on-degraded";
+            Err(
+                format!("degraded real-time run: {reason} ({why}; outputs written to {written})")
+                    .into(),
+            )
         }
         Some(reason) => {
-            warn(&format!("warning: {reason} (outputs written to {written})"));
+            warn(&format!(
+                "warning: degraded real-time run: {reason} (outputs written to {written})"
+            ));
             Ok(())
         }
         None => Ok(()),

@@ -124,15 +124,11 @@ pub fn metrics_section(runs: &[serde_json::Value]) -> String {
     html
 }
 
-/// The change of the second value against the first, coloured by its sign (lower is better
-/// for every metric of the table).
+/// The change of the second value against the first [%], signed.
 fn change_cell(numbers: &[Option<f64>]) -> String {
     match (numbers.first(), numbers.get(1)) {
         (Some(Some(a)), Some(Some(b))) => match change_percent(*a, *b) {
-            Some(c) => {
-                let class = if c < 0.0 { "better" } else { "worse" };
-                format!("<td class=\"{class}\">{c:+.1}</td>")
-            }
+            Some(c) => format!("<td>{c:+.1}</td>"),
             None => "<td>-</td>".to_string(),
         },
         _ => "<td>-</td>".to_string(),
@@ -220,7 +216,7 @@ mod tests {
         ]);
         let html = metrics_section(runs.as_array().unwrap());
         assert!(html.contains("peak C.G. accel |x&#39;&#39;|</td><td class=\"l\">m/s^2"));
-        assert!(html.contains("<td>80.00</td><td>32.00</td><td class=\"better\">-60.0</td>"));
+        assert!(html.contains("<td>80.00</td><td>32.00</td><td>-60.0</td>"));
         assert!(html.contains("peak front damper force</td><td class=\"l\">N"));
         assert!(html.contains("not settled"), "{html}");
         assert!(!html.contains("peak_heave_accel_m_s2"), "{html}");

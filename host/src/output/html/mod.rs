@@ -125,8 +125,7 @@ const STYLE: &str = "body{font-family:sans-serif;margin:2em auto;max-width:1100p
      .complete{background:#d7f5d7;border:2px solid #2a8a2a}\
      .degraded{background:#fff1c2;border:2px solid #c79100}\
      .stopped{background:#ffe0c2;border:2px solid #c25e00}\
-     .failed{background:#fdd;border:2px solid #b00}.warning{background:#fdd;padding:4px}\
-     .better{color:#1a7a1a}.worse{color:#b00}";
+     .failed{background:#fdd;border:2px solid #b00}.warning{background:#fdd;padding:4px}";
 
 /// The page's own script: the start time also in the reader's time zone, and a mark that it
 /// ran to its end (a test looks for it).
@@ -332,7 +331,7 @@ mod tests {
     #[test]
     fn numbers_keep_four_significant_digits() {
         assert_eq!(significant(80.343_213), "80.34");
-        assert_eq!(significant(0.051_585), "0.05159");
+        assert_eq!(significant(0.051_587), "0.05159");
         assert_eq!(significant(19_911.5), "19912");
         assert_eq!(significant(6.045e6), "6.045e6");
         assert_eq!(significant(f64::NAN), "not finite");

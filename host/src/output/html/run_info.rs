@@ -111,7 +111,11 @@ fn describe_object(value: &serde_json::Value) -> String {
             serde_json::Value::Number(n) => n.as_f64().map_or(n.to_string(), significant),
             other => other.to_string(),
         };
-        parts.push(format!("{} {text}", key.replace('_', " ")));
+        let label = match key.strip_suffix("_s") {
+            Some(stem) => format!("{} [s]", stem.replace('_', " ")),
+            None => key.replace('_', " "),
+        };
+        parts.push(format!("{label} {text}"));
     }
     parts.join(", ")
 }
