@@ -7,15 +7,12 @@
 //! element, a script that throws) must fail the same checks. Run in its own stage of
 //! scripts/test-all (it needs the browser); never skipped: without Chromium it fails.
 
+mod support;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-fn damper_host(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_damper-host"))
-        .args(args)
-        .output()
-        .expect("damper-host runs")
-}
+use support::{damper_host, DEGRADED_RUN};
 
 /// Runs `args` and requires success.
 fn run_ok(args: &[&str]) -> Output {
@@ -171,21 +168,7 @@ fn reports_render_whole_and_show_what_they_promise() {
         sim.to_str().unwrap(),
     ]);
     let rt = path("rt");
-    // 100 kHz is far past what the loop can keep: late frames, a degraded run.
-    run_ok(&[
-        "run",
-        "--bus",
-        "loopback",
-        "--rate",
-        "100000",
-        "--ignore-budget",
-        "--max-held-steps",
-        "1000000",
-        "--duration",
-        "0.02",
-        "--out",
-        rt.to_str().unwrap(),
-    ]);
+    run_ok(&[&DEGRADED_RUN[..], &["--out", rt.to_str().unwrap()]].concat());
     let tune = path("tune");
     run_ok(&[
         "tune",

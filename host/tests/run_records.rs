@@ -2,15 +2,12 @@
 //! coupling), and how a degraded real-time run says so: on stderr, in the manifest and the
 //! report, and with `--fail-on-degraded` in its exit status.
 
+mod support;
+
 use std::path::Path;
 use std::process::{Command, Output};
 
-fn damper_host(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_damper-host"))
-        .args(args)
-        .output()
-        .expect("damper-host runs")
-}
+use support::{damper_host, DEGRADED_RUN};
 
 fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
@@ -127,24 +124,10 @@ fn params_names_the_coupling_even_when_unset() {
     assert!(set.contains("coupling = \"continuous\""), "{set}");
 }
 
-/// A real-time loopback run at 100 kHz, far past what the loop keeps up with: late frames.
+/// The degraded run of the sequential damper into `out`, with `extra` arguments.
 fn degraded_run(out: &Path, extra: &[&str]) -> Output {
-    let mut args = vec![
-        "run",
-        "--bus",
-        "loopback",
-        "--rate",
-        "100000",
-        "--ignore-budget",
-        "--max-held-steps",
-        "1000000",
-        "--duration",
-        "0.02",
-        "--damper",
-        "sequential",
-        "--out",
-        out.to_str().unwrap(),
-    ];
+    let mut args = DEGRADED_RUN.to_vec();
+    args.extend_from_slice(&["--damper", "sequential", "--out", out.to_str().unwrap()]);
     args.extend_from_slice(extra);
     damper_host(&args)
 }
