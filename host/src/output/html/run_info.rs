@@ -108,6 +108,7 @@ fn describe_object(value: &serde_json::Value) -> String {
     for (key, v) in object.iter().filter(|(k, _)| *k != "kind") {
         let text = match v {
             serde_json::Value::String(s) => s.clone(),
+            serde_json::Value::Number(n) if n.is_u64() => n.to_string(),
             serde_json::Value::Number(n) => n.as_f64().map_or(n.to_string(), significant),
             other => other.to_string(),
         };
@@ -190,6 +191,16 @@ mod tests {
         assert_eq!(utc_date(0), "1970-01-01 00:00:00 UTC");
         assert_eq!(utc_date(951_782_400), "2000-02-29 00:00:00 UTC");
         assert_eq!(utc_date(1_797_905_384), "2026-12-22 02:09:44 UTC");
+    }
+
+    #[test]
+    fn a_coupling_reads_as_words_with_units() {
+        let coupling = serde_json::json!({"kind": "sampled", "exchange_period_s": 0.001,
+            "substeps_per_exchange": 10});
+        assert_eq!(
+            describe_object(&coupling),
+            "sampled, exchange period [s] 0.001000, substeps per exchange 10"
+        );
     }
 
     #[test]
