@@ -23,7 +23,8 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Run the half-car over one of the paper's road inputs, in-process, and compare dampers.
+    /// Run the half-car (or the 1-DOF system) over one of the paper's road inputs, in-process,
+    /// and compare dampers.
     Simulate(cli::simulate::Args),
     /// Sweep the steady-state displacement transmissibility over frequency.
     Transmissibility(cli::transmissibility::Args),

@@ -108,16 +108,12 @@ impl Observer<1> for EnergyMonitor {
 fn free_decay_never_gains_energy() {
     let config = Config::default();
     for kind in [DamperKind::Constant, DamperKind::Sequential] {
-        let plant = OneDof {
-            params: config.one_dof,
-            base_amplitude_m: 0.0,
-            base_angular_frequency_rad_s: 0.0,
-        };
+        let plant = OneDof::harmonic(config.one_dof, 0.0, 0.0);
         let strut = config.strut_config(kind, config.one_dof.spring_n_per_m);
         let link = DirectLink::new(&[strut], 1e-3).unwrap();
         let start = SVector::<f64, 2>::new(0.1, 0.0);
         let mut monitor = EnergyMonitor {
-            plant,
+            plant: plant.clone(),
             geometry: config.damper,
             last_j: None,
             worst_increase_j: 0.0,
@@ -143,11 +139,7 @@ fn rk4_error_falls_sixteenfold_when_the_step_halves() {
     // Free vibration of a linear damped 1-DOF system: x(t) has a closed form.
     let params = OneDofParams::PAPER;
     let damping = 100.0;
-    let plant = OneDof {
-        params,
-        base_amplitude_m: 0.0,
-        base_angular_frequency_rad_s: 0.0,
-    };
+    let plant = OneDof::harmonic(params, 0.0, 0.0);
     let exact = |t: f64| {
         let wn = params.natural_frequency_rad_s();
         let zeta = damping / (2.0 * (params.mass_kg * params.spring_n_per_m).sqrt());

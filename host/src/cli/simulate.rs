@@ -1,9 +1,11 @@
-//! `damper-host simulate`: the half-car over a road input with each damper, in-process.
+//! `damper-host simulate`: the half-car (or the 1-DOF system) over a road input with each
+//! damper, in-process.
 
 use std::path::PathBuf;
 
 use damper_host::cancel::CancelToken;
 use damper_host::model::road::Scenario;
+use damper_host::model::Model;
 use damper_host::studies::half_car_run::{check_on_the_road, DEFAULT_DURATION_S};
 use damper_host::studies::simulate::{simulate, SimulateSpec};
 use damper_host::studies::StudyError;
@@ -14,6 +16,10 @@ use super::{CommandError, CouplingArgs, DamperArgs, ModelArgs, OutputArgs};
 /// Arguments of `simulate`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
+    /// Vehicle model: the half-car, or the 1-DOF system of paper Table 1 (its base follows the
+    /// road under the front wheel; sampled coupling only).
+    #[arg(long, value_enum, default_value = "halfcar")]
+    model: Model,
     /// Road input.
     #[arg(long, value_enum, default_value = "half-round")]
     scenario: Scenario,
@@ -30,7 +36,7 @@ pub struct Args {
     #[command(flatten)]
     coupling: CouplingArgs,
     #[command(flatten)]
-    model: ModelArgs,
+    model_args: ModelArgs,
 }
 
 /// Runs the scenario with each damper, prints the table, writes the files; once `cancel` is
@@ -38,10 +44,11 @@ pub struct Args {
 pub fn run(args: &Args, cancel: &CancelToken) -> Result<(), CommandError> {
     let config = args
         .coupling
-        .apply(args.model.load_with_relief(args.dampers.relief_flag())?);
+        .apply(args.model_args.load_with_relief(args.dampers.relief_flag())?);
     config.check_run_size(args.duration, "command line (--duration)")?;
     check_on_the_road(&config, args.scenario, args.duration).map_err(StudyError::from)?;
     let spec = SimulateSpec {
+        model: args.model,
         scenario: args.scenario,
         dampers: args.dampers.damper.clone(),
         duration_s: args.duration,

@@ -12,6 +12,7 @@ use crate::coupling::continuous::{ContinuousSettings, Tolerances};
 use crate::coupling::integrator::StepSizes;
 use crate::model::iso8608::RandomRoad;
 use crate::model::road::{Obstacle, RoadInput, Scenario};
+use crate::model::Model;
 
 impl Config {
     /// The coupling in effect for a study whose own default is `study_default`: the file's
@@ -107,6 +108,15 @@ impl Config {
     pub fn half_car_relief_pressures_pa(&self) -> [f64; 2] {
         [NodeId::FRONT, NodeId::REAR]
             .map(|node| self.relief_pressure_pa(self.axle_spring_n_per_m(node)))
+    }
+
+    /// The relief pressures [Pa] of the struts of `model`: the 1-DOF's one, or the half-car's
+    /// front and rear.
+    pub fn relief_pressures_pa_of(&self, model: Model) -> Vec<f64> {
+        match model {
+            Model::OneDof => vec![self.relief_pressure_pa(self.one_dof.spring_n_per_m)],
+            Model::HalfCar => self.half_car_relief_pressures_pa().to_vec(),
+        }
     }
 
     /// The relief pressure [Pa] of a strut carrying a spring of this stiffness: the one

@@ -168,6 +168,19 @@ impl RandomRoad {
             _ => self.heights_m.last().copied().unwrap_or(0.0),
         }
     }
+
+    /// Slope dy/ds [-] at distance `s_m`: the piece of the linear interpolation it is on (0
+    /// before the start and past the end).
+    pub fn slope(&self, s_m: f64) -> f64 {
+        if s_m <= 0.0 {
+            return 0.0;
+        }
+        let i = (s_m / self.step_m).floor() as usize;
+        match (self.heights_m.get(i), self.heights_m.get(i + 1)) {
+            (Some(a), Some(b)) => (b - a) / self.step_m,
+            _ => 0.0,
+        }
+    }
 }
 
 /// How many samples span one `period_m` at a spacing of at most `step_m`: period / step

@@ -6,9 +6,33 @@ pub mod one_dof;
 pub mod road;
 
 use nalgebra::SVector;
+use serde::Serialize;
 
 pub use half_car::{HalfCar, HalfCarParams};
 pub use one_dof::{OneDof, OneDofParams};
+
+/// Which vehicle model a run drives (`--model` of `simulate` and `transmissibility`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
+pub enum Model {
+    /// The 1-DOF system of paper Table 1 (docs/design.md §3.2).
+    #[value(name = "1dof")]
+    #[serde(rename = "1dof")]
+    OneDof,
+    /// The 4-DOF half-car of paper Table 2 (docs/design.md §3.3).
+    #[value(name = "halfcar")]
+    #[serde(rename = "halfcar")]
+    HalfCar,
+}
+
+impl Model {
+    /// The model's name in tables and messages.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::OneDof => "1-DOF",
+            Self::HalfCar => "half-car",
+        }
+    }
+}
 
 /// Relative motion of one strut, extension positive.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

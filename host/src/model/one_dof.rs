@@ -3,8 +3,9 @@
 use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 
+use super::road::RoadInput;
 use super::StrutMotion;
-use super::{BodyMotion, BodyStateIndices, Plant};
+use super::{BodyMotion, BodyStateIndices, Plant, RoadCorner};
 
 /// 1-DOF parameters. SI units.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -35,23 +36,28 @@ impl Default for OneDofParams {
     }
 }
 
-/// A mass on a spring and a strut over a base moving as y(t) = X sin(w t):
-/// m x'' + K_s (x - y) + F_D(x - y, x' - y') = 0. State `[x, x']`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// A mass on a spring and a strut over a base that follows the road under the front wheel,
+/// y(t) (harmonic for the transmissibility sweeps, an obstacle or a random road for
+/// `simulate`): m x'' + K_s (x - y) + F_D(x - y, x' - y') = 0. State `[x, x']`.
+#[derive(Debug, Clone, PartialEq)]
 pub struct OneDof {
     /// Mass and spring.
     pub params: OneDofParams,
-    /// Base amplitude X [m] (0 for free motion).
-    pub base_amplitude_m: f64,
-    /// Base angular frequency w [rad/s].
-    pub base_angular_frequency_rad_s: f64,
+    /// The base's motion: the road under the front wheel.
+    pub base: RoadInput,
 }
 
 impl OneDof {
-    fn base(&self, t_s: f64) -> (f64, f64) {
-        let w = self.base_angular_frequency_rad_s;
-        let (sin, cos) = (w * t_s).sin_cos();
-        (self.base_amplitude_m * sin, self.base_amplitude_m * w * cos)
+    /// Over a harmonic base y = X sin(w t) (X = 0 for free motion).
+    pub fn harmonic(params: OneDofParams, amplitude_m: f64, angular_frequency_rad_s: f64) -> Self {
+        Self {
+            params,
+            base: RoadInput::Harmonic {
+                amplitude_m,
+                angular_frequency_rad_s,
+                rear_delay_s: 0.0,
+            },
+        }
     }
 }
 
@@ -65,10 +71,10 @@ impl Plant<2, 1> for OneDof {
 
     #[inline]
     fn strut_motions(&self, t_s: f64, x: &SVector<f64, 2>) -> [StrutMotion; 1] {
-        let (y, dy) = self.base(t_s);
+        let base = self.base.front_motion(t_s);
         [StrutMotion {
-            relative_displacement_m: x[0] - y,
-            relative_velocity_m_s: x[1] - dy,
+            relative_displacement_m: x[0] - base.height_m,
+            relative_velocity_m_s: x[1] - base.velocity_m_s,
         }]
     }
 
@@ -88,9 +94,7 @@ impl Plant<2, 1> for OneDof {
 
     #[inline]
     fn strut_velocity_rates(&self, t_s: f64, dx: &SVector<f64, 2>) -> [f64; 1] {
-        let w = self.base_angular_frequency_rad_s;
-        let base_accel = -self.base_amplitude_m * w * w * (w * t_s).sin();
-        [dx[1] - base_accel]
+        [dx[1] - self.base.front_motion(t_s).acceleration_m_s2]
     }
 
     #[inline]
@@ -100,6 +104,10 @@ impl Plant<2, 1> for OneDof {
             pitch_rad: 0.0,
             heave_accel_m_s2: dx[1],
         }
+    }
+
+    fn road_corners_s(&self, until_s: f64) -> Vec<RoadCorner> {
+        self.base.front_corner_times_s(until_s)
     }
 
     fn mechanical_energy_j(&self, t_s: f64, x: &SVector<f64, 2>) -> f64 {

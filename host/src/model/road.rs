@@ -66,6 +66,39 @@ impl Obstacle {
         }
     }
 
+    /// Slope dy/ds [-] and curvature d²y/ds² [1/m] at distance `s_m` past the obstacle's
+    /// start, inside its pieces (0 where it is flat, and at its corners, where they jump). The
+    /// half-round's are unbounded towards its two edges: y' = (R - s) / y, y'' = -R² / y³,
+    /// finite at every s strictly inside it.
+    #[inline]
+    pub fn slope_and_curvature(&self, s_m: f64) -> (f64, f64) {
+        match *self {
+            Self::HalfRound { radius_m } if s_m > 0.0 && s_m < 2.0 * radius_m => {
+                let height = self.height_m(s_m);
+                if height > 0.0 {
+                    (
+                        (radius_m - s_m) / height,
+                        -radius_m * radius_m / (height * height * height),
+                    )
+                } else {
+                    (0.0, 0.0)
+                }
+            }
+            Self::SineBump {
+                amplitude_m,
+                length_m,
+            } if s_m > 0.0 && s_m < length_m => {
+                let k = std::f64::consts::PI / length_m;
+                let (sin, cos) = (k * s_m).sin_cos();
+                (amplitude_m * k * cos, -amplitude_m * k * k * sin)
+            }
+            Self::Ramp { height_m, length_m } if s_m > 0.0 && s_m < length_m => {
+                (height_m / length_m, 0.0)
+            }
+            _ => (0.0, 0.0),
+        }
+    }
+
     /// Distances past the start at which the profile's slope jumps [m].
     pub fn corners_m(&self) -> Vec<f64> {
         match *self {
@@ -82,6 +115,17 @@ impl Obstacle {
             _ => 0.0,
         }
     }
+}
+
+/// The road under a wheel at one instant: height and its first two time derivatives.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RoadMotion {
+    /// Height y [m].
+    pub height_m: f64,
+    /// Rate y' [m/s].
+    pub velocity_m_s: f64,
+    /// Second rate y'' [m/s²].
+    pub acceleration_m_s2: f64,
 }
 
 /// Vertical road input under the front and rear wheels as functions of time.
@@ -145,6 +189,46 @@ impl RoadInput {
         }
     }
 
+    /// The road under the front wheel at `t_s` with its rates (the base of the 1-DOF model,
+    /// which has no tyre): a discrete obstacle's from its slope and curvature at speed V, a
+    /// random road's from its piecewise-linear profile (no curvature), a harmonic input's
+    /// analytically.
+    #[inline]
+    pub fn front_motion(&self, t_s: f64) -> RoadMotion {
+        let height_m = self.front_m(t_s);
+        let (velocity_m_s, acceleration_m_s2) = match self {
+            Self::Obstacle {
+                obstacle,
+                speed_m_s,
+                initial_distance_m,
+                ..
+            } => {
+                let (slope, curvature) =
+                    obstacle.slope_and_curvature(speed_m_s * t_s - initial_distance_m);
+                (speed_m_s * slope, speed_m_s * speed_m_s * curvature)
+            }
+            Self::Random {
+                road,
+                speed_m_s,
+                initial_distance_m,
+                ..
+            } => (speed_m_s * road.slope(speed_m_s * t_s - initial_distance_m), 0.0),
+            Self::Harmonic {
+                amplitude_m,
+                angular_frequency_rad_s: w,
+                ..
+            } => {
+                let (sin, cos) = (w * t_s).sin_cos();
+                (amplitude_m * w * cos, -amplitude_m * w * w * sin)
+            }
+        };
+        RoadMotion {
+            height_m,
+            velocity_m_s,
+            acceleration_m_s2,
+        }
+    }
+
     fn at_delay(&self, t_s: f64, delay_s: f64) -> f64 {
         let t = t_s - delay_s;
         match self {
@@ -176,17 +260,35 @@ impl RoadInput {
     /// twice as slow for a 5x smaller difference, 3e-5 against 1.5e-4, from a tight run with the
     /// stops: docs/design.md §4.6).
     pub fn corner_times_s(&self, until_s: f64) -> Vec<RoadCorner> {
+        match self {
+            Self::Obstacle {
+                speed_m_s,
+                wheelbase_m,
+                ..
+            } => self.corners_under(&[0.0, wheelbase_m / speed_m_s], until_s),
+            _ => Vec::new(),
+        }
+    }
+
+    /// As [`Self::corner_times_s`], for the front wheel alone (the 1-DOF model's base).
+    pub fn front_corner_times_s(&self, until_s: f64) -> Vec<RoadCorner> {
+        self.corners_under(&[0.0], until_s)
+    }
+
+    /// The times in [0, `until_s`] at which wheels `delays_s` behind the front one meet or
+    /// leave the obstacle, sorted (none for an input that is not an obstacle).
+    fn corners_under(&self, delays_s: &[f64], until_s: f64) -> Vec<RoadCorner> {
         let Self::Obstacle {
             obstacle,
             speed_m_s,
             initial_distance_m,
-            wheelbase_m,
+            ..
         } = self
         else {
             return Vec::new();
         };
         let corners_m = obstacle.corners_m();
-        let mut times: Vec<f64> = [0.0, wheelbase_m / speed_m_s]
+        let mut times: Vec<f64> = delays_s
             .iter()
             .flat_map(|delay_s| {
                 corners_m

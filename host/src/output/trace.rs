@@ -200,6 +200,11 @@ impl<const S: usize> Trace<S> {
         Ok(trace)
     }
 
+    /// The struts' names, in column order.
+    pub fn strut_names(&self) -> &[&'static str; S] {
+        &self.strut_names
+    }
+
     /// The rows kept in memory, in time order (every row unless the run passed
     /// [`MAX_TRACE_ROWS`]; see [`Trace::keep_every`]).
     pub fn rows(&self) -> &[TraceRow<S>] {

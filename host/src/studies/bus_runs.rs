@@ -22,6 +22,7 @@ use crate::coupling::bus::response_time::{
 };
 use crate::coupling::bus::{BusChoice, FrameFormat, OpenBus, Pacing};
 use crate::model::road::Scenario;
+use crate::model::{HalfCar, Model, Plant};
 use crate::output::coupling_record::CouplingRecord;
 use crate::output::output_dir::OutputDir;
 use crate::output::trace::WriterPriority;
@@ -299,7 +300,8 @@ fn run_one(
         Pacing::RealTime { .. } => WriterPriority::Idle,
         Pacing::Lockstep { .. } => WriterPriority::Ordinary,
     };
-    let (trace, csv) = streaming_trace(output, spec.scenario, kind, priority)?;
+    let (trace, csv) =
+        streaming_trace(output, spec.scenario, kind, HalfCar::STRUT_NAMES, priority)?;
     let experiment = Experiment {
         scenario: spec.scenario,
         kind,
@@ -342,6 +344,7 @@ fn write_run_outputs(
         BusChoice::SocketCan(interface) => format!("SocketCAN {interface}, {}", mode_name(pacing)),
     };
     let context = RunContext {
+        model: Model::HalfCar,
         config,
         scenario: spec.scenario,
         duration_s: spec.duration_s,

@@ -1,14 +1,14 @@
-//! What `simulate` and `run` print and write for their half-car runs: the metrics table, one CSV
-//! per damper, `metrics.json` and the PNG plot.
+//! What `simulate` and `run` print and write for their runs (the half-car's, or `simulate`'s
+//! 1-DOF): the metrics table, one CSV per damper, `metrics.json` and the PNG plot.
 
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 
-use super::half_car_run::HalfCarRun;
+use super::half_car_run::PlantRun;
 use crate::config::{Config, DamperKind};
 use crate::files::output::create_new;
 use crate::model::road::Scenario;
-use crate::model::{HalfCar, Plant};
+use crate::model::Model;
 use crate::output::coupling_record::CouplingRecord;
 use crate::output::metrics::Metrics;
 use crate::output::output_dir::{write_json, OutputDir, WriteError};
@@ -22,11 +22,13 @@ use crate::warning::warn;
 
 #[derive(Serialize)]
 struct MetricsFile<'a, E: Serialize> {
+    model: Model,
     scenario: Scenario,
     duration_s: f64,
     tuning_factor: f64,
-    /// The sequential damper's relief pressure (P12)_0 [Pa], front and rear.
-    relief_pressure_pa: [f64; 2],
+    /// The sequential damper's relief pressure (P12)_0 [Pa] per strut: the half-car's front
+    /// and rear, the 1-DOF's one.
+    relief_pressure_pa: Vec<f64>,
     coupling: CouplingRecord,
     damper_link: &'a str,
     runs: Vec<RunMetrics<'a, E>>,
@@ -49,13 +51,14 @@ struct RunMetrics<'a, E: Serialize> {
     bus: Option<&'a E>,
 }
 
-/// One half-car run of a damper kind, with optional bus statistics for metrics.json.
+/// One run of a damper kind (a plant with `S` struts), with optional bus statistics for
+/// metrics.json.
 #[derive(Debug)]
-pub struct LabelledRun<'a, E> {
+pub struct LabelledRun<'a, E, const S: usize = 2> {
     /// Damper kind.
     pub kind: DamperKind,
     /// The run.
-    pub run: &'a HalfCarRun,
+    pub run: &'a PlantRun<S>,
     /// Bus statistics, for `run`.
     pub bus: Option<&'a E>,
     /// Why an in-process run stopped before its end (e.g. "interrupted by SIGTERM at t = 1.2
@@ -65,28 +68,26 @@ pub struct LabelledRun<'a, E> {
     pub csv: PathBuf,
 }
 
-/// A trace that streams the time series of `kind` on `scenario` into `output` as it runs, its
-/// writer thread at `priority` (idle for a loop paced in real time).
-pub fn streaming_trace(
+/// A trace of the struts `strut_names` that streams the time series of `kind` on `scenario`
+/// into `output` as it runs, its writer thread at `priority` (idle for a loop paced in real
+/// time).
+pub fn streaming_trace<const S: usize>(
     output: &mut OutputDir,
     scenario: Scenario,
     kind: DamperKind,
+    strut_names: [&'static str; S],
     priority: WriterPriority,
-) -> Result<(Trace<2>, PathBuf), StudyError> {
+) -> Result<(Trace<S>, PathBuf), StudyError> {
     let path = output.file(&format!("{}-{}.csv", scenario.name(), kind.name()))?;
     let file = create_new(&path)?;
-    let trace = Trace::streaming(
-        HalfCar::STRUT_NAMES,
-        Box::new(BufWriter::new(file)),
-        priority,
-    )
-    .map_err(|e| WriteError::at(&path, e))?;
+    let trace = Trace::streaming(strut_names, Box::new(BufWriter::new(file)), priority)
+        .map_err(|e| WriteError::at(&path, e))?;
     Ok((trace, path))
 }
 
 /// Why `run` has no response to measure, if it ended before the road input reached the front
 /// wheel (at l_i / V).
-fn input_not_reached(config: &Config, run: &HalfCarRun) -> Option<String> {
+fn input_not_reached<const S: usize>(config: &Config, run: &PlantRun<S>) -> Option<String> {
     let reached_at_s = config.road.initial_distance_m / config.road.speed_m_s;
     let ended_at_s = run.trace.rows().last().map_or(0.0, |r| r.time_s);
     (ended_at_s <= reached_at_s).then(|| {
@@ -97,11 +98,13 @@ fn input_not_reached(config: &Config, run: &HalfCarRun) -> Option<String> {
     })
 }
 
-/// What every half-car run of a command shares, for its table header and metrics.json.
+/// What every run of a command shares, for its table header and metrics.json.
 #[derive(Debug, Clone, Copy)]
 pub struct RunContext<'a> {
     /// The configuration in effect.
     pub config: &'a Config,
+    /// The vehicle model run.
+    pub model: Model,
     /// Road input.
     pub scenario: Scenario,
     /// Simulated duration [s].
@@ -114,11 +117,11 @@ pub struct RunContext<'a> {
 
 /// Prints the table and writes metrics.json and the PNG into `output` (the CSVs were streamed
 /// there during the runs).
-pub fn write_outputs<E: Serialize>(
+pub fn write_outputs<E: Serialize, const S: usize>(
     out: &mut impl Write,
     output: &mut OutputDir,
     context: &RunContext<'_>,
-    runs: &[LabelledRun<'_, E>],
+    runs: &[LabelledRun<'_, E, S>],
 ) -> Result<(), StudyError> {
     let not_reached: Vec<Option<String>> = runs
         .iter()
@@ -130,6 +133,7 @@ pub fn write_outputs<E: Serialize>(
     }
     let RunContext {
         config,
+        model,
         scenario,
         duration_s,
         coupling,
@@ -139,10 +143,11 @@ pub fn write_outputs<E: Serialize>(
     write_json(
         &json,
         &MetricsFile {
+            model,
             scenario,
             duration_s,
             tuning_factor: config.relief.tuning_factor,
-            relief_pressure_pa: config.half_car_relief_pressures_pa(),
+            relief_pressure_pa: config.relief_pressures_pa_of(model),
             coupling,
             damper_link,
             runs: runs
@@ -162,8 +167,8 @@ pub fn write_outputs<E: Serialize>(
     writeln!(out, "wrote {}", json.display())?;
     let png = output.file(&format!("{}.png", scenario.name()))?;
     let labels: Vec<&str> = runs.iter().map(|r| r.kind.name()).collect();
-    let traces: Vec<&HalfCarRun> = runs.iter().map(|r| r.run).collect();
-    match draw_panels(&png, &panels(&labels, &traces), "time [s]", false) {
+    let traces: Vec<&PlantRun<S>> = runs.iter().map(|r| r.run).collect();
+    match draw_panels(&png, &panels(model, &labels, &traces), "time [s]", false) {
         Ok(()) => writeln!(out, "wrote {}", png.display())?,
         Err(err) => warn(&format!("warning: no plot: {err}")),
     }
@@ -172,10 +177,10 @@ pub fn write_outputs<E: Serialize>(
 
 /// The header line, the metrics table and a warning for each run that did not reach the
 /// input or has metrics that are not finite.
-fn print_table<E>(
+fn print_table<E, const S: usize>(
     out: &mut impl Write,
     context: &RunContext<'_>,
-    runs: &[LabelledRun<'_, E>],
+    runs: &[LabelledRun<'_, E, S>],
     not_reached: &[Option<String>],
 ) -> Result<(), StudyError> {
     let config = context.config;
@@ -190,7 +195,8 @@ fn print_table<E>(
         .collect();
     writeln!(
         out,
-        "half-car, {} input, {} s, {}, {}, dampers {}",
+        "{}, {} input, {} s, {}, {}, dampers {}",
+        context.model.label(),
         context.scenario.name(),
         context.duration_s,
         config.relief_setting().describe(),
@@ -215,10 +221,10 @@ fn print_table<E>(
     Ok(())
 }
 
-type Pick = fn(&TraceRow<2>) -> f64;
-
-fn panels(labels: &[&str], runs: &[&HalfCarRun]) -> Vec<Panel> {
-    let panel = |title: &str, y_label: &str, pick: Pick| Panel {
+/// The plot's panels: the body's heave (and pitch, for the half-car), its acceleration, and
+/// each strut's damper force.
+fn panels<const S: usize>(model: Model, labels: &[&str], runs: &[&PlantRun<S>]) -> Vec<Panel> {
+    let panel = |title: &str, y_label: &str, pick: &dyn Fn(&TraceRow<S>) -> f64| Panel {
         title: title.to_string(),
         y_label: y_label.to_string(),
         series: labels
@@ -235,13 +241,18 @@ fn panels(labels: &[&str], runs: &[&HalfCarRun]) -> Vec<Panel> {
             })
             .collect(),
     };
-    vec![
-        panel("C.G. heave", "x [m]", |r| r.body.heave_m),
-        panel("pitch", "theta [rad]", |r| r.body.pitch_rad),
-        panel("C.G. acceleration", "x'' [m/s^2]", |r| {
-            r.body.heave_accel_m_s2
-        }),
-        panel("front damper force", "F_D [N]", |r| r.damper_forces_n[0]),
-        panel("rear damper force", "F_D [N]", |r| r.damper_forces_n[1]),
-    ]
+    let mut panels = vec![panel("C.G. heave", "x [m]", &|r| r.body.heave_m)];
+    if model == Model::HalfCar {
+        panels.push(panel("pitch", "theta [rad]", &|r| r.body.pitch_rad));
+    }
+    panels.push(panel("C.G. acceleration", "x'' [m/s^2]", &|r| {
+        r.body.heave_accel_m_s2
+    }));
+    let strut_names = runs.first().map_or(Vec::new(), |r| r.trace.strut_names().to_vec());
+    for (i, name) in strut_names.iter().enumerate() {
+        panels.push(panel(&format!("{name} damper force"), "F_D [N]", &|r| {
+            r.damper_forces_n.get(i).copied().unwrap_or(0.0)
+        }));
+    }
+    panels
 }

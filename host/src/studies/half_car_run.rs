@@ -23,14 +23,17 @@ use crate::output::trace_grid::GridRecorder;
 /// Default simulated duration of `simulate` [s].
 pub const DEFAULT_DURATION_S: f64 = 5.0;
 
-/// A finished half-car run.
+/// A finished run of a plant with `S` struts.
 #[derive(Debug)]
-pub struct HalfCarRun {
+pub struct PlantRun<const S: usize> {
     /// Samples at every exchange instant.
-    pub trace: Trace<2>,
+    pub trace: Trace<S>,
     /// Metrics of docs/design.md §3.5.
     pub metrics: Metrics,
 }
+
+/// A finished half-car run.
+pub type HalfCarRun = PlantRun<2>;
 
 /// Why a run could not be made.
 #[derive(Debug, thiserror::Error)]
@@ -44,6 +47,12 @@ pub enum RunError {
     /// The continuous coupling cannot run this configuration.
     #[error(transparent)]
     Continuous(#[from] ContinuousError),
+    /// The 1-DOF model over a road runs the sampled coupling only.
+    #[error(
+        "the 1-DOF model runs the sampled coupling only (numerics.coupling = \"sampled\", \
+         --coupling sampled); the continuous coupling is for the half-car"
+    )]
+    OneDofContinuous,
     /// The streamed time series could not be written.
     #[error("time series CSV: {0}")]
     Trace(csv::Error),
@@ -73,9 +82,9 @@ pub fn half_car(config: &Config, scenario: Scenario, cancel: &CancelToken) -> Ha
 
 /// A run that may have stopped early: what it recorded up to then, and why it stopped.
 #[derive(Debug)]
-pub struct PartialRun<L> {
+pub struct PartialRun<L, const S: usize = 2> {
     /// Trace and metrics up to the stop.
-    pub run: HalfCarRun,
+    pub run: PlantRun<S>,
     /// The damper link, handed back.
     pub link: L,
     /// Why the run stopped before its end, if it did.
@@ -114,8 +123,29 @@ pub fn run_half_car_traced<L: DamperLink<2>>(
     cancel: &CancelToken,
 ) -> PartialRun<L> {
     let plant = half_car(config, scenario, cancel);
-    let mut observers = (PeakTracker::<2>::default(), trace);
-    let mut sim = Simulator::new(&plant, link, SVector::zeros(), config.steps());
+    let final_heave_m = plant.road().final_height_m();
+    run_plant_traced(config, &plant, final_heave_m, link, duration_s, trace, cancel)
+}
+
+/// Runs `plant` from rest for `duration_s` with the dampers behind `link` under the sampled
+/// coupling, recording into `trace`, settling towards `final_heave_m`; stops at the next
+/// exchange with [`SimError::Interrupted`] once `cancel` is cancelled, keeping what was
+/// recorded.
+pub fn run_plant_traced<P, L, const D: usize, const S: usize>(
+    config: &Config,
+    plant: &P,
+    final_heave_m: f64,
+    link: L,
+    duration_s: f64,
+    trace: Trace<S>,
+    cancel: &CancelToken,
+) -> PartialRun<L, S>
+where
+    P: Plant<D, S>,
+    L: DamperLink<S>,
+{
+    let mut observers = (PeakTracker::<S>::default(), trace);
+    let mut sim = Simulator::new(plant, link, SVector::zeros(), config.steps());
     let last_step = (duration_s / config.numerics.exchange_period_s - 1e-9)
         .ceil()
         .max(0.0) as u64;
@@ -135,13 +165,9 @@ pub fn run_half_car_traced<L: DamperLink<2>>(
     }
     let (peaks, mut trace) = observers;
     let trace_error = trace.finish().err();
-    let metrics = peaks.metrics(
-        HalfCar::STRUT_NAMES,
-        trace.rows(),
-        plant.road().final_height_m(),
-    );
+    let metrics = peaks.metrics(P::STRUT_NAMES, trace.rows(), final_heave_m);
     PartialRun {
-        run: HalfCarRun { trace, metrics },
+        run: PlantRun { trace, metrics },
         link: sim.into_link(),
         error,
         trace_error,

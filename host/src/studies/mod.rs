@@ -12,6 +12,7 @@ pub mod half_car_outputs;
 pub mod half_car_run;
 pub mod latency_plot;
 pub mod live_tuning;
+pub mod one_dof_run;
 pub mod simulate;
 pub mod solver_bench;
 pub mod timing;

@@ -1,23 +1,28 @@
-//! The `simulate` study: the half-car over one road input with each damper, in-process, its
-//! table and files.
+//! The `simulate` study: the half-car, or the 1-DOF system, over one road input with each
+//! damper, in-process, its table and files.
 
 use std::io::Write;
 use std::path::PathBuf;
 
 use super::half_car_outputs::{streaming_trace, write_outputs, LabelledRun, RunContext};
-use super::half_car_run::{simulate_half_car_partial, HalfCarRun};
+use super::half_car_run::{simulate_half_car_partial, PartialRun, PlantRun, RunError};
+use super::one_dof_run::simulate_one_dof_partial;
 use super::StudyError;
 use crate::cancel::CancelToken;
 use crate::config::{Config, Coupling, DamperKind};
 use crate::coupling::integrator::SimError;
 use crate::model::road::Scenario;
+use crate::model::{HalfCar, Model, OneDof, Plant};
 use crate::output::coupling_record::CouplingRecord;
 use crate::output::output_dir::{OutputDir, WriteError};
-use crate::output::trace::WriterPriority;
+use crate::output::trace::{Trace, WriterPriority};
 
-/// What `simulate` runs: the half-car over one road input with each damper, in-process.
+/// What `simulate` runs: a vehicle model over one road input with each damper, in-process.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimulateSpec {
+    /// Vehicle model: the half-car, or the 1-DOF system (whose base follows the road under the
+    /// front wheel).
+    pub model: Model,
     /// Road input.
     pub scenario: Scenario,
     /// Dampers to run, one after the other; two are compared side by side.
@@ -36,14 +41,62 @@ pub fn simulate(
     output: &mut OutputDir,
     out: &mut impl Write,
 ) -> Result<(), StudyError> {
-    let mut runs: Vec<(DamperKind, HalfCarRun, PathBuf, Option<String>)> = Vec::new();
+    match spec.model {
+        Model::HalfCar => simulate_model(
+            spec,
+            config,
+            HalfCar::STRUT_NAMES,
+            simulate_half_car_partial,
+            cancel,
+            output,
+            out,
+        ),
+        Model::OneDof => simulate_model(
+            spec,
+            config,
+            OneDof::STRUT_NAMES,
+            simulate_one_dof_partial,
+            cancel,
+            output,
+            out,
+        ),
+    }
+}
+
+/// One in-process run of a model with `S` struts: configuration, scenario, damper, duration,
+/// the trace to record into, the cancel token.
+type ModelRun<const S: usize> = fn(
+    &Config,
+    Scenario,
+    DamperKind,
+    f64,
+    Trace<S>,
+    &CancelToken,
+) -> Result<PartialRun<(), S>, RunError>;
+
+/// [`simulate`] for a model whose struts are `strut_names`, each damper's run made by `run`.
+fn simulate_model<const S: usize>(
+    spec: &SimulateSpec,
+    config: &Config,
+    strut_names: [&'static str; S],
+    run: ModelRun<S>,
+    cancel: &CancelToken,
+    output: &mut OutputDir,
+    out: &mut impl Write,
+) -> Result<(), StudyError> {
+    let mut runs: Vec<(DamperKind, PlantRun<S>, PathBuf, Option<String>)> = Vec::new();
     for &kind in &spec.dampers {
         if cancel.is_cancelled() {
             break;
         }
-        let (trace, csv) = streaming_trace(output, spec.scenario, kind, WriterPriority::Ordinary)?;
-        let partial =
-            simulate_half_car_partial(config, spec.scenario, kind, spec.duration_s, trace, cancel)?;
+        let (trace, csv) = streaming_trace(
+            output,
+            spec.scenario,
+            kind,
+            strut_names,
+            WriterPriority::Ordinary,
+        )?;
+        let partial = run(config, spec.scenario, kind, spec.duration_s, trace, cancel)?;
         if let Some(e) = partial.trace_error {
             return Err(WriteError::at(&csv, e).into());
         }
@@ -54,7 +107,7 @@ pub fn simulate(
         };
         runs.push((kind, partial.run, csv, stopped_early));
     }
-    let labelled: Vec<LabelledRun<'_, ()>> = runs
+    let labelled: Vec<LabelledRun<'_, (), S>> = runs
         .iter()
         .map(|(kind, run, csv, stopped_early)| LabelledRun {
             kind: *kind,
@@ -75,6 +128,7 @@ pub fn simulate(
     }
     let context = RunContext {
         config,
+        model: spec.model,
         scenario: spec.scenario,
         duration_s: spec.duration_s,
         coupling: CouplingRecord::of(config, config.coupling_or(Coupling::Sampled)),

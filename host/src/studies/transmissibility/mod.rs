@@ -24,21 +24,9 @@ use crate::coupling::continuous::{
 use crate::coupling::integrator::{Observer, SimError, Simulator, StepSizes};
 use crate::coupling::{DamperLink, DirectLink, LinearDamperLink, StrutMotion};
 use crate::model::road::RoadInput;
+pub use crate::model::Model;
 use crate::model::{BodyMotion, HalfCar, OneDof, Plant};
 use crate::output::segment_peaks::component_extrema;
-
-/// Which vehicle model a sweep excites.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
-pub enum Model {
-    /// The 1-DOF system of paper Table 1.
-    #[value(name = "1dof")]
-    #[serde(rename = "1dof")]
-    OneDof,
-    /// The 4-DOF half-car of paper Table 2.
-    #[value(name = "halfcar")]
-    #[serde(rename = "halfcar")]
-    HalfCar,
-}
 
 /// The damper a sweep uses.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -405,11 +393,11 @@ pub fn one_dof_point_cancellable(
     cancel: &CancelToken,
 ) -> Result<Point<2>, damper_firmware::ConfigError> {
     let amplitude = config.road.harmonic_amplitude_m;
-    let plant = OneDof {
-        params: config.one_dof,
-        base_amplitude_m: amplitude,
-        base_angular_frequency_rad_s: 2.0 * std::f64::consts::PI * frequency_hz,
-    };
+    let plant = OneDof::harmonic(
+        config.one_dof,
+        amplitude,
+        2.0 * std::f64::consts::PI * frequency_hz,
+    );
     let strut = |kind| [config.strut_config(kind, config.one_dof.spring_n_per_m)];
     let run = PointRun {
         frequency_hz,

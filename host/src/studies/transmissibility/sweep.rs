@@ -127,7 +127,7 @@ pub fn sweep(
                     _ => None,
                 },
                 relief_pressure_pa: match relief {
-                    Some(_) => relief_pressures_pa(spec.model, &config),
+                    Some(_) => config.relief_pressures_pa_of(spec.model),
                     None => Vec::new(),
                 },
                 points,
@@ -173,14 +173,6 @@ fn jobs(spec: &SweepSpec, config: &Config) -> Vec<(String, DamperKind, Option<Re
         }
     }
     jobs
-}
-
-/// The relief pressures [Pa] of the struts of `model` under `config`.
-fn relief_pressures_pa(model: Model, config: &Config) -> Vec<f64> {
-    match model {
-        Model::OneDof => vec![config.relief_pressure_pa(config.one_dof.spring_n_per_m)],
-        Model::HalfCar => config.half_car_relief_pressures_pa().to_vec(),
-    }
 }
 
 /// transmissibility.csv, metrics.json and transmissibility.png.
