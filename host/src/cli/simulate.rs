@@ -42,9 +42,10 @@ pub struct Args {
 /// Runs the scenario with each damper, prints the table, writes the files; once `cancel` is
 /// cancelled what was recorded is written, marked as stopped early.
 pub fn run(args: &Args, cancel: &CancelToken) -> Result<(), CommandError> {
-    let config = args
-        .coupling
-        .apply(args.model_args.load_with_relief(args.dampers.relief_flag())?);
+    let config = args.coupling.apply(
+        args.model_args
+            .load_with_relief(args.dampers.relief_flag())?,
+    );
     config.check_run_size(args.duration, "command line (--duration)")?;
     check_on_the_road(&config, args.scenario, args.duration).map_err(StudyError::from)?;
     let spec = SimulateSpec {

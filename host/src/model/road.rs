@@ -212,7 +212,10 @@ impl RoadInput {
                 speed_m_s,
                 initial_distance_m,
                 ..
-            } => (speed_m_s * road.slope(speed_m_s * t_s - initial_distance_m), 0.0),
+            } => (
+                speed_m_s * road.slope(speed_m_s * t_s - initial_distance_m),
+                0.0,
+            ),
             Self::Harmonic {
                 amplitude_m,
                 angular_frequency_rad_s: w,
@@ -402,6 +405,55 @@ mod tests {
             rear_delay_s: 0.1,
         };
         assert!(harmonic.corner_times_s(10.0).is_empty());
+    }
+
+    #[test]
+    fn the_front_motions_rates_are_the_derivatives_of_its_height() {
+        let obstacle = |obstacle| RoadInput::Obstacle {
+            obstacle,
+            speed_m_s: 11.11,
+            initial_distance_m: 0.2524,
+            wheelbase_m: 2.814,
+        };
+        let inputs = [
+            obstacle(Obstacle::HalfRound { radius_m: 0.1524 }),
+            obstacle(Obstacle::SineBump {
+                amplitude_m: 0.1524,
+                length_m: 0.9144,
+            }),
+            obstacle(Obstacle::Ramp {
+                height_m: 0.1524,
+                length_m: 0.1524,
+            }),
+            RoadInput::Harmonic {
+                amplitude_m: 0.05,
+                angular_frequency_rad_s: 7.0,
+                rear_delay_s: 0.25,
+            },
+        ];
+        let dt = 1e-7;
+        for input in &inputs {
+            // Inside each obstacle's pieces, away from its corners (0.0227 s and after).
+            for t in [0.025, 0.03, 0.04, 0.06, 0.09, 0.1, 0.3] {
+                let at = input.front_motion(t);
+                let before = input.front_motion(t - dt);
+                let after = input.front_motion(t + dt);
+                let velocity = (after.height_m - before.height_m) / (2.0 * dt);
+                let acceleration = (after.velocity_m_s - before.velocity_m_s) / (2.0 * dt);
+                assert_eq!(at.height_m, input.front_m(t));
+                assert!(
+                    (at.velocity_m_s - velocity).abs() <= 1e-5 * (1.0 + velocity.abs()),
+                    "{input:?} at {t}: velocity {} against {velocity}",
+                    at.velocity_m_s
+                );
+                assert!(
+                    (at.acceleration_m_s2 - acceleration).abs()
+                        <= 1e-4 * (1.0 + acceleration.abs()),
+                    "{input:?} at {t}: acceleration {} against {acceleration}",
+                    at.acceleration_m_s2
+                );
+            }
+        }
     }
 
     #[test]

@@ -248,7 +248,9 @@ fn panels<const S: usize>(model: Model, labels: &[&str], runs: &[&PlantRun<S>]) 
     panels.push(panel("C.G. acceleration", "x'' [m/s^2]", &|r| {
         r.body.heave_accel_m_s2
     }));
-    let strut_names = runs.first().map_or(Vec::new(), |r| r.trace.strut_names().to_vec());
+    let strut_names = runs
+        .first()
+        .map_or(Vec::new(), |r| r.trace.strut_names().to_vec());
     for (i, name) in strut_names.iter().enumerate() {
         panels.push(panel(&format!("{name} damper force"), "F_D [N]", &|r| {
             r.damper_forces_n.get(i).copied().unwrap_or(0.0)

@@ -124,7 +124,15 @@ pub fn run_half_car_traced<L: DamperLink<2>>(
 ) -> PartialRun<L> {
     let plant = half_car(config, scenario, cancel);
     let final_heave_m = plant.road().final_height_m();
-    run_plant_traced(config, &plant, final_heave_m, link, duration_s, trace, cancel)
+    run_plant_traced(
+        config,
+        &plant,
+        final_heave_m,
+        link,
+        duration_s,
+        trace,
+        cancel,
+    )
 }
 
 /// Runs `plant` from rest for `duration_s` with the dampers behind `link` under the sampled
