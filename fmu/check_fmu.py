@@ -6,18 +6,29 @@ usage: check_fmu.py DAMPER_HOST FMU_DIR
 2. The dyno: FMPy drives each FMU with `damper-host dyno`'s sinusoidal motion (its default
    amplitude, frequencies, cycles and 1 ms step, the motion computed with the same f64
    operations), both dampers, tf 0.5, 1 and 2: every force equals the dyno's CSV bit for bit.
-3. Two instances with different parameters at once share no state; a bad parameter is refused
+3. The quarter car: a 1-DOF system over the half-round in plain Python (its mass, spring and
+   road from `damper-host params`, the relief pressure from `simulate`'s metrics.json), FMPy
+   as the master stepping the FMU at the node's step as the damper, with the sampled
+   coupling of docs/design.md §4 (Z and dZ out at each exchange, the force, slope, gas force
+   and orifice force limit back, 10 RK4 sub-steps with the linearised, capped force law), both
+   dampers: every peak and every trace value agrees with `damper-host simulate --model 1dof`
+   within QUARTER_CAR_BOUND (the bound and its reason: docs/design.md §8), and the same run with
+   the FMU's piston orifice area 10 % off fails that bound.
+4. Two instances with different parameters at once share no state; a bad parameter is refused
    through the logger with the node's message and the instance stays usable; a step size that
    is not a whole number of node steps is refused.
 Exits 1 naming the first check that failed.
 """
 
 import csv
+import json
 import math
+import struct
 from ctypes import byref
 import subprocess
 import sys
 import tempfile
+import tomllib
 from pathlib import Path
 
 from fmpy import extract, read_model_description
@@ -32,6 +43,12 @@ FREQUENCIES_HZ = [0.5, 1.0, 2.0, 4.0, 8.0]
 CYCLES = 2
 PERIOD_S = 0.001
 TUNING_FACTORS = [0.5, 1.0, 2.0]
+
+# The quarter car: simulated time [s] (the half-round is under the wheel from 0.023 to 0.050 s),
+# and the largest relative difference from `simulate --model 1dof` allowed in a peak or a trace
+# value (relative to that quantity's largest magnitude in the run; docs/design.md §8).
+QUARTER_CAR_DURATION_S = 2.0
+QUARTER_CAR_BOUND = 1e-9
 
 
 def fail(message):
@@ -191,6 +208,162 @@ def check_dyno(host, paths):
     print(f"dyno: {count} forces from both FMUs (2 dampers x 3 tf x 5 frequencies) equal the dyno's CSV bit for bit; worst difference {worst} N")
 
 
+def f32(x):
+    """x rounded to f32, as Rust's `as f32` (to nearest)."""
+    return struct.unpack("f", struct.pack("f", x))[0]
+
+
+class QuarterCar:
+    """The 1-DOF system of docs/design.md §3.2 over the half-round (§3.4): its base is the road
+    under the wheel, y(t); state x, v; the operations in host/src's order (model/one_dof.rs,
+    model/road.rs, coupling/integrator.rs, coupling/mod.rs's StrutForce::at)."""
+
+    def __init__(self, params):
+        self.mass = params["one_dof"]["mass_kg"]
+        self.spring = params["one_dof"]["spring_n_per_m"]
+        road = params["road"]
+        self.radius = road["half_round_radius_m"]
+        self.speed = road["speed_m_s"]
+        self.start = road["initial_distance_m"]
+        numerics = params["numerics"]
+        self.period = numerics["exchange_period_s"]
+        self.substeps = numerics["substeps_per_exchange"]
+
+    def road(self, t):
+        """y and y' of the half-round under the wheel at t."""
+        s, r = self.speed * t - self.start, self.radius
+        height = math.sqrt(max(r * r - (s - r) * (s - r), 0.0)) if 0.0 <= s <= 2.0 * r else 0.0
+        slope = (r - s) / height if 0.0 < s < 2.0 * r and height > 0.0 else 0.0
+        return height, self.speed * slope
+
+    def motion(self, t, x, v):
+        y, dy = self.road(t)
+        return x - y, v - dy
+
+    def rate(self, t, x, v, answer, linearised_at):
+        """(x', v', dZ, F_D) with the sampled force law about the exchange's answer."""
+        z, dz = self.motion(t, x, v)
+        delta = answer["slope"] * (dz - linearised_at)
+        limit = answer["orifice_force_limit"]
+        orifice = min(max(answer["force"] - answer["gas_force"] + delta, -limit), limit)
+        force = answer["gas_force"] + orifice
+        return v, -(self.spring * z + force) / self.mass, dz, force
+
+    def run(self, damper, duration):
+        """Runs from rest with `damper` (an started FMU instance) at the node's step: the
+        trace at each exchange (time, heave, acceleration, Z, dZ, force) and the peaks."""
+        steps = math.ceil(duration / self.period - 1e-9)
+        h = self.period / self.substeps
+        x = v = 0.0
+        rows = []
+        peaks = dict(heave=0.0, accel=0.0, force=0.0, velocity=0.0)
+        for k in range(steps):
+            t0 = k * self.period
+            z, dz = self.motion(t0, x, v)
+            damper.motion(z, dz)
+            answer = damper.answer()
+            damper.step(t0, self.period)
+            at = f32(dz)
+            for j in range(self.substeps):
+                t = t0 + j * h
+                k1x, k1v, dz1, force1 = self.rate(t, x, v, answer, at)
+                if j == 0:
+                    rows.append((t, x, k1v, z, dz1, force1))
+                peaks["heave"] = max(peaks["heave"], abs(x))
+                peaks["accel"] = max(peaks["accel"], abs(k1v))
+                peaks["force"] = max(peaks["force"], abs(force1))
+                peaks["velocity"] = max(peaks["velocity"], abs(dz1))
+                k2x, k2v, _, _ = self.rate(t + 0.5 * h, x + k1x * (0.5 * h), v + k1v * (0.5 * h), answer, at)
+                k3x, k3v, _, _ = self.rate(t + 0.5 * h, x + k2x * (0.5 * h), v + k2v * (0.5 * h), answer, at)
+                k4x, k4v, _, _ = self.rate(t + h, x + k3x * h, v + k3v * h, answer, at)
+                x = x + (k1x + k2x * 2.0 + k3x * 2.0 + k4x) * (h / 6.0)
+                v = v + (k1v + k2v * 2.0 + k3v * 2.0 + k4v) * (h / 6.0)
+        return rows, peaks
+
+
+def simulate_one_dof(host, duration):
+    """`damper-host simulate --model 1dof` over the half-round: per damper, its trace rows
+    (time, heave, acceleration, Z, dZ, force) and peaks; and the relief pressure it used."""
+    with tempfile.TemporaryDirectory() as out:
+        subprocess.run(
+            [host, "simulate", "--model", "1dof", "--scenario", "half-round",
+             "--duration", str(duration), "--damper", "both", "--out", out],
+            check=True, stdout=subprocess.DEVNULL,
+        )
+        metrics = json.loads((Path(out) / "metrics.json").read_text())
+        runs = {}
+        for run in metrics["runs"]:
+            with open(Path(out) / f"half-round-{run['damper']}.csv") as f:
+                rows = [tuple(float(r[c]) for c in (
+                    "time_s", "heave_m", "heave_accel_m_s2", "strut_relative_displacement_m",
+                    "strut_relative_velocity_m_s", "strut_damper_force_n"))
+                        for r in csv.DictReader(f)]
+            m, strut = run["metrics"], run["metrics"]["struts"][0]
+            peaks = dict(heave=m["peak_heave_m"], accel=m["peak_heave_accel_m_s2"],
+                         force=strut["peak_damper_force_n"],
+                         velocity=strut["peak_relative_velocity_m_s"])
+            runs[run["damper"]] = (rows, peaks)
+    return runs, metrics["relief_pressure_pa"][0]
+
+
+def quarter_car_difference(expected, got):
+    """The largest relative difference of a peak, or of a trace column against its largest
+    magnitude, and what it is."""
+    (rows_e, peaks_e), (rows_g, peaks_g) = expected, got
+    if len(rows_e) != len(rows_g):
+        return math.inf, f"{len(rows_g)} exchanges, simulate's CSV {len(rows_e)}"
+    worst, what = 0.0, "nothing"
+    for name in peaks_e:
+        d = abs(peaks_g[name] - peaks_e[name]) / abs(peaks_e[name])
+        if d > worst:
+            worst, what = d, f"peak {name}: FMU {peaks_g[name]!r}, simulate {peaks_e[name]!r}"
+    columns = ["time", "heave", "acceleration", "Z", "dZ", "force"]
+    for c, name in enumerate(columns):
+        scale = max(abs(r[c]) for r in rows_e) or 1.0
+        for re, rg in zip(rows_e, rows_g):
+            # The CSV writes time with 6 decimals.
+            got_value = round(rg[c], 6) if c == 0 else rg[c]
+            d = abs(got_value - re[c]) / scale
+            if d > worst:
+                worst, what = d, f"{name} at t {re[0]}: FMU {got_value!r}, simulate {re[c]!r}"
+    return worst, what
+
+
+def check_quarter_car(host, paths):
+    params = tomllib.loads(subprocess.run([host, "params"], check=True, capture_output=True,
+                                          text=True).stdout)
+    car = QuarterCar(params)
+    expected, relief_pressure = simulate_one_dof(host, QUARTER_CAR_DURATION_S)
+
+    def drive(path, damper_name, wrong_orifice=False):
+        damper = Damper(path, f"quarter-car-{damper_name}")
+        damper.set("mode", {"constant": 0, "sequential": 1}[damper_name])
+        damper.set("relief_pressure", relief_pressure)
+        if wrong_orifice:
+            damper.set("piston_orifice_area_m2", 1.1 * damper.get("piston_orifice_area_m2"))
+        damper.start()
+        result = car.run(damper, QUARTER_CAR_DURATION_S)
+        damper.close()
+        return result
+
+    for path in paths:
+        for damper_name in ["constant", "sequential"]:
+            worst, what = quarter_car_difference(expected[damper_name], drive(path, damper_name))
+            if worst > QUARTER_CAR_BOUND:
+                fail(f"quarter car {path.name} {damper_name}: {worst:.3g} > {QUARTER_CAR_BOUND:g} ({what})")
+            peaks = expected[damper_name][1]
+            print(f"quarter car {path.name} {damper_name}: peaks heave {peaks['heave']:.6g} m, "
+                  f"force {peaks['force']:.6g} N; worst relative difference from simulate "
+                  f"--model 1dof {worst:.3g} (bound {QUARTER_CAR_BOUND:g}; {what})")
+    for damper_name in ["constant", "sequential"]:
+        worst, what = quarter_car_difference(expected[damper_name],
+                                             drive(paths[0], damper_name, wrong_orifice=True))
+        if worst <= QUARTER_CAR_BOUND:
+            fail(f"quarter car: a 10 % larger piston orifice passed the bound ({worst:.3g})")
+        print(f"quarter car {damper_name}, piston orifice area 10 % larger: {worst:.3g} "
+              f"(fails the bound, as it must; {what})")
+
+
 def check_instances_and_errors(path):
     a = Damper(path, "a")
     b = Damper(path, "b")
@@ -246,6 +419,7 @@ def main():
     paths = [fmu_dir / "SequentialDamper-fmi3.fmu", fmu_dir / "SequentialDamper-fmi2.fmu"]
     check_validation(paths)
     check_dyno(host, paths)
+    check_quarter_car(host, paths)
     for path in paths:
         check_instances_and_errors(path)
     print("check_fmu: all checks passed")
