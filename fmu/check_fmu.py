@@ -250,7 +250,7 @@ class QuarterCar:
         return v, -(self.spring * z + force) / self.mass, dz, force
 
     def run(self, damper, duration):
-        """Runs from rest with `damper` (an started FMU instance) at the node's step: the
+        """Runs from rest with `damper` (a started FMU instance) at the node's step: the
         trace at each exchange (time, heave, acceleration, Z, dZ, force) and the peaks."""
         steps = math.ceil(duration / self.period - 1e-9)
         h = self.period / self.substeps

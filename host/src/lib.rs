@@ -16,8 +16,8 @@
 //!   by which a `--tf` or `--p12-0` flag is laid over it ([`Config::with_relief`](config::Config::with_relief)).
 //! - [`output`]: the time series ([`Trace`](output::trace::Trace)), metrics and ride comfort,
 //!   printed tables, plots, the output directory with its manifest, the HTML report.
-//! - [`studies`]: the runs behind the commands: half-car runs ([`studies::half_car_run`]) and
-//!   the studies built on them (simulate, the closed loop on a bus, transmissibility, tune,
+//! - [`studies`]: the runs behind the commands: half-car runs ([`studies::half_car_run`]), the
+//!   1-DOF's over a road ([`studies::one_dof_run`]) and the studies built on them (simulate, the closed loop on a bus, transmissibility, tune,
 //!   dyno, bench, timing, live tuning); each study takes a typed spec.
 //! - [`cancel`]: the process-wide stop flag that SIGINT, SIGTERM and SIGHUP trip.
 //! - [`warning`]: diagnostics on stderr that a closed stderr cannot turn into a panic.
