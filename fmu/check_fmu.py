@@ -312,7 +312,7 @@ def quarter_car_difference(expected, got):
     (rows_e, peaks_e), (rows_g, peaks_g) = expected, got
     if len(rows_e) != len(rows_g):
         return math.inf, f"{len(rows_g)} exchanges, simulate's CSV {len(rows_e)}"
-    worst, what = 0.0, "nothing"
+    worst, what = 0.0, "every peak and trace value equal"
     for name in peaks_e:
         d = abs(peaks_g[name] - peaks_e[name]) / abs(peaks_e[name])
         if d > worst:

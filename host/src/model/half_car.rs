@@ -212,6 +212,10 @@ impl Plant<8, 2> for HalfCar {
         self.road.corner_times_s(until_s)
     }
 
+    fn final_heave_m(&self) -> f64 {
+        self.road.final_height_m()
+    }
+
     fn mechanical_energy_j(&self, t_s: f64, x: &SVector<f64, 8>) -> f64 {
         let p = &self.params;
         let [front, rear] = self.strut_motions(t_s, x);

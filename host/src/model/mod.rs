@@ -118,6 +118,12 @@ pub trait Plant<const D: usize, const S: usize> {
         Vec::new()
     }
 
+    /// Heave [m] the body settles to long after the input (the ramp's height, else 0): the
+    /// final value of the heave's settling time.
+    fn final_heave_m(&self) -> f64 {
+        0.0
+    }
+
     /// Mechanical energy of the plant's springs and masses relative to the road at `t_s`
     /// (kinetic + suspension + tyre springs) [J]; the dampers' gas columns are not included.
     fn mechanical_energy_j(&self, t_s: f64, state: &SVector<f64, D>) -> f64;

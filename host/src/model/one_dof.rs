@@ -110,6 +110,10 @@ impl Plant<2, 1> for OneDof {
         self.base.front_corner_times_s(until_s)
     }
 
+    fn final_heave_m(&self) -> f64 {
+        self.base.final_height_m()
+    }
+
     fn mechanical_energy_j(&self, t_s: f64, x: &SVector<f64, 2>) -> f64 {
         let [motion] = self.strut_motions(t_s, x);
         0.5 * self.params.mass_kg * x[1] * x[1]

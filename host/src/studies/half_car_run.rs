@@ -93,6 +93,18 @@ pub struct PartialRun<L, const S: usize = 2> {
     pub trace_error: Option<csv::Error>,
 }
 
+impl<L, const S: usize> PartialRun<L, S> {
+    /// The run without its link (an in-process link, which no one needs back).
+    pub fn without_link(self) -> PartialRun<(), S> {
+        PartialRun {
+            run: self.run,
+            link: (),
+            error: self.error,
+            trace_error: self.trace_error,
+        }
+    }
+}
+
 /// Runs the half-car from rest over `scenario` for `duration_s`, keeping what was recorded
 /// if the run stops early (link failure, bottoming out, a signal cancelling
 /// [`CancelToken::process`]).
@@ -123,26 +135,16 @@ pub fn run_half_car_traced<L: DamperLink<2>>(
     cancel: &CancelToken,
 ) -> PartialRun<L> {
     let plant = half_car(config, scenario, cancel);
-    let final_heave_m = plant.road().final_height_m();
-    run_plant_traced(
-        config,
-        &plant,
-        final_heave_m,
-        link,
-        duration_s,
-        trace,
-        cancel,
-    )
+    run_plant_traced(config, &plant, link, duration_s, trace, cancel)
 }
 
 /// Runs `plant` from rest for `duration_s` with the dampers behind `link` under the sampled
-/// coupling, recording into `trace`, settling towards `final_heave_m`; stops at the next
+/// coupling, recording into `trace`; stops at the next
 /// exchange with [`SimError::Interrupted`] once `cancel` is cancelled, keeping what was
 /// recorded.
 pub fn run_plant_traced<P, L, const D: usize, const S: usize>(
     config: &Config,
     plant: &P,
-    final_heave_m: f64,
     link: L,
     duration_s: f64,
     trace: Trace<S>,
@@ -173,7 +175,7 @@ where
     }
     let (peaks, mut trace) = observers;
     let trace_error = trace.finish().err();
-    let metrics = peaks.metrics(P::STRUT_NAMES, trace.rows(), final_heave_m);
+    let metrics = peaks.metrics(P::STRUT_NAMES, trace.rows(), plant.final_heave_m());
     PartialRun {
         run: PlantRun { trace, metrics },
         link: sim.into_link(),
@@ -243,12 +245,7 @@ pub fn simulate_half_car_partial(
     )
     .map_err(RunError::Damper)?;
     let partial = run_half_car_traced(config, scenario, link, duration_s, trace, cancel);
-    Ok(PartialRun {
-        run: partial.run,
-        link: (),
-        error: partial.error,
-        trace_error: partial.trace_error,
-    })
+    Ok(partial.without_link())
 }
 
 /// The half-car with both struts of `kind` under the continuous coupling: metrics from the
@@ -274,7 +271,7 @@ pub fn continuous_half_car(
     let mut trace = recorder.map_or_else(|| Trace::new(HalfCar::STRUT_NAMES), |r| r.into_trace());
     let trace_error = trace.finish().err();
     let run = HalfCarRun {
-        metrics: metrics.metrics(plant.road().final_height_m()),
+        metrics: metrics.metrics(plant.final_heave_m()),
         trace,
     };
     let partial = PartialRun {

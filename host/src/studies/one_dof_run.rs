@@ -38,22 +38,7 @@ pub fn simulate_one_dof_partial(
     let link =
         DirectLink::new(&[strut], config.numerics.exchange_period_s).map_err(RunError::Damper)?;
     let plant = one_dof(config, scenario, cancel);
-    let final_heave_m = plant.base.final_height_m();
-    let partial = run_plant_traced(
-        config,
-        &plant,
-        final_heave_m,
-        link,
-        duration_s,
-        trace,
-        cancel,
-    );
-    Ok(PartialRun {
-        run: partial.run,
-        link: (),
-        error: partial.error,
-        trace_error: partial.trace_error,
-    })
+    Ok(run_plant_traced(config, &plant, link, duration_s, trace, cancel).without_link())
 }
 
 #[cfg(test)]
