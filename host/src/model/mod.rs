@@ -6,9 +6,33 @@ pub mod one_dof;
 pub mod road;
 
 use nalgebra::SVector;
+use serde::Serialize;
 
 pub use half_car::{HalfCar, HalfCarParams};
 pub use one_dof::{OneDof, OneDofParams};
+
+/// Which vehicle model a run drives (`--model` of `simulate` and `transmissibility`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
+pub enum Model {
+    /// The 1-DOF system of paper Table 1 (docs/design.md §3.2).
+    #[value(name = "1dof")]
+    #[serde(rename = "1dof")]
+    OneDof,
+    /// The 4-DOF half-car of paper Table 2 (docs/design.md §3.3).
+    #[value(name = "halfcar")]
+    #[serde(rename = "halfcar")]
+    HalfCar,
+}
+
+impl Model {
+    /// The model's name in tables and messages.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::OneDof => "1-DOF",
+            Self::HalfCar => "half-car",
+        }
+    }
+}
 
 /// Relative motion of one strut, extension positive.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -92,6 +116,12 @@ pub trait Plant<const D: usize, const S: usize> {
     fn road_corners_s(&self, until_s: f64) -> Vec<RoadCorner> {
         let _ = until_s;
         Vec::new()
+    }
+
+    /// Heave [m] the body settles to long after the input (the ramp's height, else 0): the
+    /// final value of the heave's settling time.
+    fn final_heave_m(&self) -> f64 {
+        0.0
     }
 
     /// Mechanical energy of the plant's springs and masses relative to the road at `t_s`
