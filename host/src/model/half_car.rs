@@ -4,7 +4,7 @@ use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 
 use super::StrutMotion;
-use super::{BodyMotion, BodyStateIndices, Plant, RoadCorner};
+use super::{BodyMotion, BodyStateIndices, LinearStrutMotions, Plant, RoadCorner};
 use crate::model::road::RoadInput;
 
 /// Half-car parameters (paper Table 2). SI units.
@@ -228,5 +228,40 @@ impl Plant<8, 2> for HalfCar {
                 + p.front_tyre_n_per_m * tyre_f * tyre_f
                 + p.rear_tyre_n_per_m * tyre_r * tyre_r);
         kinetic + springs
+    }
+}
+
+/// Z and dZ of each strut are the body's and the wheel's positions and velocities combined
+/// with the axle distances: linear in the state, no road term.
+impl LinearStrutMotions<8, 2> for HalfCar {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::road::{Obstacle, RoadInput};
+
+    /// The promise of [`LinearStrutMotions`]: the struts' motions of a combination of states
+    /// are that combination of their motions, at any time (the road does not enter).
+    #[test]
+    fn strut_motions_are_linear_in_the_state_and_free_of_time() {
+        let plant = HalfCar::new(
+            HalfCarParams::default(),
+            RoadInput::Obstacle {
+                obstacle: Obstacle::HalfRound { radius_m: 0.1524 },
+                speed_m_s: 11.11,
+                initial_distance_m: 0.2524,
+                wheelbase_m: 2.814,
+            },
+        );
+        let a = SVector::<f64, 8>::from([0.1, -0.02, 0.03, 0.05, 1.0, 0.3, -2.0, 0.7]);
+        let b = SVector::<f64, 8>::from([-0.4, 0.01, 0.2, -0.1, 0.5, -0.6, 1.5, 0.2]);
+        let combined = plant.strut_motions(0.123, &(a * 2.5 - b * 0.75));
+        let (ma, mb) = (plant.strut_motions(0.5, &a), plant.strut_motions(4.0, &b));
+        for ((c, a), b) in combined.iter().zip(&ma).zip(&mb) {
+            let z = 2.5 * a.relative_displacement_m - 0.75 * b.relative_displacement_m;
+            let dz = 2.5 * a.relative_velocity_m_s - 0.75 * b.relative_velocity_m_s;
+            assert!((c.relative_displacement_m - z).abs() < 1e-15, "{c:?}");
+            assert!((c.relative_velocity_m_s - dz).abs() < 1e-15, "{c:?}");
+        }
     }
 }

@@ -162,7 +162,9 @@ impl RandomRoad {
             return self.heights_m.first().copied().unwrap_or(0.0);
         }
         let x = s_m / self.step_m;
-        let i = x.floor() as usize;
+        // x > 0 here: truncation is the floor (and cheaper than `floor`, a library call
+        // without SSE4.1).
+        let i = x as usize;
         match (self.heights_m.get(i), self.heights_m.get(i + 1)) {
             (Some(a), Some(b)) => a + (b - a) * (x - i as f64),
             _ => self.heights_m.last().copied().unwrap_or(0.0),

@@ -99,6 +99,13 @@ pub trait Plant<const D: usize, const S: usize> {
     fn mechanical_energy_j(&self, t_s: f64, state: &SVector<f64, D>) -> f64;
 }
 
+/// A plant whose [`Plant::strut_motions`] is linear in the state and does not depend on time
+/// (no road term in Z or dZ): applied to each monomial coefficient of a solver's polynomial
+/// interpolant it gives the struts' motions along the step as polynomials of the same degree,
+/// which a peak search can evaluate for a few operations instead of interpolating the state.
+/// Implementations promise that linearity (the half-car's test holds it to it).
+pub trait LinearStrutMotions<const D: usize, const S: usize>: Plant<D, S> {}
+
 /// Energy stored in a strut's gas column at relative displacement `z_m` [J]: the work of
 /// F_a = P0 Ar [1 - (V0 / (V0 + Ar Z))^nu] from 0 to Z,
 /// `P0 [Ar Z - V0^nu ((V0 + Ar Z)^(1 - nu) - V0^(1 - nu)) / (1 - nu)]`, in f64.

@@ -6,7 +6,7 @@
 
 use crate::coupling::continuous::dopri5::Interpolant;
 use crate::coupling::continuous::{Point, Segment, SegmentObserver};
-use crate::model::{BodyStateIndices, Plant};
+use crate::model::{BodyStateIndices, LinearStrutMotions};
 use crate::output::metrics::{settling_time_s, Metrics, WeightedRms};
 use crate::output::segment_peaks::SegmentPeaks;
 use crate::output::trace::MAX_TRACE_ROWS;
@@ -29,8 +29,8 @@ const GAUSS_WEIGHTS: [f64; 4] = [
 /// Collects the metrics of a continuous run of plant `P`: its peaks, and the RMS, W_k and
 /// settling figures.
 #[derive(Debug, Clone)]
-pub struct SegmentMetrics<P, const D: usize, const S: usize> {
-    peaks: SegmentPeaks<P, D, S>,
+pub struct SegmentMetrics<'a, P, const D: usize, const S: usize> {
+    peaks: SegmentPeaks<'a, P, D, S>,
     sample_period_s: f64,
     next_sample: u64,
     /// Every how many samples one is kept for the settling times.
@@ -43,11 +43,12 @@ pub struct SegmentMetrics<P, const D: usize, const S: usize> {
     pitch_samples_rad: Vec<f64>,
 }
 
-impl<P: Plant<D, S>, const D: usize, const S: usize> SegmentMetrics<P, D, S> {
-    /// Metrics with the W_k filter and the settling times sampled every `sample_period_s`.
-    pub fn new(sample_period_s: f64) -> Self {
+impl<'a, P: LinearStrutMotions<D, S>, const D: usize, const S: usize> SegmentMetrics<'a, P, D, S> {
+    /// Metrics of a run of `plant` with the W_k filter and the settling times sampled every
+    /// `sample_period_s`.
+    pub fn new(plant: &'a P, sample_period_s: f64) -> Self {
         Self {
-            peaks: SegmentPeaks::default(),
+            peaks: SegmentPeaks::new(plant),
             sample_period_s,
             next_sample: 0,
             keep_every: 1,
@@ -131,8 +132,8 @@ impl<P: Plant<D, S>, const D: usize, const S: usize> SegmentMetrics<P, D, S> {
     }
 }
 
-impl<P: Plant<D, S>, const D: usize, const S: usize> SegmentObserver<D, S>
-    for SegmentMetrics<P, D, S>
+impl<P: LinearStrutMotions<D, S>, const D: usize, const S: usize> SegmentObserver<D, S>
+    for SegmentMetrics<'_, P, D, S>
 {
     fn start(&mut self, start: &Point<D, S>) {
         self.peaks.start(start);

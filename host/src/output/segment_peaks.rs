@@ -9,21 +9,21 @@
 //! rate changes sign twice within one part, i.e. a maximum and a minimum closer than a
 //! quarter of a step: a ripple far faster than the step's own error control lets through.
 //!
-//! The rates: a state component's is the interpolant's own; |dZ|'s is the plant's rate of
-//! the relative velocity from the interpolant's rate; the C.G. acceleration's extrema are the
-//! roots of its (quadratic) rate, the acceleration evaluated exactly there by the right-hand
-//! side; |F_D|'s is a central difference of the force law along the interpolant (the law is
-//! f32: its rounding moves the located place, not the value). The force law is only searched
-//! where it could raise the peak: it is nondecreasing in Z and in dZ, so over a segment |F_D|
-//! is at most that of the segment's largest (or smallest) Z and dZ together.
-
-use std::marker::PhantomData;
+//! The rates: a state component's is the interpolant's own; each strut's Z and dZ are
+//! polynomials along the step (the plant's motions are linear in the state,
+//! [`LinearStrutMotions`], so they are its motions of the interpolant's monomial
+//! coefficients), their rates those polynomials' derivatives; the C.G. acceleration's extrema
+//! are the roots of its (quadratic) rate, the acceleration evaluated exactly there by the
+//! right-hand side; |F_D|'s is a central difference of the force law along those polynomials
+//! (the law is f32: its rounding moves the located place, not the value). The force law is
+//! only searched where it could raise the peak: it is nondecreasing in Z and in dZ, so over a
+//! segment |F_D| is at most that of the segment's largest (or smallest) Z and dZ together.
 
 use crate::coupling::continuous::dopri5::Interpolant;
 use crate::coupling::continuous::roots::locate_root;
 use crate::coupling::continuous::{Point, Segment, SegmentObserver};
 use crate::coupling::StrutMotion;
-use crate::model::Plant;
+use crate::model::LinearStrutMotions;
 use crate::output::metrics::StrutMetrics;
 
 /// Equal parts of a segment at which a quantity's rate is sampled for sign changes.
@@ -68,16 +68,17 @@ impl<const S: usize> Peaks<S> {
     }
 }
 
-/// Finds the peaks of a continuous run of plant `P` on each segment's interpolant (see the
+/// Finds the peaks of a continuous run of `plant` on each segment's interpolant (see the
 /// module doc).
 #[derive(Debug, Clone)]
-pub struct SegmentPeaks<P, const D: usize, const S: usize> {
+pub struct SegmentPeaks<'a, P, const D: usize, const S: usize> {
     peaks: Peaks<S>,
-    plant: PhantomData<P>,
+    plant: &'a P,
 }
 
-impl<P, const D: usize, const S: usize> Default for SegmentPeaks<P, D, S> {
-    fn default() -> Self {
+impl<'a, P: LinearStrutMotions<D, S>, const D: usize, const S: usize> SegmentPeaks<'a, P, D, S> {
+    /// No peaks yet, of a run of `plant`.
+    pub fn new(plant: &'a P) -> Self {
         Self {
             peaks: Peaks {
                 heave_m: 0.0,
@@ -86,12 +87,10 @@ impl<P, const D: usize, const S: usize> Default for SegmentPeaks<P, D, S> {
                 damper_force_n: [0.0; S],
                 relative_velocity_m_s: [0.0; S],
             },
-            plant: PhantomData,
+            plant,
         }
     }
-}
 
-impl<P: Plant<D, S>, const D: usize, const S: usize> SegmentPeaks<P, D, S> {
     /// The peaks so far.
     pub fn peaks(&self) -> Peaks<S> {
         self.peaks
@@ -149,99 +148,70 @@ impl<P: Plant<D, S>, const D: usize, const S: usize> SegmentPeaks<P, D, S> {
 
     /// Each strut's |dZ| and |F_D| inside `segment`.
     fn struts(&mut self, segment: &Segment<'_, D, S>) {
-        let dense = segment.interpolant;
-        let width = segment.theta_end / RATE_SAMPLES as f64;
-        // The struts' motions at the parts' ends, shared by every strut's search.
-        let grid: [([StrutMotion; S], [f64; S]); RATE_SAMPLES + 1] = std::array::from_fn(|k| {
-            (segment.strut_motions)(dense.t0_s + k as f64 * width * dense.h_s)
-        });
-        let (mut high, mut low) = (segment.end.motions, segment.end.motions);
-        for (i, (high, low)) in high.iter_mut().zip(&mut low).enumerate() {
-            let (displacement, velocity) = self.strut_motion(segment, &grid, i);
-            *high = StrutMotion {
+        let polynomials = strut_polynomials(self.plant, segment.interpolant);
+        for (i, strut) in polynomials.iter().enumerate() {
+            let (displacement, velocity) = self.strut_motion(segment, strut, i);
+            let high = StrutMotion {
                 relative_displacement_m: displacement.max,
                 relative_velocity_m_s: velocity.max,
             };
-            *low = StrutMotion {
+            let low = StrutMotion {
                 relative_displacement_m: displacement.min,
                 relative_velocity_m_s: velocity.min,
             };
-        }
-        // The force law is nondecreasing in Z and dZ: |F_D| over the segment is at most that
-        // of its largest or smallest Z and dZ together (known if both are at one end).
-        let forces_at = |motions: &[StrutMotion; S]| {
-            if *motions == segment.end.motions {
-                segment.end.damper_forces_n
-            } else if *motions == segment.start.motions {
-                segment.start.damper_forces_n
-            } else {
-                (segment.strut_forces)(motions)
-            }
-        };
-        let (upper, lower) = (forces_at(&high), forces_at(&low));
-        for i in 0..S {
-            let bound = upper.get(i).zip(lower.get(i));
-            let bound = bound.map_or(0.0, |(u, l)| u.abs().max(l.abs()));
+            // The force law is nondecreasing in Z and dZ: |F_D| over the segment is at most
+            // that of its largest or smallest Z and dZ together (known if both are at one end).
+            let force_at = |motion: &StrutMotion| {
+                let at_end = |point: &Point<D, S>| {
+                    (point.motions.get(i) == Some(motion))
+                        .then(|| point.damper_forces_n.get(i).copied())
+                        .flatten()
+                };
+                at_end(segment.end)
+                    .or_else(|| at_end(segment.start))
+                    .unwrap_or_else(|| (segment.strut_force)(i, motion))
+            };
+            let bound = force_at(&high).abs().max(force_at(&low).abs());
             if bound > self.peaks.damper_force_n.get(i).copied().unwrap_or(0.0) {
-                self.strut_force(segment, i);
+                self.strut_force(segment, strut, i);
             }
         }
     }
 
-    /// Raises strut `i`'s peak |dZ| to its extrema inside `segment` (`grid`: the struts'
-    /// motions and velocity rates at the [`RATE_SAMPLES`] parts' ends); the ranges of its Z
-    /// and dZ over the segment.
+    /// Raises strut `i`'s peak |dZ| to its extrema inside `segment` (`strut`: its motion
+    /// along the segment); the ranges of its Z and dZ over the segment.
     fn strut_motion(
         &mut self,
         segment: &Segment<'_, D, S>,
-        grid: &[([StrutMotion; S], [f64; S]); RATE_SAMPLES + 1],
+        strut: &StrutPolynomials,
         i: usize,
     ) -> (Range, Range) {
-        let dense = segment.interpolant;
-        let motion_at = |theta: f64| {
-            let (motions, rates) = (segment.strut_motions)(dense.t0_s + theta * dense.h_s);
-            let motion = motions.get(i).copied().unwrap_or_default();
-            (motion, rates.get(i).copied().unwrap_or(0.0))
-        };
-        let on_grid = |pick: fn(&StrutMotion, f64) -> f64| {
-            grid.map(|(motions, rates)| {
-                let rate = rates.get(i).copied().unwrap_or(0.0);
-                motions.get(i).map_or(0.0, |m| pick(m, rate))
-            })
-        };
         let ends = |pick: fn(&StrutMotion) -> f64| {
             let at = |point: &Point<D, S>| point.motions.get(i).map_or(0.0, pick);
             Range::of(at(segment.start), at(segment.end))
         };
+        let theta_end = segment.theta_end;
         let mut velocity = ends(|m| m.relative_velocity_m_s);
-        let rates = on_grid(|_, rate| rate);
-        for theta in sign_changes_between(&rates, |th| motion_at(th).1, segment.theta_end) {
-            let dz = motion_at(theta).0.relative_velocity_m_s;
-            velocity.widen(dz);
+        let dz = &strut.velocity;
+        for theta in sign_changes(|th| slope(dz, th), theta_end) {
+            let value = value(dz, theta);
+            velocity.widen(value);
             if let Some(peak) = self.peaks.relative_velocity_m_s.get_mut(i) {
-                raise(peak, dz);
+                raise(peak, value);
             }
         }
-        // Z is at an extremum where dZ changes sign.
         let mut displacement = ends(|m| m.relative_displacement_m);
-        let velocities = on_grid(|m, _| m.relative_velocity_m_s);
-        let dz_at = |th: f64| motion_at(th).0.relative_velocity_m_s;
-        for theta in sign_changes_between(&velocities, dz_at, segment.theta_end) {
-            displacement.widen(motion_at(theta).0.relative_displacement_m);
+        let z = &strut.displacement;
+        for theta in sign_changes(|th| slope(z, th), theta_end) {
+            displacement.widen(value(z, theta));
         }
         (displacement, velocity)
     }
 
-    /// Raises strut `i`'s peak |F_D| to the force law's extrema inside `segment`.
-    fn strut_force(&mut self, segment: &Segment<'_, D, S>, i: usize) {
-        let dense = segment.interpolant;
-        let force_at = |theta: f64| {
-            let (motions, _) = (segment.strut_motions)(dense.t0_s + theta * dense.h_s);
-            (segment.strut_forces)(&motions)
-                .get(i)
-                .copied()
-                .unwrap_or(0.0)
-        };
+    /// Raises strut `i`'s peak |F_D| to the force law's extrema inside `segment` (`strut`: its
+    /// motion along the segment).
+    fn strut_force(&mut self, segment: &Segment<'_, D, S>, strut: &StrutPolynomials, i: usize) {
+        let force_at = |theta: f64| (segment.strut_force)(i, &strut.motion(theta));
         let rate = |theta: f64| {
             force_at(theta + FORCE_DIFFERENCE_THETA) - force_at(theta - FORCE_DIFFERENCE_THETA)
         };
@@ -253,8 +223,57 @@ impl<P: Plant<D, S>, const D: usize, const S: usize> SegmentPeaks<P, D, S> {
     }
 }
 
-impl<P: Plant<D, S>, const D: usize, const S: usize> SegmentObserver<D, S>
-    for SegmentPeaks<P, D, S>
+/// One strut's relative displacement Z [m] and velocity dZ [m/s] along a step, as monomial
+/// coefficients in theta.
+#[derive(Debug, Clone, Copy)]
+struct StrutPolynomials {
+    displacement: [f64; 5],
+    velocity: [f64; 5],
+}
+
+impl StrutPolynomials {
+    /// Z and dZ at `theta`.
+    fn motion(&self, theta: f64) -> StrutMotion {
+        StrutMotion {
+            relative_displacement_m: value(&self.displacement, theta),
+            relative_velocity_m_s: value(&self.velocity, theta),
+        }
+    }
+}
+
+/// Each strut's motion along `dense`: the plant's (linear) strut motions of the interpolant's
+/// monomial coefficients.
+fn strut_polynomials<P: LinearStrutMotions<D, S>, const D: usize, const S: usize>(
+    plant: &P,
+    dense: &Interpolant<D>,
+) -> [StrutPolynomials; S] {
+    let motions = dense
+        .coefficients()
+        .each_ref()
+        .map(|c| plant.strut_motions(dense.t0_s, c));
+    std::array::from_fn(|i| {
+        let pick = |of: fn(&StrutMotion) -> f64| motions.map(|m| m.get(i).map_or(0.0, of));
+        StrutPolynomials {
+            displacement: pick(|m| m.relative_displacement_m),
+            velocity: pick(|m| m.relative_velocity_m_s),
+        }
+    })
+}
+
+/// The polynomial with monomial coefficients `p` at `theta`.
+#[inline]
+fn value(p: &[f64; 5], theta: f64) -> f64 {
+    p[0] + (p[1] + (p[2] + (p[3] + p[4] * theta) * theta) * theta) * theta
+}
+
+/// Its derivative in theta at `theta`.
+#[inline]
+fn slope(p: &[f64; 5], theta: f64) -> f64 {
+    p[1] + (2.0 * p[2] + (3.0 * p[3] + 4.0 * p[4] * theta) * theta) * theta
+}
+
+impl<P: LinearStrutMotions<D, S>, const D: usize, const S: usize> SegmentObserver<D, S>
+    for SegmentPeaks<'_, P, D, S>
 {
     fn start(&mut self, start: &Point<D, S>) {
         self.point(start);
@@ -330,7 +349,8 @@ pub fn component_extrema<const D: usize>(
     i: usize,
     theta_end: f64,
 ) -> impl Iterator<Item = f64> + '_ {
-    sign_changes(move |theta| dense.component_rate(i, theta), theta_end)
+    let component = dense.monomials(i);
+    sign_changes(move |theta| slope(&component, theta), theta_end)
 }
 
 /// Where the rate of component `i` has interior extrema in (0, `theta_end`): the roots of its

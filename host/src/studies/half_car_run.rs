@@ -231,7 +231,7 @@ pub fn continuous_half_car(
     let plant = half_car(config, scenario, cancel);
     let period_s = config.numerics.exchange_period_s;
     let mut observers = (
-        SegmentMetrics::<HalfCar, 8, 2>::new(period_s),
+        SegmentMetrics::<HalfCar, 8, 2>::new(&plant, period_s),
         trace.map(|trace| GridRecorder::new(&plant, trace, period_s)),
     );
     let (stats, error) =
@@ -262,7 +262,7 @@ pub fn continuous_half_car_peaks(
     cancel: &CancelToken,
 ) -> Result<(Peaks<2>, SolverStats), RunError> {
     let plant = half_car(config, scenario, cancel);
-    let mut peaks = SegmentPeaks::<HalfCar, 8, 2>::default();
+    let mut peaks = SegmentPeaks::<HalfCar, 8, 2>::new(&plant);
     match integrate_half_car(config, &plant, kind, duration_s, &mut peaks, cancel)? {
         (stats, None) => Ok((peaks.peaks(), stats)),
         (_, Some(e)) => Err(e.into()),

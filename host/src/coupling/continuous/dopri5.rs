@@ -95,6 +95,12 @@ impl<const N: usize> Interpolant<N> {
         (c[1] + (c[2] * 2.0 + (c[3] * 3.0 + c[4] * (4.0 * theta)) * theta) * theta) / self.h_s
     }
 
+    /// The monomial coefficients in theta, each a state vector: `y = c[0] + c[1] theta + ...
+    /// + c[4] theta^4`.
+    pub fn coefficients(&self) -> &[SVector<f64, N>; 5] {
+        &self.coefficients
+    }
+
     /// Component `i` at `theta` in [0, 1].
     #[inline]
     pub fn component(&self, i: usize, theta: f64) -> f64 {

@@ -75,13 +75,9 @@ pub struct Segment<'a, const D: usize, const S: usize> {
     pub start: &'a Point<D, S>,
     /// Its end (exact: the right-hand side evaluated there).
     pub end: &'a Point<D, S>,
-    /// Each strut's relative motion on the interpolant at a time within the segment, and the
-    /// rate of its relative velocity there [m/s^2] (from the interpolant's rate): no
-    /// right-hand-side evaluation.
-    pub strut_motions: &'a dyn Fn(f64) -> ([StrutMotion; S], [f64; S]),
-    /// The strut forces F_D [N] at given strut motions, with the valves latched as during
-    /// the segment (the force law alone, cheaper than a right-hand-side evaluation).
-    pub strut_forces: &'a dyn Fn(&[StrutMotion; S]) -> [f64; S],
+    /// Strut `i`'s force F_D [N] at a given relative motion, its valve latched as during the
+    /// segment (the force law of that strut alone, cheaper than a right-hand-side evaluation).
+    pub strut_force: &'a dyn Fn(usize, &StrutMotion) -> f64,
 }
 
 impl<const D: usize, const S: usize> std::fmt::Debug for Segment<'_, D, S> {
@@ -354,15 +350,13 @@ impl<'a, P: Plant<D, S>, const D: usize, const S: usize> ContinuousRun<'a, P, D,
         match event {
             None => {
                 let sample = |time_s: f64| system.point(time_s, trial.interpolant.state(time_s));
-                let strut_motions = |time_s: f64| system.motions_on(&trial.interpolant, time_s);
-                let strut_forces = |motions: &[StrutMotion; S]| system.strut_forces(motions);
+                let strut_force = |i: usize, motion: &StrutMotion| system.strut_force(i, motion);
                 let segment = Segment {
                     interpolant: &trial.interpolant,
                     theta_end: 1.0,
                     start: &self.point,
                     end: &stage_end,
-                    strut_motions: &strut_motions,
-                    strut_forces: &strut_forces,
+                    strut_force: &strut_force,
                 };
                 observer.segment(&segment, &sample);
                 self.point = stage_end;
@@ -395,15 +389,13 @@ impl<'a, P: Plant<D, S>, const D: usize, const S: usize> ContinuousRun<'a, P, D,
             });
         }
         let sample = |time_s: f64| system.point(time_s, dense.state(time_s));
-        let strut_motions = |time_s: f64| system.motions_on(dense, time_s);
-        let strut_forces = |motions: &[StrutMotion; S]| system.strut_forces(motions);
+        let strut_force = |i: usize, motion: &StrutMotion| system.strut_force(i, motion);
         let segment = Segment {
             interpolant: dense,
             theta_end: event.theta,
             start: &self.point,
             end: &end,
-            strut_motions: &strut_motions,
-            strut_forces: &strut_forces,
+            strut_force: &strut_force,
         };
         observer.segment(&segment, &sample);
         if let EventKind::ReliefOpens { strut } | EventKind::ReliefCloses { strut } = event.kind {

@@ -5,7 +5,6 @@
 use damper_firmware::{Strut, StrutStatus};
 use nalgebra::SVector;
 
-use super::dopri5::Interpolant;
 use crate::coupling::StrutMotion;
 use crate::model::{BodyMotion, Plant};
 
@@ -58,35 +57,28 @@ impl<P: Plant<D, S>, const D: usize, const S: usize> System<'_, P, D, S> {
         self.plant.derivative(t_s, state, &motions, forces)
     }
 
-    /// Each strut's relative motion on `dense` at `t_s` and the rate of its relative velocity
-    /// there [m/s^2], from the interpolant's state and rate.
-    #[inline]
-    pub fn motions_on(&self, dense: &Interpolant<D>, t_s: f64) -> ([StrutMotion; S], [f64; S]) {
-        (
-            self.plant.strut_motions(t_s, &dense.state(t_s)),
-            self.plant.strut_velocity_rates(t_s, &dense.rate(t_s)),
-        )
-    }
-
     /// The strut forces F_D [N] at `motions`, the valves in their latch state.
     #[inline]
     pub fn strut_forces(&self, motions: &[StrutMotion; S]) -> [f64; S] {
         let mut forces = [0.0; S];
-        for (((force, strut), motion), &open) in forces
+        for ((force, strut), (motion, &open)) in forces
             .iter_mut()
             .zip(&self.struts)
-            .zip(motions)
-            .zip(&self.relief_open)
+            .zip(motions.iter().zip(&self.relief_open))
         {
-            let opening = if open { 1.0 } else { 0.0 };
-            let (law, _) = strut.force_n(
-                motion.relative_displacement_m as f32,
-                motion.relative_velocity_m_s as f32,
-                opening,
-            );
-            *force = f64::from(law);
+            *force = latched_force_n(strut, motion, open);
         }
         forces
+    }
+
+    /// Strut `i`'s force F_D [N] at `motion`, its valve in its latch state (0 for an index
+    /// past the struts).
+    #[inline]
+    pub fn strut_force(&self, i: usize, motion: &StrutMotion) -> f64 {
+        match (self.struts.get(i), self.relief_open.get(i)) {
+            (Some(strut), Some(&open)) => latched_force_n(strut, motion, open),
+            _ => 0.0,
+        }
     }
 
     /// The point at the end of a step from what its last stage computed there (no new
@@ -142,6 +134,18 @@ impl<P: Plant<D, S>, const D: usize, const S: usize> System<'_, P, D, S> {
             status,
         }
     }
+}
+
+/// The firmware's force law F_D [N] alone for a valve latched `open` (fully open) or closed.
+#[inline]
+fn latched_force_n(strut: &Strut, motion: &StrutMotion, open: bool) -> f64 {
+    let opening = if open { 1.0 } else { 0.0 };
+    let (law, _) = strut.force_n(
+        motion.relative_displacement_m as f32,
+        motion.relative_velocity_m_s as f32,
+        opening,
+    );
+    f64::from(law)
 }
 
 /// The firmware's force law for a valve latched `open` (fully open) or closed.

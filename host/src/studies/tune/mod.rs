@@ -7,12 +7,12 @@ mod files;
 pub mod sweep;
 
 use crate::cancel::{CancelToken, Interruption};
-use crate::config::{Config, DamperKind, ReliefSetting};
+use crate::config::{Config, Coupling, DamperKind, ReliefSetting};
 use crate::model::road::Scenario;
 use crate::model::{HalfCar, Plant};
 use crate::output::metrics::Metrics;
 use crate::output::trace::Trace;
-use crate::studies::half_car_run::simulate_half_car_partial;
+use crate::studies::half_car_run::{continuous_half_car, simulate_half_car_partial};
 use crate::studies::transmissibility::{half_car_point, PointOutcome, SteadyState, SweepDamper};
 
 /// Frequencies at or above this count as "high frequency" for transmissibility [Hz].
@@ -268,10 +268,22 @@ pub fn road_input(
     cancel: &CancelToken,
 ) -> InputResult {
     let input = TuneInput::Road(scenario);
-    let trace = Trace::new(HalfCar::STRUT_NAMES);
+    let coupling = config.design_study_coupling();
     let mut in_process = *config;
-    in_process.numerics.coupling = Some(config.design_study_coupling());
-    match simulate_half_car_partial(&in_process, scenario, kind, duration_s, trace, cancel) {
+    in_process.numerics.coupling = Some(coupling);
+    let partial = match coupling {
+        // The continuous coupling reads every metric off its segments: no time series is
+        // kept (sampling it every exchange period was a fifth of a campaign run's cost).
+        Coupling::Continuous => {
+            continuous_half_car(&in_process, scenario, kind, duration_s, None, cancel)
+                .map(|(partial, _)| partial)
+        }
+        Coupling::Sampled => {
+            let trace = Trace::new(HalfCar::STRUT_NAMES);
+            simulate_half_car_partial(&in_process, scenario, kind, duration_s, trace, cancel)
+        }
+    };
+    match partial {
         Ok(partial) => match (partial.error, partial.trace_error) {
             (None, None) => road_result(input, partial.run.metrics),
             (Some(e), _) => failed(input, e.to_string()),
