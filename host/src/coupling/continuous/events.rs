@@ -128,11 +128,26 @@ pub fn first_event<P: Plant<D, S>, const D: usize, const S: usize>(
         }
         values
     };
-    let mut thetas = candidate_thetas(plant, dense, start, end);
-    let thetas = thetas.as_flattened_mut();
-    thetas.sort_by(f64::total_cmp);
+    let mut candidates = candidate_thetas(plant, dense, start, end);
+    let candidates = candidates.as_flattened_mut();
+    // The interior places first, in order, then the step's end once (unused places are
+    // infinite; every strut's end is 1, so there is a slot for it after the interior ones).
+    let mut used = 0;
+    for k in 0..candidates.len() {
+        if candidates.get(k).is_some_and(|theta| *theta < 1.0) {
+            candidates.swap(used, k);
+            used += 1;
+        }
+    }
+    if let Some(interior) = candidates.get_mut(..used) {
+        interior.sort_unstable_by(f64::total_cmp);
+    }
+    if let Some(end) = candidates.get_mut(used) {
+        *end = 1.0;
+    }
+    let thetas = candidates.get(..=used).unwrap_or_default();
     let mut previous = 0.0;
-    for &theta in thetas.iter().take_while(|theta| **theta <= 1.0) {
+    for &theta in thetas.iter() {
         let values = functions(theta);
         if values.iter().flatten().any(|v| *v >= 0.0) {
             return earliest_root(
