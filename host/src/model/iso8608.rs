@@ -9,12 +9,12 @@
 //! the platform's `sin`/`cos`: the same seed gives the same road, bit for bit, wherever the same
 //! binary runs on the same C library.
 
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, LazyLock, Mutex, PoisonError};
 
 use rand_chacha::ChaCha8Rng;
 use rand_core::{RngCore, SeedableRng};
 use rustfft::num_complex::Complex;
-use rustfft::FftPlannerScalar;
+use rustfft::{Fft, FftPlannerScalar};
 use serde::{Deserialize, Serialize};
 
 use crate::cancel::CancelToken;
@@ -121,10 +121,7 @@ impl RandomRoad {
         if cancel.is_cancelled() {
             return None;
         }
-        // The scalar planner: no SIMD, so the road does not depend on the CPU's vector units.
-        FftPlannerScalar::new()
-            .plan_fft_inverse(per_period)
-            .process(&mut profile);
+        inverse_fft(per_period).process(&mut profile);
         if cancel.is_cancelled() {
             return None;
         }
@@ -262,6 +259,20 @@ type RoadKey = (RoadClass, u64, u64, u64, u64);
 
 /// The roads generated so far in this process, oldest first.
 static CACHED_ROADS: Mutex<Vec<(RoadKey, SharedRoad)>> = Mutex::new(Vec::new());
+
+/// One planner for every road of the process: it keeps the plans it made, so a road of a
+/// length seen before reuses its plan and twiddle factors (planning was two fifths of a 250 m
+/// road's generation). The scalar planner: no SIMD, so the road does not depend on the CPU's
+/// vector units.
+static FFT_PLANNER: LazyLock<Mutex<FftPlannerScalar<f64>>> =
+    LazyLock::new(|| Mutex::new(FftPlannerScalar::new()));
+
+/// The inverse FFT of `length` points, planned once per length (a poisoned planner is still
+/// a planner: a plan is only ever added whole).
+fn inverse_fft(length: usize) -> Arc<dyn Fft<f64>> {
+    let mut planner = FFT_PLANNER.lock().unwrap_or_else(PoisonError::into_inner);
+    planner.plan_fft_inverse(length)
+}
 
 impl RandomRoad {
     /// As [`RandomRoad::generate`], but a road this process already generated with the same
