@@ -16,6 +16,7 @@ def load(name):
 
 host = load("host.json")
 campaign = load("campaign.json")
+throughput = load("campaign_throughput.json")
 sampled_reference = load("scipy_sampled_reference.json")
 sampled_rk45 = [load(f"scipy_sampled_rk45_1e-{e}.json") for e in (3, 4, 5, 6)]
 qemu = open(os.path.join(out, "qemu.txt")).read()
@@ -106,7 +107,7 @@ merged = {
     "machine": {"processor": cpu_model(), "architecture": platform.machine(), "cpus": os.cpu_count(),
                 "memory_gib": memory_gib(), "kernel": platform.release(), "python": platform.python_version()},
     "tolerance": TOLERANCE, "sampled_data_settings": settings, "sampled_data_matched_accuracy": matched,
-    "host": host, "campaign_1000_runs": campaign, "cortex_m4_instructions_per_exchange": instructions,
+    "host": host, "campaign_1000_runs": campaign, "campaign_throughput_one_core": throughput, "cortex_m4_instructions_per_exchange": instructions,
     "cortex_m4_instructions_per_damper_step": step_instructions,
     "bus_budget": budget, "response_time_analysis": response_times, "vm_closed_loop_virtual_time": vm,
 }
@@ -161,6 +162,11 @@ md.append(f"| damper step on the Cortex-M4 | {step_instructions} instructions |"
 md.append(f"| transmissibility sweep, half-car, 60 points, sequential damper (continuous coupling) | "
           f"{host['sweep_60_points_serial_s']:.2f} s serial, {host['sweep_60_points_parallel_s']:.2f} s on "
           f"{host['parallel_threads']} threads (sampled coupling: {host['sweep_60_points_sampled_parallel_s']:.2f} s) |")
+md.append(f"| campaign throughput, one core ({throughput['runs']} random-road runs of "
+          f"{throughput['run_duration_s']:g} s, bench/campaign-throughput.toml, best of {throughput['repeats']}) | "
+          f"{throughput['runs_per_s_per_core_cpu']} runs per second per core in CPU time "
+          f"({throughput['cpu_s']} s), {throughput['runs_per_s_per_core_wall']} in wall time "
+          f"({throughput['wall_s']} s) |")
 md.append(f"| random-road tune, {campaign['runs']} runs of {campaign['run_duration_s']} s (bench/campaign-1000.toml) | "
           f"{campaign['continuous_wall_s']:.1f} s on {campaign['threads']} threads, continuous coupling "
           f"(sampled: {campaign['sampled_wall_s']:.1f} s) |")
