@@ -121,6 +121,8 @@ def main():
                         help="another tight run to compare with the reference (repeatable)")
     parser.add_argument("--baseline", default="ours:dopri5", help="TOOL:METHOD the times are divided by")
     parser.add_argument("--threshold", type=float, default=0.05, help="largest peak error, percent")
+    parser.add_argument("--chosen", help="also write each method's chosen setting (tool, method, rtol, atol) "
+                        "as JSON to this file, for bench/side_by_side.py")
     parser.add_argument("files", nargs="+", help="result JSON files, one per tool, method and tolerance")
     args = parser.parse_args()
     if ":" not in args.baseline:
@@ -154,6 +156,10 @@ def main():
             if all(s.worst <= threshold for s in settings[index:]):
                 chosen[key] = setting
                 break
+    if args.chosen:
+        with open(args.chosen, "w") as f:
+            json.dump([{key: s.result[key] for key in ("tool", "method", "rtol", "atol")}
+                       for s in chosen.values() if s is not None], f, indent=1)
     base = chosen.get(baseline)
     ratio_title = f"time / {baseline[0]}:{baseline[1]}"
 

@@ -128,6 +128,8 @@ if not os.path.exists(fair_report):
     sys.exit(f"{fair_report} is missing: bench/peers/run-all writes it")
 md.append("### The continuous equations: ours against SciPy and a compiled peer (GSL), matched accuracy\n")
 md.append(open(fair_report).read().strip() + "\n")
+md.append("### Ours and GSL side by side at their chosen settings (bench/side_by_side.py)\n")
+md.append(open(os.path.join(out, "side_by_side.md")).read().strip() + "\n")
 md.append("### The sampled-data equations against SciPy: what this measures is Python's per-call overhead\n")
 md.append("SciPy has to be called once per 1 ms exchange here (the right-hand side changes at every "
           "exchange): 5,000 `solve_ivp` calls of about 8 evaluations each, so its time is Python's call "
