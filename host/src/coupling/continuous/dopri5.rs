@@ -88,13 +88,6 @@ impl<const N: usize> Interpolant<N> {
         c[0] + (c[1] + (c[2] + (c[3] + c[4] * theta) * theta) * theta) * theta
     }
 
-    /// Time derivative of the interpolated state at `t_s` (within the step) [unit/s].
-    pub fn rate(&self, t_s: f64) -> SVector<f64, N> {
-        let theta = (t_s - self.t0_s) / self.h_s;
-        let c = &self.coefficients;
-        (c[1] + (c[2] * 2.0 + (c[3] * 3.0 + c[4] * (4.0 * theta)) * theta) * theta) / self.h_s
-    }
-
     /// The monomial coefficients in theta, each a state vector: `y = c[0] + c[1] theta + ...
     /// + c[4] theta^4`.
     pub fn coefficients(&self) -> &[SVector<f64, N>; 5] {
@@ -298,8 +291,9 @@ mod tests {
         assert!((dense.component(0, 1.0) - trial.state[0]).abs() < 1e-15);
         assert!((dense.component_rate(0, 0.0) - 1.0).abs() < 1e-14);
         assert!((dense.component_rate(0, 1.0) - trial.derivative[0]).abs() < 1e-13);
-        assert!((dense.rate(0.1) - trial.derivative).amax() < 1e-13);
-        assert_eq!(dense.rate(0.05)[1], dense.component_rate(1, 0.5));
+        for (i, derivative) in trial.derivative.iter().enumerate() {
+            assert!((dense.component_rate(i, 1.0) - derivative).abs() < 1e-13);
+        }
         for theta in [0.25, 0.5, 0.75] {
             let t = 0.1 * theta;
             // Fourth order: the error of one step of 0.1 is of order 0.1^5 / 5! = 1e-7.
