@@ -65,6 +65,16 @@ pub fn parse_positive(text: &str) -> Result<f64, String> {
     }
 }
 
+/// Parses a rate from 0 to 1 MHz [Hz] (0: none).
+pub fn parse_rate_or_zero(text: &str) -> Result<f64, String> {
+    let value = parse_number(text)?;
+    if (0.0..=1e6).contains(&value) {
+        Ok(value)
+    } else {
+        Err(format!("must be from 0 to 1e6 Hz, got {value}"))
+    }
+}
+
 /// Parses a relative tolerance `solver-bench` may sweep
 /// ([`SWEPT_RELATIVE_TOLERANCE_RANGE`](damper_host::config::SWEPT_RELATIVE_TOLERANCE_RANGE)).
 pub fn parse_swept_tolerance(text: &str) -> Result<f64, String> {

@@ -4,9 +4,12 @@
 use damper_host::coupling::bus::budget::BusFormat;
 use damper_host::coupling::bus::node_cost::NodeCost;
 use damper_host::coupling::bus::response_time::DEFAULT_NODE_CLOCK_HZ;
+use damper_host::coupling::bus::xcp_traffic::{
+    XcpTraffic, DEFAULT_DAQ_WORDS_PER_NODE, DEFAULT_POLL_RATE_HZ,
+};
 use damper_host::studies::timing::{timing, TimingSpec};
 
-use super::parse::parse_positive;
+use super::parse::{parse_positive, parse_rate_or_zero};
 use super::CommandError;
 
 /// Arguments of `timing`.
@@ -35,6 +38,17 @@ pub struct Args {
     /// instruction count of firmware/qemu/run].
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     node_instructions: Option<u32>,
+    /// Add an XCP master's traffic on every node: a command and its response per poll, and
+    /// the DAQ packets of every exchange (docs/protocol.md, "XCP on the bus").
+    #[arg(long)]
+    xcp: bool,
+    /// XCP command-response pairs per second on each node [Hz] (0: no polling).
+    #[arg(long, requires = "xcp", default_value_t = DEFAULT_POLL_RATE_HZ, value_parser = parse_rate_or_zero)]
+    xcp_poll_hz: f64,
+    /// Measurement words (4 bytes) each node's DAQ samples on every exchange (0: no DAQ;
+    /// default: force and valve opening).
+    #[arg(long, requires = "xcp", default_value_t = DEFAULT_DAQ_WORDS_PER_NODE, value_parser = clap::value_parser!(u32).range(0..=256))]
+    daq_words: u32,
 }
 
 /// Prints the analysis; exits non-zero if the frame set does not fit or the exchange bound
@@ -57,6 +71,14 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
         node_cost: args
             .node_instructions
             .map_or(NodeCost::MEASURED, NodeCost::given),
+        xcp: if args.xcp {
+            XcpTraffic {
+                poll_rate_hz: args.xcp_poll_hz,
+                daq_words_per_node: args.daq_words,
+            }
+        } else {
+            XcpTraffic::NONE
+        },
     };
     Ok(timing(&spec, &mut super::console::stdout())?)
 }

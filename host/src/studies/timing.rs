@@ -1,15 +1,17 @@
 //! The `timing` study: the bus-time budget of the frame set (docs/design.md §6), the worst-case
 //! response time of every frame (Davis et al. 2007) and the Motion-to-Force bound of one
-//! exchange against the late threshold.
+//! exchange against the late threshold; with an XCP master's traffic (commands, responses,
+//! DAQ packets) when asked, and the XCP frames' own deadlines.
 
 use std::io::Write;
 
 use crate::coupling::bus::budget::{Budget, BusFormat};
 use crate::coupling::bus::node_cost::NodeCost;
 use crate::coupling::bus::response_time::{
-    format_us, highest_safe_rate_hz, ExchangeSpec, ExchangeVerdict, FrameResponse, TimingAnalysis,
-    Unbounded, Verdict,
+    format_us, highest_daq_rate_hz, highest_safe_rate_hz, ExchangeSpec, ExchangeVerdict,
+    FrameResponse, TimingAnalysis, Unbounded, Verdict, DAQ_FRAME_NAME,
 };
+use crate::coupling::bus::xcp_traffic::XcpTraffic;
 
 use super::StudyError;
 
@@ -28,6 +30,8 @@ pub struct TimingSpec {
     pub node_clock_hz: f64,
     /// Node cycles per exchange, and where the figure comes from.
     pub node_cost: NodeCost,
+    /// An XCP master's traffic on each node ([`XcpTraffic::NONE`]: none).
+    pub xcp: XcpTraffic,
 }
 
 /// Why the frame set is not schedulable.
@@ -73,6 +77,19 @@ pub enum TimingError {
         /// Highest safe rate, or "none".
         highest_safe: String,
     },
+    /// A node's DAQ packets may not all be sent within the exchange period, or a poll
+    /// within its period.
+    #[error("{nodes} nodes at {rate_hz} Hz with {xcp}: {verdict}")]
+    XcpLate {
+        /// Nodes on the bus.
+        nodes: u32,
+        /// Exchange rate [Hz].
+        rate_hz: f64,
+        /// The XCP traffic, described.
+        xcp: String,
+        /// The XCP limit's line.
+        verdict: String,
+    },
 }
 
 /// A period or deadline for the table [ms].
@@ -84,13 +101,13 @@ fn us(ns: u64) -> String {
     format!("{:.1}", ns as f64 / 1000.0)
 }
 
-/// The mark of a per-frame row whose R > D for a Force frame: that R double-counts, and the
-/// exchange bound decides instead.
+/// The mark of a per-frame row whose R > D for a Force frame or a DAQ packet: that R
+/// double-counts, and the exchange bound (the DAQ bound) decides instead.
 const FORCE_NOTE_MARK: &str = "*";
 
 fn table_row(frame: &FrameResponse) -> String {
     let m = &frame.message;
-    let mark = if m.name.starts_with("Force") {
+    let mark = if m.name.starts_with("Force") || m.name.starts_with(DAQ_FRAME_NAME) {
         FORCE_NOTE_MARK
     } else {
         ""
@@ -134,18 +151,29 @@ pub fn timing(spec: &TimingSpec, out: &mut impl Write) -> Result<(), StudyError>
             .into());
         }
     }
-    let budget = Budget::with_format(spec.format, spec.bitrate_bit_s, spec.rate_hz, spec.nodes);
+    let budget = Budget::with_xcp(
+        spec.format,
+        spec.bitrate_bit_s,
+        spec.rate_hz,
+        spec.nodes,
+        spec.xcp,
+    );
     let exchange = ExchangeSpec {
         format: spec.format,
         node_clock_hz: spec.node_clock_hz,
         node_cycles_per_exchange: spec.node_cost.cycles_per_exchange,
+        xcp: spec.xcp,
         ..ExchangeSpec::new(spec.bitrate_bit_s, spec.rate_hz, spec.nodes)
     };
     let analysis = exchange.analyse()?;
+    if spec.xcp.is_active() {
+        writeln!(out, "{}", spec.xcp.describe(spec.format))?;
+    }
     writeln!(out, "budget: {}", budget.report())?;
     print_frames(out, spec, &analysis)?;
     let highest = highest_safe_rate_hz(&exchange);
-    print_verdicts(out, &budget, &analysis, highest)?;
+    let daq_highest = highest_daq_rate_hz(&exchange);
+    print_verdicts(out, &budget, &analysis, highest, daq_highest)?;
     verdict(spec, &budget, &analysis, highest)
 }
 
@@ -176,7 +204,12 @@ fn print_frames(
         out,
         "{FORCE_NOTE_MARK} a Force's R double-counts (its jitter holds the Motions' interference, \
          which the analysis then charges again): the response-time limit below is decided by \
-         the exchange bound"
+         the exchange bound{}",
+        if analysis.daq.is_some() {
+            "; a DAQ packet's likewise: the XCP limit is decided by the DAQ bound"
+        } else {
+            ""
+        }
     )?;
     let per_frame: Vec<String> = analysis
         .per_frame_bounds_ns()
@@ -200,6 +233,7 @@ fn print_verdicts(
     budget: &Budget,
     analysis: &TimingAnalysis,
     highest_on_time: Option<u32>,
+    daq_highest: Option<u32>,
 ) -> Result<(), StudyError> {
     let met = |ok: bool| if ok { "met" } else { "NOT MET" };
     writeln!(
@@ -220,7 +254,50 @@ fn print_verdicts(
         met(exchange.verdict == ExchangeVerdict::OnTime),
         highest_on_time.map_or("none".to_string(), |r| format!("{r} Hz"))
     )?;
+    if let Some(line) = xcp_verdict_line(analysis, daq_highest) {
+        writeln!(out, "{line}")?;
+    }
     Ok(())
+}
+
+/// With XCP: the XCP limit, the DAQ bound and the polls' worst response against their
+/// deadlines, met or not, and the highest rate the DAQ fits.
+fn xcp_verdict_line(analysis: &TimingAnalysis, daq_highest: Option<u32>) -> Option<String> {
+    let daq = analysis.daq.as_ref().map(|daq| {
+        format!(
+            "DAQ ends {} against T = {}",
+            daq.per_node(),
+            format_us(daq.period_ns)
+        )
+    });
+    let polls = analysis.poll_worst().map(|(worst, deadline)| {
+        format!(
+            "polls' least slack R {} against D {}",
+            worst.map_or("unbounded".to_string(), format_us),
+            format_us(deadline)
+        )
+    });
+    let parts: Vec<String> = daq.into_iter().chain(polls).collect();
+    if parts.is_empty() {
+        return None;
+    }
+    let met = if analysis.xcp_on_time() {
+        "met"
+    } else {
+        "NOT MET"
+    };
+    let highest = match &analysis.daq {
+        Some(_) => format!(
+            "; highest rate the DAQ fits {}",
+            daq_highest.map_or("none".to_string(), |r| format!("{r} Hz"))
+        ),
+        None => String::new(),
+    };
+    Some(format!(
+        "XCP limit (each node's DAQ packets of an exchange sent within T, precedence-aware; each \
+         poll's command and response within the poll period): {}: {met}{highest}",
+        parts.join("; ")
+    ))
 }
 
 /// An error if the frame set does not fit or the exchange bound exceeds 0.8 T.
@@ -246,6 +323,15 @@ fn verdict(
             worst: format_us(analysis.exchange.worst_ns),
             late_after: format_us(analysis.exchange.late_after_ns),
             highest_safe: highest.map_or("none".to_string(), |r| format!("{r} Hz")),
+        }
+        .into());
+    }
+    if !analysis.xcp_on_time() {
+        return Err(TimingError::XcpLate {
+            nodes: spec.nodes,
+            rate_hz: spec.rate_hz,
+            xcp: spec.xcp.describe(spec.format),
+            verdict: xcp_verdict_line(analysis, None).unwrap_or_default(),
         }
         .into());
     }

@@ -4,6 +4,8 @@
 
 use damper_protocol::fd;
 
+use super::xcp_traffic::{XcpTraffic, POLL_FRAME_BYTES};
+
 /// Worst-case length of a classic CAN data frame with an 11-bit id and `data_bytes` bytes,
 /// stuff bits included (Tindell/Davis): 34 + 8s + 13 + floor((34 + 8s - 1) / 4) bits.
 pub fn frame_bits(data_bytes: u32) -> u32 {
@@ -147,8 +149,14 @@ pub struct Budget {
     pub step_bus_time_s: f64,
     /// Exchange period [s].
     pub period_s: f64,
-    /// Share of the bus used, heartbeats included.
+    /// Share of the bus used, heartbeats and XCP included.
     pub utilisation: f64,
+    /// The XCP master's traffic counted.
+    pub xcp: XcpTraffic,
+    /// Share of the bus the XCP commands and responses take.
+    pub xcp_poll_share: f64,
+    /// Share of the bus the DAQ packets take.
+    pub daq_share: f64,
 }
 
 impl Budget {
@@ -160,6 +168,17 @@ impl Budget {
     /// The budget of `nodes` nodes exchanging at `rate_hz` on a bus of `format` at the
     /// (nominal) `bitrate`.
     pub fn with_format(format: BusFormat, bitrate: u32, rate_hz: f64, nodes: u32) -> Self {
+        Self::with_xcp(format, bitrate, rate_hz, nodes, XcpTraffic::NONE)
+    }
+
+    /// The same with an XCP master's traffic on each node ([`XcpTraffic`]).
+    pub fn with_xcp(
+        format: BusFormat,
+        bitrate: u32,
+        rate_hz: f64,
+        nodes: u32,
+        xcp: XcpTraffic,
+    ) -> Self {
         let seconds = |bytes: u32| frame_time_ns(format, bytes, bitrate) as f64 / 1e9;
         let step_bus_time_s = match format {
             // (The classic figure as it always was: 2N frames of the same length.)
@@ -176,9 +195,45 @@ impl Budget {
             step_bus_time_s,
             period_s: 1.0 / rate_hz,
             utilisation: 0.0,
+            xcp,
+            xcp_poll_share: 0.0,
+            daq_share: 0.0,
         };
-        budget.utilisation = step_bus_time_s * rate_hz + budget.heartbeat_share();
+        budget.xcp_poll_share = budget.poll_share();
+        budget.daq_share = budget.daq_event_time_s() * rate_hz;
+        budget.utilisation = step_bus_time_s * rate_hz
+            + budget.heartbeat_share()
+            + budget.xcp_poll_share
+            + budget.daq_share;
         budget
+    }
+
+    /// Seconds of one frame of `bytes` data bytes on this bus.
+    fn frame_s(&self, bytes: u32) -> f64 {
+        frame_time_ns(self.format, bytes, self.bitrate) as f64 / 1e9
+    }
+
+    /// Share of the bus the XCP commands and their responses take.
+    fn poll_share(&self) -> f64 {
+        if !self.xcp.polls() {
+            return 0.0;
+        }
+        let pair_s = 2.0 * self.frame_s(POLL_FRAME_BYTES);
+        f64::from(self.nodes) * self.xcp.poll_rate_hz * pair_s
+    }
+
+    /// Bus time of every node's DAQ packets of one exchange [s].
+    fn daq_event_time_s(&self) -> f64 {
+        let packets = self.xcp.daq_packets_per_event(self.format);
+        if packets == 0 {
+            return 0.0;
+        }
+        f64::from(self.nodes * packets) * self.frame_s(self.xcp.daq_packet_bytes(self.format))
+    }
+
+    /// The share of the bus without the DAQ packets.
+    pub fn utilisation_without_daq(&self) -> f64 {
+        self.utilisation - self.daq_share
     }
 
     /// Share of the bus the heartbeats take.
@@ -197,9 +252,10 @@ impl Budget {
         self.utilisation <= 1.0
     }
 
-    /// The highest exchange rate that fits [Hz].
+    /// The highest exchange rate that fits [Hz] (the DAQ packets grow with the rate).
     pub fn max_rate_hz(&self) -> f64 {
-        (1.0 - self.heartbeat_share()) / self.step_bus_time_s
+        (1.0 - self.heartbeat_share() - self.xcp_poll_share)
+            / (self.step_bus_time_s + self.daq_event_time_s())
     }
 
     /// A human-readable report.
@@ -207,14 +263,14 @@ impl Budget {
         let BusFormat::Fd { data_bitrate } = self.format else {
             return format!(
                 "frame: {} bits worst case ({:.0} us at {} bit/s); step: {} frames = {:.0} us of a {:.0} us period; \
-                 bus load {:.1} % incl. heartbeats; highest rate within the bus-load limit {:.0} Hz: {}",
+                 {}; highest rate within the bus-load limit {:.0} Hz: {}",
                 frame_bits(8),
                 f64::from(frame_bits(8)) / f64::from(self.bitrate) * 1e6,
                 self.bitrate,
                 2 * self.nodes,
                 self.step_bus_time_s * 1e6,
                 self.period_s * 1e6,
-                self.utilisation * 100.0,
+                self.load_text(),
                 self.max_rate_hz(),
                 if self.fits() { "fits" } else { "DOES NOT FIT" }
             );
@@ -232,7 +288,7 @@ impl Budget {
         };
         format!(
             "CAN FD, arbitration {} bit/s, data {data_bitrate} bit/s; worst-case frames (nominal + data-phase bits): \
-             {}, {}, {}; step: {} frames = {:.1} us of a {:.0} us period; bus load {:.1} % incl. heartbeats; \
+             {}, {}, {}; step: {} frames = {:.1} us of a {:.0} us period; {}; \
              highest rate within the bus-load limit {:.0} Hz: {}",
             self.bitrate,
             frame("Motion", self.format.motion_bytes()),
@@ -241,9 +297,27 @@ impl Budget {
             2 * self.nodes,
             self.step_bus_time_s * 1e6,
             self.period_s * 1e6,
-            self.utilisation * 100.0,
+            self.load_text(),
             self.max_rate_hz(),
             if self.fits() { "fits" } else { "DOES NOT FIT" }
+        )
+    }
+
+    /// The bus load, and with an XCP master its parts: without DAQ and the DAQ's share.
+    fn load_text(&self) -> String {
+        if !self.xcp.is_active() {
+            return format!(
+                "bus load {:.1} % incl. heartbeats",
+                self.utilisation * 100.0
+            );
+        }
+        format!(
+            "bus load {:.1} % incl. heartbeats and XCP (without DAQ {:.1} %, of it XCP commands \
+             and responses {:.1} %; DAQ {:.1} %)",
+            self.utilisation * 100.0,
+            self.utilisation_without_daq() * 100.0,
+            self.xcp_poll_share * 100.0,
+            self.daq_share * 100.0
         )
     }
 }

@@ -1,7 +1,7 @@
 //! The plant's side of the bus: frames, transports (SocketCAN, and an in-process loopback test
 //! double, chosen once in [`choice`]), the damper link that exchanges Motion and Force frames
 //! through the codec ([`bus_link`]), the parameter client, fault injection and the fault
-//! proxy, the candump log, the bus-time budget and the response-time analysis.
+//! proxy, the candump log, the bus-time budget, the XCP traffic it counts and the response-time analysis.
 
 pub mod budget;
 pub mod bus_link;
@@ -17,6 +17,7 @@ pub mod param_client;
 pub mod proxy;
 pub mod response_time;
 pub mod socket;
+pub mod xcp_traffic;
 
 pub use bus_link::{BusLink, ExchangeStats, Pacing};
 pub use choice::{BusChoice, OpenBus};

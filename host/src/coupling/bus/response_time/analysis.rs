@@ -90,8 +90,8 @@ pub fn transmission_time_ns(data_bytes: u32, bitrate: u32) -> u64 {
 /// Why a message set cannot be analysed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SetError {
-    /// Two messages share an identifier (a priority).
-    #[error("identifier 0x{0:03X} is used by two messages")]
+    /// Two messages of one name share an identifier.
+    #[error("identifier 0x{0:03X} is used twice by one message")]
     DuplicateId(u16),
     /// A message has a zero period or transmission time.
     #[error("message {0}: period and transmission time must be > 0 ns")]
@@ -174,14 +174,19 @@ fn fixed_point(start: u128, f: impl Fn(u128) -> u128) -> Option<u128> {
 }
 
 /// Analyses a message set; the result is in priority order (highest first).
+///
+/// Messages that share an identifier are one sender's FIFO queue (on CAN one id has one
+/// sender: a node's XCP responses and its DAQ packets): each of them is analysed with the
+/// others of its queue counted as higher priority (any of them may be queued ahead of it) and
+/// never as blocking. That is sound and pessimistic (a frame queued after it is counted too).
+/// Equal messages (same name and id) are an error.
 pub fn analyse(messages: &[Message], bit_time_ns: u64) -> Result<Vec<FrameResponse>, SetError> {
     let mut sorted: Vec<&Message> = messages.iter().collect();
     sorted.sort_by_key(|m| m.id);
-    for pair in sorted.windows(2) {
-        if let [a, b] = pair {
-            if a.id == b.id {
-                return Err(SetError::DuplicateId(a.id));
-            }
+    for (i, a) in sorted.iter().enumerate() {
+        let same_id = sorted[i + 1..].iter().take_while(|b| b.id == a.id);
+        if same_id.into_iter().any(|b| b.name == a.name) {
+            return Err(SetError::DuplicateId(a.id));
         }
     }
     if let Some(m) = sorted
@@ -193,9 +198,16 @@ pub fn analyse(messages: &[Message], bit_time_ns: u64) -> Result<Vec<FrameRespon
     let tau = u128::from(bit_time_ns);
     let mut out = Vec::with_capacity(sorted.len());
     for (i, m) in sorted.iter().enumerate() {
-        let (hep, lower) = sorted.split_at(i + 1);
-        let hp = hep.split_last().map_or(&[][..], |(_, hp)| hp);
-        out.push(analyse_one(m, hp, hep, lower, tau));
+        // hp: every higher id and the rest of m's own queue; lower: every higher id number.
+        let hp: Vec<&Message> = sorted
+            .iter()
+            .enumerate()
+            .filter(|&(j, k)| j != i && k.id <= m.id)
+            .map(|(_, k)| *k)
+            .collect();
+        let hep: Vec<&Message> = hp.iter().copied().chain([*m]).collect();
+        let lower: Vec<&Message> = sorted.iter().filter(|k| k.id > m.id).copied().collect();
+        out.push(analyse_one(m, &hp, &hep, &lower, tau));
     }
     Ok(out)
 }
@@ -394,6 +406,78 @@ mod tests {
         assert!(tight > 0, "the bound is reached somewhere");
     }
 
+    /// Two messages of one id are one sender's FIFO queue: each waits for the other, which
+    /// never blocks it. Here `b1` and `b2` (id 2, 270 us each) queued together behind `a`:
+    /// each is bounded by a + both = 810 us, and neither is blocked by the other.
+    #[test]
+    fn messages_of_one_id_wait_for_each_other_and_never_block() {
+        let set = [
+            Message::classic("a", 1, 8, 500_000, 10 * MS, 0, 10 * MS),
+            Message::classic("b1", 2, 8, 500_000, 10 * MS, 0, 10 * MS),
+            Message::classic("b2", 2, 8, 500_000, 10 * MS, 0, 10 * MS),
+        ];
+        let result = analyse(&set, 2_000).unwrap();
+        assert_eq!(result[0].blocking_ns, 270 * US);
+        for b in &result[1..] {
+            assert_eq!(b.blocking_ns, 0);
+            assert_eq!(b.response_ns, Some(810 * US));
+        }
+    }
+
+    /// Random sets in which some messages share an id (FIFO queues): the worst simulated
+    /// response of each id stays within the largest bound of its messages.
+    #[test]
+    fn simulated_fifo_queues_never_exceed_the_bound() {
+        let mut rng = Rng(0xf1f0_0123_4567_89ab);
+        let mut checked = 0;
+        for _ in 0..200 {
+            let count = rng.range(2, 7) as usize;
+            let set: Vec<Message> = (0..count)
+                .map(|i| {
+                    let period_ns = rng.range(2, 20) * MS / 2;
+                    Message {
+                        name: format!("m{i}"),
+                        id: rng.range(1, 4) as u16,
+                        transmission_ns: rng.range(47, 135) * 2 * US,
+                        period_ns,
+                        jitter_ns: rng.range(0, 1) * rng.range(0, period_ns / 2),
+                        deadline_ns: period_ns,
+                    }
+                })
+                .collect();
+            let result = analyse(&set, 2 * US).unwrap();
+            let mut bound_by_id = std::collections::HashMap::new();
+            for r in &result {
+                let entry = bound_by_id.entry(r.message.id).or_insert(Some(0));
+                *entry = entry.zip(r.response_ns).map(|(a, b)| a.max(b));
+            }
+            for phasing in 0..8 {
+                let offsets: Vec<u64> = set
+                    .iter()
+                    .map(|m| {
+                        if phasing == 0 {
+                            0
+                        } else {
+                            rng.range(0, m.period_ns)
+                        }
+                    })
+                    .collect();
+                let jobs = periodic_jobs(&set, &offsets, 100 * MS, &mut rng);
+                let worst = worst_by_id(&simulate(jobs, |_| Vec::new()));
+                for (id, bound) in &bound_by_id {
+                    let Some(bound) = bound else { continue };
+                    assert!(
+                        worst[id] <= *bound,
+                        "{set:?}: id {id}: {} > {bound}",
+                        worst[id]
+                    );
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 500, "{checked} comparisons");
+    }
+
     #[test]
     fn an_overloaded_set_is_reported_as_unbounded_not_looped() {
         let set = [
@@ -444,6 +528,11 @@ mod tests {
             analyse(&[a.clone(), a.clone()], 1_000),
             Err(SetError::DuplicateId(1))
         );
+        let same_id = Message {
+            name: "a2".into(),
+            ..a.clone()
+        };
+        assert!(analyse(&[a.clone(), same_id], 1_000).is_ok());
         let zero = Message { period_ns: 0, ..a };
         assert!(matches!(
             analyse(&[zero], 1_000),

@@ -15,6 +15,16 @@
 //! | ParamAck n | 0x580+n | [`PARAM_MIN_INTERARRIVAL_S`] | 0 | same |
 //! | ParamRequest n | 0x600+n | [`PARAM_MIN_INTERARRIVAL_S`] | 0 | same |
 //! | Heartbeat n | 0x700+n | 1 / `HEARTBEAT_RATE_HZ` | 0 | same |
+//! | XcpCommand n (master → node) | 0x200+n | 1 / poll rate | 0 | same |
+//! | XcpResponse n | 0x280+n | 1 / poll rate | R(XcpCommand n) + node execution | same |
+//! | DAQ n.j, one per DAQ packet of an exchange | 0x280+n | T | as Force n | T |
+//!
+//! The XCP rows are there only with an XCP master ([`ExchangeSpec::xcp`], [`XcpTraffic`]):
+//! commands and responses at the packet size (8 bytes classic, 64 FD), DAQ packets as long
+//! as their ODTs. A node's response and DAQ packets share its response id, one FIFO queue
+//! (each waits for the others, [`analyse`]). XCP frames are below Motion and Force, so for
+//! the exchange they are lower frames like parameters and heartbeats: the longest of all
+//! lower frames is the blocking `B` of the bound below.
 //!
 //! Jitters and deadlines of Motion and Force are relative to the exchange start (the instant
 //! the host queues the Motions), so R(Force n) is the per-frame (Davis) bound of node n's
@@ -67,11 +77,13 @@
 use damper_protocol::{FrameId, NodeId};
 
 use super::analysis::{
-    analyse, bit_time_ns, FrameResponse, Message, SetError, BUSY_PERIOD_LIMIT_NS,
+    analyse, bit_time_ns, FrameResponse, Message, SetError, Verdict, BUSY_PERIOD_LIMIT_NS,
 };
+use super::daq_bound::DaqBound;
 use crate::coupling::bus::budget::{frame_time_ns, BusFormat, HEARTBEAT_RATE_HZ};
 use crate::coupling::bus::bus_link::LATE_AFTER_PERIOD_FRACTION;
 use crate::coupling::bus::node_cost::NodeCost;
+use crate::coupling::bus::xcp_traffic::{XcpTraffic, POLL_FRAME_BYTES};
 
 /// Default node clock [Hz]: the STM32F405's 168 MHz.
 pub const DEFAULT_NODE_CLOCK_HZ: f64 = 168e6;
@@ -97,6 +109,8 @@ pub struct ExchangeSpec {
     pub node_clock_hz: f64,
     /// Node clock cycles per exchange (by default [`NodeCost::MEASURED`]).
     pub node_cycles_per_exchange: u32,
+    /// An XCP master's traffic on each node (by default none).
+    pub xcp: XcpTraffic,
 }
 
 /// Outcome of the exchange bound.
@@ -187,6 +201,8 @@ pub struct TimingAnalysis {
     pub frames: Vec<FrameResponse>,
     /// The precedence-aware exchange bound (the one decisions use).
     pub exchange: ExchangeBound,
+    /// The precedence-aware end of each node's DAQ packets, with DAQ.
+    pub daq: Option<DaqBound>,
 }
 
 impl TimingAnalysis {
@@ -203,6 +219,50 @@ impl TimingAnalysis {
             })
             .collect()
     }
+
+    /// The XCP frames' analyses (commands, responses, DAQ packets), priority order.
+    pub fn xcp_frames(&self) -> impl Iterator<Item = &FrameResponse> {
+        self.frames.iter().filter(|f| {
+            matches!(
+                FrameId::from_raw(f.message.id),
+                Some(FrameId::XcpCommand(_) | FrameId::XcpResponse(_))
+            )
+        })
+    }
+
+    /// The poll frames' analyses (XCP commands and responses), priority order.
+    pub fn poll_frames(&self) -> impl Iterator<Item = &FrameResponse> {
+        self.xcp_frames()
+            .filter(|f| !f.message.name.starts_with(DAQ_FRAME_NAME))
+    }
+
+    /// The poll frame with the least slack: `Some((R, D))`, `None` without polling; R is
+    /// `None` when unbounded.
+    pub fn poll_worst(&self) -> Option<(Option<u64>, u64)> {
+        self.poll_frames()
+            .map(|f| (f.response_ns, f.message.deadline_ns))
+            .max_by_key(|&(r, d)| r.map_or(i128::MAX, |r| i128::from(r) - i128::from(d)))
+    }
+
+    /// Whether every poll frame meets its deadline (by the per-frame analysis) and every
+    /// node's DAQ packets are sent within the exchange period (by the DAQ bound); true
+    /// without XCP.
+    pub fn xcp_on_time(&self) -> bool {
+        self.poll_frames().all(|f| f.verdict == Verdict::Meets)
+            && self.daq.as_ref().is_none_or(DaqBound::on_time)
+    }
+}
+
+/// The name of a DAQ packet's row ("DAQ n.j").
+pub const DAQ_FRAME_NAME: &str = "DAQ";
+
+/// Queuing jitters of the frames that answer another, per node [ns].
+#[derive(Debug, Default)]
+struct Jitters {
+    /// Of the Force and the DAQ packets: after the Motion.
+    force_ns: Vec<u64>,
+    /// Of the XCP response: after the XCP command.
+    xcp_response_ns: Vec<u64>,
 }
 
 fn node_id(n: u32) -> NodeId {
@@ -236,6 +296,7 @@ impl ExchangeSpec {
             nodes,
             node_clock_hz: DEFAULT_NODE_CLOCK_HZ,
             node_cycles_per_exchange: NodeCost::MEASURED.cycles_per_exchange,
+            xcp: XcpTraffic::NONE,
         }
     }
 
@@ -282,13 +343,39 @@ impl ExchangeSpec {
         frame_time_ns(self.format, self.format.force_bytes(), self.bitrate)
     }
 
-    /// Worst-case time of a parameter frame or heartbeat [ns]: the longest lower frame.
+    /// Worst-case time of the longest lower frame [ns]: a parameter frame or heartbeat, or
+    /// an XCP command, response or DAQ packet when there are any.
     pub fn lower_ns(&self) -> u64 {
-        frame_time_ns(self.format, self.format.other_bytes(), self.bitrate)
+        let mut bytes = self.format.other_bytes();
+        if self.xcp.polls() {
+            bytes = bytes.max(XcpTraffic::packet_bytes(self.format));
+        }
+        bytes = bytes.max(self.xcp.daq_packet_bytes(self.format));
+        frame_time_ns(self.format, bytes, self.bitrate)
     }
 
-    /// The frame set, with the Forces' jitter given per node.
-    fn frames_with_force_jitter(&self, period_ns: u64, force_jitter_ns: &[u64]) -> Vec<Message> {
+    /// Worst-case time of a poll's XCP command or response [ns].
+    pub(super) fn poll_frame_ns(&self) -> u64 {
+        frame_time_ns(self.format, POLL_FRAME_BYTES, self.bitrate)
+    }
+
+    /// Worst-case time of a DAQ packet [ns].
+    pub(super) fn daq_packet_ns(&self) -> u64 {
+        frame_time_ns(
+            self.format,
+            self.xcp.daq_packet_bytes(self.format),
+            self.bitrate,
+        )
+    }
+
+    /// The master's poll period [ns] (at least 1 ns).
+    pub(super) fn poll_period_ns(&self) -> u64 {
+        period_of_rate_ns(self.xcp.poll_rate_hz).unwrap_or(1)
+    }
+
+    /// The frame set, with the Forces' (and DAQ packets') and the XCP responses' jitters
+    /// given per node.
+    fn frames_with_jitters(&self, period_ns: u64, jitters: &Jitters) -> Vec<Message> {
         let frame = |name: String,
                      id: u16,
                      transmission_ns: u64,
@@ -309,7 +396,7 @@ impl ExchangeSpec {
         let mut frames = Vec::new();
         for n in 0..self.nodes {
             let node = node_id(n);
-            let jitter = force_jitter_ns.get(n as usize).copied().unwrap_or(0);
+            let jitter = jitters.force_ns.get(n as usize).copied().unwrap_or(0);
             frames.push(frame(
                 format!("Motion {n}"),
                 motion_id(n),
@@ -350,32 +437,88 @@ impl ExchangeSpec {
                 0,
                 heartbeat_ns,
             ));
+            let response_jitter = jitters.xcp_response_ns.get(n as usize).copied();
+            frames.extend(self.xcp_frames(n, period_ns, jitter, response_jitter.unwrap_or(0)));
         }
         frames
     }
 
-    /// The frame set with each Force's jitter = R(Motion n) + node execution.
+    /// Node `n`'s XCP frames: the master's command and the node's response once per poll
+    /// period (the response queued `response_jitter_ns` after the poll), and the DAQ packets
+    /// of every exchange, queued with the Force (`daq_jitter_ns` after the exchange start),
+    /// due before the next exchange's.
+    fn xcp_frames(
+        &self,
+        n: u32,
+        period_ns: u64,
+        daq_jitter_ns: u64,
+        response_jitter_ns: u64,
+    ) -> Vec<Message> {
+        let node = node_id(n);
+        let (command_id, response_id) = (
+            FrameId::XcpCommand(node).raw(),
+            FrameId::XcpResponse(node).raw(),
+        );
+        let mut frames = Vec::new();
+        if self.xcp.polls() {
+            let (c, poll) = (self.poll_frame_ns(), self.poll_period_ns());
+            frames.push(Message {
+                name: format!("XcpCommand {n}"),
+                id: command_id,
+                transmission_ns: c,
+                period_ns: poll,
+                jitter_ns: 0,
+                deadline_ns: poll,
+            });
+            frames.push(Message {
+                name: format!("XcpResponse {n}"),
+                id: response_id,
+                transmission_ns: c,
+                period_ns: poll,
+                jitter_ns: response_jitter_ns,
+                deadline_ns: poll,
+            });
+        }
+        let daq_ns = self.daq_packet_ns();
+        for packet in 0..self.xcp.daq_packets_per_event(self.format) {
+            frames.push(Message {
+                name: format!("{DAQ_FRAME_NAME} {n}.{packet}"),
+                id: response_id,
+                transmission_ns: daq_ns,
+                period_ns,
+                jitter_ns: daq_jitter_ns,
+                deadline_ns: period_ns,
+            });
+        }
+        frames
+    }
+
+    /// The frame set with each Force's (and DAQ packet's) jitter = R(Motion n) + node
+    /// execution, and each XCP response's = R(XCP command n) + node execution.
     pub fn frame_set(&self) -> Result<Vec<Message>, SetError> {
         let period_ns = self.check()?;
         let first = analyse(
-            &self.frames_with_force_jitter(period_ns, &[]),
+            &self.frames_with_jitters(period_ns, &Jitters::default()),
             self.bit_time(),
         )?;
-        let jitters: Vec<u64> = (0..self.nodes)
-            .map(|n| {
-                let id = motion_id(n);
-                let motion = first
-                    .iter()
-                    .find(|f| f.message.id == id)
-                    .and_then(|f| f.response_ns);
-                // An unbounded Motion makes its Force unbounded: a jitter at the busy-period
-                // limit does that.
-                motion.map_or(BUSY_PERIOD_LIMIT_NS, |r| {
-                    r.saturating_add(self.node_execution_ns())
-                })
+        let after = |id: u16| {
+            let response = first
+                .iter()
+                .find(|f| f.message.id == id)
+                .and_then(|f| f.response_ns);
+            // An unbounded frame makes its answer unbounded: a jitter at the busy-period
+            // limit does that.
+            response.map_or(BUSY_PERIOD_LIMIT_NS, |r| {
+                r.saturating_add(self.node_execution_ns())
             })
-            .collect();
-        Ok(self.frames_with_force_jitter(period_ns, &jitters))
+        };
+        let jitters = Jitters {
+            force_ns: (0..self.nodes).map(|n| after(motion_id(n))).collect(),
+            xcp_response_ns: (0..self.nodes)
+                .map(|n| after(FrameId::XcpCommand(node_id(n)).raw()))
+                .collect(),
+        };
+        Ok(self.frames_with_jitters(period_ns, &jitters))
     }
 
     fn bit_time(&self) -> u64 {
@@ -387,7 +530,7 @@ impl ExchangeSpec {
         let period_ns = self.check()?;
         let c_motion = self.motion_ns();
         let c_force = self.force_ns();
-        // Every lower frame (param, heartbeat) has 8 data bytes.
+        // The longest lower frame (param, heartbeat, XCP).
         let blocking = self.lower_ns();
         let c_node = self.node_execution_ns();
 
@@ -440,12 +583,13 @@ impl ExchangeSpec {
         })
     }
 
-    /// Both analyses.
+    /// The analyses: per frame, the exchange bound and, with DAQ, the DAQ bound.
     pub fn analyse(&self) -> Result<TimingAnalysis, SetError> {
         let frames = analyse(&self.frame_set()?, self.bit_time())?;
         Ok(TimingAnalysis {
             frames,
             exchange: self.exchange_bound()?,
+            daq: self.daq_bound()?,
         })
     }
 }
