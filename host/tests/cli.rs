@@ -414,6 +414,63 @@ fn timing_fd_prints_the_fd_budget_and_its_highest_safe_rates() {
 }
 
 #[test]
+fn timing_xcp_counts_polls_and_daq_and_decides_the_daq_by_its_own_limit() {
+    // CAN FD: the default DAQ at 1 kHz fits, the exchange stays on time.
+    let fd = damper_host(&["timing", "--xcp", "--fd"]);
+    let text = stdout(&fd);
+    assert!(fd.status.success(), "{text}");
+    for needle in [
+        "DAQ of 2 words per node on \"exchange\": 1 packet(s) of up to 9 bytes",
+        "bus load 44.1 % incl. heartbeats and XCP (without DAQ 31.2 %",
+        "DAQ 12.9 %)",
+        "DAQ 0.0         0x280",
+        "node 0 388.4 us, node 1 478 us; late after 800 us (0.8 T): on time",
+        "DAQ ends node 0 769 us, node 1 833.6 us against T = 1000 us",
+        ": met; highest rate the DAQ fits 1199 Hz",
+    ] {
+        assert!(text.contains(needle), "{needle}: {text}");
+    }
+    // Classic CAN: the load fits and the exchange is on time, but the second node's DAQ
+    // packets may end after the next exchange starts: the XCP limit fails, by name.
+    let classic = damper_host(&["timing", "--xcp"]);
+    let text = stdout(&classic);
+    assert!(!classic.status.success(), "{text}");
+    assert!(
+        text.contains("bus load 96.8 % incl. heartbeats and XCP (without DAQ 54.8 %"),
+        "{text}"
+    );
+    assert!(line_starting(&text, "bus-load limit (").contains(": met;"));
+    assert!(line_starting(&text, "response-time limit (").contains("worst 675 us: met;"));
+    let xcp = line_starting(&text, "XCP limit (");
+    assert!(
+        xcp.contains("DAQ ends node 0 1425 us, node 1 1635 us against T = 1000 us")
+            && xcp.contains(": NOT MET; highest rate the DAQ fits 611 Hz"),
+        "{xcp}"
+    );
+    assert!(String::from_utf8_lossy(&classic.stderr).contains("DAQ ends node 0 1425 us"));
+    // Without polls the classic DAQ fits up to 913 Hz; without DAQ only the polls are added.
+    let daq_only = damper_host(&["timing", "--xcp", "--xcp-poll-hz", "0", "--rate", "900"]);
+    assert!(daq_only.status.success(), "{}", stdout(&daq_only));
+    assert!(stdout(&daq_only).contains("highest rate the DAQ fits 913 Hz"));
+    let polls_only = stdout(&damper_host(&["timing", "--xcp", "--daq-words", "0"]));
+    assert!(polls_only.contains("bus load 54.8 %"), "{polls_only}");
+    // An over-large DAQ list (40 words a node: three 64-byte FD packets) fails the limit.
+    let big = damper_host(&["timing", "--xcp", "--fd", "--daq-words", "40"]);
+    let text = stdout(&big);
+    assert!(!big.status.success(), "{text}");
+    assert!(text.contains("3 packet(s) of up to 61 bytes"), "{text}");
+    assert!(
+        line_starting(&text, "XCP limit (").contains(": NOT MET;"),
+        "{text}"
+    );
+    assert_fails_with(&["timing", "--daq-words", "2"], "--xcp");
+    assert_fails_with(
+        &["timing", "--xcp", "--xcp-poll-hz", "2e6"],
+        "must be from 0",
+    );
+}
+
+#[test]
 fn run_refuses_a_real_time_option_it_cannot_apply_in_one_line() {
     assert_fails_with(
         &[

@@ -28,6 +28,8 @@ mod fd;
 mod real_time;
 #[path = "vcan/realtime_options.rs"]
 mod realtime_options;
+#[path = "vcan/xcp.rs"]
+mod xcp;
 
 /// The tests share vcan0: one at a time.
 static BUS: Mutex<()> = Mutex::new(());

@@ -39,7 +39,7 @@ const SECONDS: u32 = 5;
 /// Peak metrics compared with the lockstep run of the same scenario.
 const PEAKS: [&str; 3] = ["peak_heave_m", "peak_pitch_rad", "peak_heave_accel_m_s2"];
 
-fn require_virtual_time() {
+pub(super) fn require_virtual_time() {
     let clock = std::env::var("DAMPER_VM_CLOCK").unwrap_or_default();
     assert_eq!(
         clock, "icount",
