@@ -204,7 +204,7 @@ fn session(bus: Bus) {
     let out = work.path().join("out");
     let road = work.path().join("road.toml");
     std::fs::write(&road, ROAD).unwrap();
-    let mut run = closed_loop(bus, &out, &road);
+    let run = closed_loop(bus, &out, &road);
     // The loop runs (in virtual time) before the master downloads.
     std::thread::sleep(std::time::Duration::from_millis(1000));
     master.go();

@@ -226,7 +226,7 @@ mod tests {
     /// later than its bound.
     #[test]
     fn simulated_daq_packets_end_within_the_bound() {
-        let mut rng = Rng(0xda9_b0d_2026);
+        let mut rng = Rng(0x00da_9b0d_2026);
         for (format, rate, xcp) in [
             (FD, 1000.0, XcpTraffic::DEFAULT),
             (BusFormat::Classic, 600.0, XcpTraffic::DEFAULT),
