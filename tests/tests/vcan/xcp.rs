@@ -124,7 +124,10 @@ impl Master {
         if bus.fd {
             command.arg("--fd");
         }
+        // (In the chroot there is no /etc/passwd to find a home in, and the tree is read-only.)
         let mut child = command
+            .env("HOME", std::env::temp_dir())
+            .env("PYTHONDONTWRITEBYTECODE", "1")
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
