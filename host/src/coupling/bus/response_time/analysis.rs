@@ -304,6 +304,27 @@ mod tests {
     /// (first instance only) gives 3 ms for C; the second instance of C, queued at 3.5 ms, is
     /// delayed by A's instances at 2.5 ms and 5 ms and by B's at 3.5 ms, and ends at 7 ms: a
     /// response time of 3.5 ms, inside a busy period of 7 ms holding two instances of C.
+    /// The worst response per id of `set` simulated over 100 ms: phasing 0 releases every
+    /// message at 0 (the critical instant), any other at random offsets.
+    fn simulate_phasing(
+        set: &[Message],
+        phasing: u32,
+        rng: &mut Rng,
+    ) -> std::collections::HashMap<u16, u64> {
+        let offsets: Vec<u64> = set
+            .iter()
+            .map(|m| {
+                if phasing == 0 {
+                    0
+                } else {
+                    rng.range(0, m.period_ns)
+                }
+            })
+            .collect();
+        let jobs = periodic_jobs(set, &offsets, 100 * MS, rng);
+        worst_by_id(&simulate(jobs, |_| Vec::new()))
+    }
+
     #[test]
     fn davis_example_second_instance_of_c_takes_3_5_ms() {
         let message = |name: &str, id, period_ns| Message {
@@ -375,18 +396,7 @@ mod tests {
                 .collect();
             let result = analyse(&set, 2 * US).unwrap();
             for phasing in 0..8 {
-                let offsets: Vec<u64> = set
-                    .iter()
-                    .map(|m| {
-                        if phasing == 0 {
-                            0
-                        } else {
-                            rng.range(0, m.period_ns)
-                        }
-                    })
-                    .collect();
-                let jobs = periodic_jobs(&set, &offsets, 100 * MS, &mut rng);
-                let worst = worst_by_id(&simulate(jobs, |_| Vec::new()));
+                let worst = simulate_phasing(&set, phasing, &mut rng);
                 for r in &result {
                     let Some(bound) = r.response_ns else { continue };
                     let simulated = worst[&r.message.id];
@@ -452,18 +462,7 @@ mod tests {
                 *entry = entry.zip(r.response_ns).map(|(a, b)| a.max(b));
             }
             for phasing in 0..8 {
-                let offsets: Vec<u64> = set
-                    .iter()
-                    .map(|m| {
-                        if phasing == 0 {
-                            0
-                        } else {
-                            rng.range(0, m.period_ns)
-                        }
-                    })
-                    .collect();
-                let jobs = periodic_jobs(&set, &offsets, 100 * MS, &mut rng);
-                let worst = worst_by_id(&simulate(jobs, |_| Vec::new()));
+                let worst = simulate_phasing(&set, phasing, &mut rng);
                 for (id, bound) in &bound_by_id {
                     let Some(bound) = bound else { continue };
                     assert!(

@@ -21,7 +21,7 @@
 //! exchange's DAQ ended before `t0`, which the verdict checks (induction over exchanges).
 
 use super::analysis::{SetError, BUSY_PERIOD_LIMIT_NS, MAX_ITERATIONS};
-use super::frame_set::{format_us, ExchangeSpec, ExchangeVerdict, MAX_SEARCHED_RATE_HZ};
+use super::frame_set::{format_us, highest_rate_hz, ExchangeSpec, ExchangeVerdict};
 
 /// The DAQ bound of one exchange.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -99,36 +99,15 @@ impl ExchangeSpec {
     }
 }
 
-/// The highest whole exchange rate [Hz] up to [`MAX_SEARCHED_RATE_HZ`] at which the exchange
-/// bound is on time and every node's DAQ packets end within the period, for `spec` with its
-/// rate replaced; `None` if not even 1 Hz (or without DAQ). Bisection over a predicate that is
-/// monotone in the rate (neither bound grows with it while T shrinks).
+/// The highest whole exchange rate [Hz] ([`highest_rate_hz`]) at which the exchange bound is
+/// on time and every node's DAQ packets end within the period; `None` if not even 1 Hz (or
+/// without DAQ). Monotone in the rate: neither bound grows with it while T shrinks.
 pub fn highest_daq_rate_hz(spec: &ExchangeSpec) -> Option<u32> {
-    let on_time = |rate: u32| {
-        let at = ExchangeSpec {
-            rate_hz: f64::from(rate),
-            ..*spec
-        };
+    highest_rate_hz(spec, |at| {
         at.exchange_bound()
             .is_ok_and(|b| b.verdict == ExchangeVerdict::OnTime)
             && matches!(at.daq_bound(), Ok(Some(daq)) if daq.on_time())
-    };
-    if !on_time(1) {
-        return None;
-    }
-    if on_time(MAX_SEARCHED_RATE_HZ) {
-        return Some(MAX_SEARCHED_RATE_HZ);
-    }
-    let (mut good, mut bad) = (1u32, MAX_SEARCHED_RATE_HZ);
-    while bad - good > 1 {
-        let mid = good + (bad - good) / 2;
-        if on_time(mid) {
-            good = mid;
-        } else {
-            bad = mid;
-        }
-    }
-    Some(good)
+    })
 }
 
 #[cfg(test)]

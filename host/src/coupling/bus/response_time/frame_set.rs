@@ -599,24 +599,35 @@ impl ExchangeSpec {
 /// Bisection over a predicate that is monotone in the rate (the bound does not grow with it
 /// while T shrinks), at most 21 steps.
 pub fn highest_safe_rate_hz(spec: &ExchangeSpec) -> Option<u32> {
-    let on_time = |rate: u32| {
-        ExchangeSpec {
+    highest_rate_hz(spec, |at| {
+        at.exchange_bound()
+            .is_ok_and(|b| b.verdict == ExchangeVerdict::OnTime)
+    })
+}
+
+/// The highest whole rate [Hz] up to [`MAX_SEARCHED_RATE_HZ`] at which `on_time` holds for
+/// `spec` with its rate replaced; `None` if not even at 1 Hz. Bisection, at most 21 steps:
+/// `on_time` must be monotone in the rate (true up to some rate, false above).
+pub fn highest_rate_hz(
+    spec: &ExchangeSpec,
+    on_time: impl Fn(&ExchangeSpec) -> bool,
+) -> Option<u32> {
+    let at = |rate: u32| {
+        on_time(&ExchangeSpec {
             rate_hz: f64::from(rate),
             ..*spec
-        }
-        .exchange_bound()
-        .is_ok_and(|b| b.verdict == ExchangeVerdict::OnTime)
+        })
     };
-    if !on_time(1) {
+    if !at(1) {
         return None;
     }
-    if on_time(MAX_SEARCHED_RATE_HZ) {
+    if at(MAX_SEARCHED_RATE_HZ) {
         return Some(MAX_SEARCHED_RATE_HZ);
     }
     let (mut good, mut bad) = (1u32, MAX_SEARCHED_RATE_HZ);
     while bad - good > 1 {
         let mid = good + (bad - good) / 2;
-        if on_time(mid) {
+        if at(mid) {
             good = mid;
         } else {
             bad = mid;
