@@ -23,6 +23,12 @@ import struct
 import sys
 import time
 
+# The records go to the standard output as it was; everything else written there (pyxcp logs
+# through rich to the standard output) goes to the standard error instead.
+RECORDS = os.fdopen(os.dup(1), "w")
+os.dup2(2, 1)
+sys.stdout = sys.stderr
+
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "..", "bench"))
 
 from check_a2l import flat_elements, generic_blocks  # noqa: E402
@@ -35,7 +41,7 @@ FORMATS = {"FLOAT32_IEEE": "<f", "ULONG": "<I"}
 
 
 def say(**record):
-    print(json.dumps(record), flush=True)
+    print(json.dumps(record), file=RECORDS, flush=True)
 
 
 class A2l:
