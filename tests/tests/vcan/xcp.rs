@@ -161,8 +161,13 @@ impl Master {
         self.stdin.flush().unwrap();
     }
 
-    fn finish(mut self) {
-        let status = self.child.wait().unwrap();
+    /// Ends the master's standard input (it disconnects and exits) and waits for it.
+    fn finish(self) {
+        let Self {
+            mut child, stdin, ..
+        } = self;
+        drop(stdin);
+        let status = child.wait().unwrap();
         assert!(status.success(), "pyxcp's master exited with {status}");
     }
 }
@@ -218,8 +223,8 @@ fn session(bus: Bus) {
         "{downloaded}"
     );
     let measured = master.next("measured");
-    master.finish();
     let run_output = run.wait_with_output().unwrap();
+    master.finish();
     let run_text = String::from_utf8_lossy(&run_output.stdout).into_owned();
     assert!(
         run_output.status.success(),

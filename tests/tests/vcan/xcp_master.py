@@ -10,7 +10,7 @@ it. Prints one JSON object a line on stdout, in phases:
 3. one DAQ list of the MEASUREMENTs --daq NAME,NAME on the event --event for --daq-seconds,
    one ODT per packet as the slave's MAX_DTO allows; every DAQ packet pyxcp received is
    counted by ODT:                                   {"phase": "measured", ...}
-4. DISCONNECT.
+4. once stdin ends (the test's loop has ended), DISCONNECT.
 
 usage: xcp_master.py A2L CHANNEL [--fd] --set relief_pressure=3e5 --daq force,valve_opening
        --event exchange --daq-seconds 2
@@ -194,6 +194,10 @@ def main():
             packets_by_odt={str(k): v for k, v in sorted(by_odt.items())},
             packets=[p.hex() for p in collector.packets],
         )
+        # Connected until the test says the loop has ended (the end of stdin): a process's
+        # exit frees its memory in the kernel, which on the VM's one vCPU (a kernel that
+        # preempts only voluntarily) held the loop's SCHED_FIFO thread 3.4 ms.
+        sys.stdin.read()
         master.disconnect()
 
 
