@@ -128,6 +128,16 @@ impl OutputArgs {
     }
 }
 
+/// The `--mdf4` option of the half-car runs.
+#[derive(Debug, clap::Args)]
+pub struct Mdf4Args {
+    /// Also write run.mf4 (ASAM MDF 4.1, for CANape, INCA and asammdf): each damper's time
+    /// series with units and, for a bus run, every frame of traffic.log as CAN bus logging.
+    /// Off by default: it holds the CSVs' data again.
+    #[arg(long)]
+    pub mdf4: bool,
+}
+
 /// The damper options of the commands that run one strut kind after the other.
 #[derive(Debug, clap::Args)]
 pub struct DamperArgs {

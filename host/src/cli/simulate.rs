@@ -9,7 +9,7 @@ use damper_host::studies::simulate::{simulate, SimulateSpec};
 use damper_host::studies::StudyError;
 
 use super::parse::parse_duration;
-use super::{CommandError, CouplingArgs, DamperArgs, ModelArgs, OutputArgs};
+use super::{CommandError, CouplingArgs, DamperArgs, Mdf4Args, ModelArgs, OutputArgs};
 
 /// Arguments of `simulate`.
 #[derive(Debug, clap::Args)]
@@ -28,6 +28,8 @@ pub struct Args {
     #[command(flatten)]
     output: OutputArgs,
     #[command(flatten)]
+    mdf4: Mdf4Args,
+    #[command(flatten)]
     coupling: CouplingArgs,
     #[command(flatten)]
     model: ModelArgs,
@@ -45,6 +47,7 @@ pub fn run(args: &Args, cancel: &CancelToken) -> Result<(), CommandError> {
         scenario: args.scenario,
         dampers: args.dampers.damper.clone(),
         duration_s: args.duration,
+        mdf4: args.mdf4.mdf4,
     };
     args.output.run_study(
         &args.out,

@@ -127,6 +127,11 @@ impl OutputDir {
         &self.path
     }
 
+    /// When the run started [s since 1970].
+    pub fn started_unix_s(&self) -> u64 {
+        self.manifest.started_unix_s
+    }
+
     /// The path of the output file `name`, listed in the manifest before it is created (so that
     /// a run ended by SIGKILL or a crash still names what it wrote).
     pub fn file(&mut self, name: &str) -> Result<PathBuf, WriteError> {

@@ -139,8 +139,8 @@ const JSON_INPUT: InputKind = InputKind {
     links: Links::Refuse,
 };
 
-/// A CSV file of a run, as the checks stream it.
-const CSV_INPUT: InputKind = InputKind {
+/// A CSV file of a run, as the checks (and the MDF4 export) stream it.
+pub const CSV_INPUT: InputKind = InputKind {
     what: "a run's CSV file",
     max_bytes: 64 << 30,
     links: Links::Refuse,

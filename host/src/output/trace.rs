@@ -220,7 +220,8 @@ impl<const S: usize> Trace<S> {
         }
     }
 
-    fn header(&self) -> Vec<String> {
+    /// The CSV's column names, each ending in its unit (`heave_accel_m_s2`).
+    pub fn header(&self) -> Vec<String> {
         let mut header = vec![
             "time_s".to_string(),
             "heave_m".to_string(),

@@ -3,14 +3,16 @@
 //! `simulate`, plus the bus figures, the latency histograms and the traffic log.
 
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use damper_firmware::DamperGeometry;
 use damper_realtime::AppliedRealTime;
 
 use super::closed_loop::{mode_name, run_on_bus, BusFigures, Experiment, NODES};
-use super::half_car_outputs::{streaming_trace, write_outputs, LabelledRun, RunContext};
+use super::half_car_outputs::{
+    streaming_trace, write_mdf4, write_outputs, LabelledRun, RunContext,
+};
 use super::half_car_run::HalfCarRun;
 use super::latency_plot::write_latency_histograms;
 use super::StudyError;
@@ -24,6 +26,7 @@ use crate::coupling::bus::{BusChoice, FrameFormat, OpenBus, Pacing};
 use crate::model::road::Scenario;
 use crate::output::coupling_record::CouplingRecord;
 use crate::output::output_dir::OutputDir;
+use crate::output::run_mdf4::TrafficLog;
 use crate::output::trace::WriterPriority;
 
 /// How the exchanges are paced.
@@ -67,6 +70,8 @@ pub struct BusRunSpec {
     pub node_clock_hz: f64,
     /// Run even if the schedulability checks fail (they are still printed).
     pub ignore_budget: bool,
+    /// Whether to write `run.mf4` too (the time series and the traffic log).
+    pub mdf4: bool,
 }
 
 impl BusRunSpec {
@@ -278,7 +283,7 @@ pub fn run_on_nodes(
     for run in &runs {
         print_bus_figures(out, run.kind, &run.bus)?;
     }
-    write_run_outputs(spec, config, pacing, output, out, &runs)?;
+    write_run_outputs(spec, config, pacing, output, out, &runs, &log)?;
     Ok(stopped)
 }
 
@@ -326,6 +331,7 @@ fn write_run_outputs(
     output: &mut OutputDir,
     out: &mut impl Write,
     runs: &[BusRun],
+    log: &Path,
 ) -> Result<(), StudyError> {
     let labelled: Vec<LabelledRun<'_, BusFigures>> = runs
         .iter()
@@ -350,6 +356,14 @@ fn write_run_outputs(
         damper_link: &damper_link,
     };
     write_outputs(out, output, &context, &labelled)?;
+    if spec.mdf4 {
+        let traffic = TrafficLog {
+            path: log,
+            interface: spec.bus.interface(),
+            simulated: matches!(spec.bus, BusChoice::Loopback),
+        };
+        write_mdf4(out, output, &context, &labelled, Some(traffic))?;
+    }
     for r in runs {
         write_latency_histograms(out, output.path(), spec.scenario, r.kind, &r.bus)?;
     }

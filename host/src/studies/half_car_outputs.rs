@@ -13,6 +13,7 @@ use crate::output::coupling_record::CouplingRecord;
 use crate::output::metrics::Metrics;
 use crate::output::output_dir::{write_json, OutputDir, WriteError};
 use crate::output::plot::{draw_panels, Panel, Series};
+use crate::output::run_mdf4::{write_run_mdf4, TraceCsv, TrafficLog};
 use crate::output::tables::{metrics_table, Column};
 use crate::output::trace::{Trace, TraceRow, WriterPriority};
 use serde::Serialize;
@@ -212,6 +213,36 @@ fn print_table<E>(
             )?;
         }
     }
+    Ok(())
+}
+
+/// Writes `run.mf4` into `output` from the runs' CSVs and, for a bus run, its traffic log
+/// (see [`crate::output::run_mdf4`]), and says so on `out`.
+pub fn write_mdf4<E>(
+    out: &mut impl Write,
+    output: &mut OutputDir,
+    context: &RunContext<'_>,
+    runs: &[LabelledRun<'_, E>],
+    traffic: Option<TrafficLog<'_>>,
+) -> Result<(), StudyError> {
+    let names: Vec<String> = runs
+        .iter()
+        .map(|r| format!("{}-{}", context.scenario.name(), r.kind.name()))
+        .collect();
+    let traces: Vec<TraceCsv<'_>> = names
+        .iter()
+        .zip(runs)
+        .map(|(name, r)| TraceCsv { name, path: &r.csv })
+        .collect();
+    let comment = format!(
+        "half-car, {} input, {} s, {}, dampers {}",
+        context.scenario.name(),
+        context.duration_s,
+        context.coupling.summary(),
+        context.damper_link
+    );
+    let path = write_run_mdf4(output, &traces, traffic, &comment)?;
+    writeln!(out, "wrote {}", path.display())?;
     Ok(())
 }
 

@@ -4,7 +4,9 @@
 use std::io::Write;
 use std::path::PathBuf;
 
-use super::half_car_outputs::{streaming_trace, write_outputs, LabelledRun, RunContext};
+use super::half_car_outputs::{
+    streaming_trace, write_mdf4, write_outputs, LabelledRun, RunContext,
+};
 use super::half_car_run::{simulate_half_car_partial, HalfCarRun};
 use super::StudyError;
 use crate::cancel::CancelToken;
@@ -24,6 +26,8 @@ pub struct SimulateSpec {
     pub dampers: Vec<DamperKind>,
     /// Simulated duration [s].
     pub duration_s: f64,
+    /// Whether to write `run.mf4` too.
+    pub mdf4: bool,
 }
 
 /// Runs `spec` with each damper, prints the table to `out`, writes the CSVs, metrics.json and
@@ -80,5 +84,9 @@ pub fn simulate(
         coupling: CouplingRecord::of(config, config.coupling_or(Coupling::Sampled)),
         damper_link: "in-process",
     };
-    write_outputs(out, output, &context, &labelled)
+    write_outputs(out, output, &context, &labelled)?;
+    if spec.mdf4 {
+        write_mdf4(out, output, &context, &labelled, None)?;
+    }
+    Ok(())
 }

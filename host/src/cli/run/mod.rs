@@ -14,7 +14,7 @@ use damper_host::studies::StudyError;
 use damper_realtime::RealTimeOptions;
 
 use super::parse::parse_duration;
-use super::{CommandError, DamperArgs, ModelArgs, OutputArgs};
+use super::{CommandError, DamperArgs, Mdf4Args, ModelArgs, OutputArgs};
 use pacing::PacingArgs;
 
 /// Arguments of `run`.
@@ -40,6 +40,8 @@ pub struct Args {
     #[command(flatten)]
     output: OutputArgs,
     #[command(flatten)]
+    mdf4: Mdf4Args,
+    #[command(flatten)]
     model: ModelArgs,
     /// Real-time settings of the exchange loop (applied before the bus is opened, so the
     /// receiver and logger threads inherit them).
@@ -63,6 +65,7 @@ pub fn run(args: &Args) -> Result<(), CommandError> {
         format: args.pacing.format(),
         node_clock_hz: args.pacing.node_clock_hz,
         ignore_budget: args.pacing.ignore_budget,
+        mdf4: args.mdf4.mdf4,
     };
     let plan = plan_pacing(&spec, &mut config, &mut out)?;
     config.check_run_size(args.duration, "command line (--duration)")?;
