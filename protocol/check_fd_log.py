@@ -1,8 +1,11 @@
 """python-can reads the candump log of a `damper-host run --fd` and cantools decodes every
-Motion and Force frame in it with protocol/damper_fd.dbc; the decoded frames are reconciled
+frame in it with the one DBC protocol/damper_fd.dbc (Motion and Force, and the parameter and
+heartbeat frames; the count of each message is printed); the decoded frames are reconciled
 with what the run wrote independently of the log:
 
-- every frame is an FD frame with bit-rate switching, of the length its DBC message says;
+- every frame is an FD frame with bit-rate switching, of the length its DBC message says, and
+  decodes with the DBC;
+- every parameter and heartbeat frame's CRC-8 checks (AUTOSAR Profile 11, computed here);
 - every Motion's and Force's CRC-16 checks, computed here with the standard library's
   `binascii.crc_hqx` (CRC-CCITT, start 0xFFFF: CRC-16/CCITT-FALSE), not with our codec;
 - each node's Motions and Forces number the run's exchanges (metrics.json), their counters
@@ -41,6 +44,35 @@ def crc16(data_id, payload):
     return binascii.crc_hqx(payload[2:] + data_id.to_bytes(2, "little"), 0xFFFF)
 
 
+def crc8(data_id, payload):
+    """The classic payload's Profile 11 CRC-8 (polynomial 0x1D, start 0, no final XOR) over the
+    Data ID (low byte, high byte) and bytes 1-7."""
+    crc = 0
+    for byte in data_id.to_bytes(2, "little") + payload[1:]:
+        crc ^= byte
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+    return crc
+
+
+def decode_every_frame(dbc, frames):
+    """Every frame decoded with the DBC, the CRC-8 of the classic payloads checked; the
+    count of each message."""
+    counts = {}
+    for number, frame in enumerate(frames, 1):
+        try:
+            message = dbc.get_message_by_frame_id(frame.arbitration_id)
+        except KeyError:
+            raise AssertionError(f"frame {number}: id {frame.arbitration_id:#05x} is not in the DBC")
+        payload = bytes(frame.data)
+        assert len(payload) == message.length, f"frame {number}, {message.name}: {len(payload)} bytes"
+        message.decode(payload, decode_choices=False)
+        if frame.arbitration_id >= 0x580:  # parameter frames and heartbeats: the classic payload
+            assert payload[0] == crc8(frame.arbitration_id, payload), f"frame {number}, {message.name}: CRC-8"
+        counts[message.name] = counts.get(message.name, 0) + 1
+    return counts
+
+
 def as_f32(value):
     return struct.unpack("<f", struct.pack("<f", value))[0]
 
@@ -68,6 +100,7 @@ def check(out):
     assert frames, "no frames in the log"
     for number, frame in enumerate(frames, 1):
         assert frame.is_fd and frame.bitrate_switch, f"frame {number}: {frame} is not FD with BRS"
+    counts = decode_every_frame(dbc, frames)
     run = json.loads((out / "metrics.json").read_text())["runs"][0]
     exchanges = run["bus"]["exchanges"]
     csvs = list(out.glob("*.csv"))
@@ -97,9 +130,11 @@ def check(out):
             assert sent == as_f32(velocity), f"{where}: velocity {sent} against CSV {velocity}"
             applied, recorded = applied_force(force, velocity, sent), float(row[f"{strut}_damper_force_n"])
             assert applied == recorded, f"{where}: force {applied} from the log against CSV {recorded}"
+    per_message = ", ".join(f"{name} {n}" for name, n in counts.items())
     return (f"python-can {can.__version__} read {len(frames)} FD frames (all with bit-rate switching); "
-            f"cantools {cantools.__version__} decoded {2 * len(NODES) * exchanges} Motion and Force "
-            f"frames, their CRCs checked, each the run's exchange, velocity and force")
+            f"cantools {cantools.__version__} decoded every one with damper_fd.dbc ({per_message}); "
+            f"the {2 * len(NODES) * exchanges} Motion and Force frames' CRCs checked, each the run's "
+            f"exchange, velocity and force")
 
 
 def edit_line(path, pick, change):
@@ -122,6 +157,7 @@ def tampered_copies(out, work):
     faults = {
         "a bit of a Force payload flipped": ("traffic.log", lambda l: " 180##" in l, flip_last_hex_digit),
         "a Motion line removed": ("traffic.log", lambda l: " 101##" in l, lambda l: []),
+        "a heartbeat's bit flipped": ("traffic.log", lambda l: " 701##" in l, flip_last_hex_digit),
         "a CSV force divided by 10": (csv_name, lambda l: "e3," in l, lambda l: [l.replace("e3,", "e2,", 1)]),
     }
     for name, (file, pick, change) in faults.items():

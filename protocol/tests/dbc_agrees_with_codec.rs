@@ -1,6 +1,7 @@
 //! `protocol/damper.dbc` and the codec describe the same frames: every signal the DBC
 //! defines, decoded from many encoded frames with the DBC's own bit positions, scale and
-//! offset, equals what the codec reads.
+//! offset, equals what the codec reads. The parameter and heartbeat frames are checked with
+//! `protocol/damper_fd.dbc` too, which carries them for an FD bus with the classic payload.
 
 #![allow(
     clippy::unwrap_used,
@@ -22,14 +23,24 @@ use damper_protocol::{AliveCounter, FrameId, NodeId};
 use proptest::prelude::*;
 
 fn dbc() -> DBC {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/damper.dbc")).unwrap();
+    parse("damper.dbc")
+}
+
+/// Both DBCs: the parameter and heartbeat frames are the same in each.
+fn both_dbcs() -> [DBC; 2] {
+    [parse("damper.dbc"), parse("damper_fd.dbc")]
+}
+
+fn parse(name: &str) -> DBC {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(name);
+    let text = std::fs::read_to_string(path).unwrap();
     match DBC::try_from(text.as_str()) {
         Ok(dbc) => dbc,
         Err(can_dbc::Error::Incomplete(_, rest)) => panic!(
-            "damper.dbc: cannot parse from: {}",
+            "{name}: cannot parse from: {}",
             &rest[..rest.len().min(200)]
         ),
-        Err(_) => panic!("damper.dbc does not parse"),
+        Err(_) => panic!("{name} does not parse"),
     }
 }
 
@@ -241,7 +252,7 @@ proptest! {
         n in 0u8..2, counter in 0u8..15, param_index in 0usize..ParamId::ALL.len(), value in -1.0e6f32..1.0e6,
         count: u32, sequence: u8, set: bool, reject in 0u8..6,
     ) {
-        let dbc = dbc();
+        for dbc in both_dbcs() {
         let param = ParamId::ALL[param_index];
         let value = if param.is_count() { ParamValue::Count(count) } else { ParamValue::Float(value) };
         let names = ["Mode", "ReliefPressure", "TuningFactor", "ValveTimeConstant", "ValveReseatRatio",
@@ -276,6 +287,7 @@ proptest! {
         assert_signal(&values, "Result", f64::from(reject));
         assert_signal(&values, "Parameter", f64::from(param.code()));
         assert_signal(&values, "Sequence", f64::from(sequence));
+        }
     }
 
     #[test]
@@ -291,7 +303,7 @@ proptest! {
 
     #[test]
     fn heartbeat_signals_agree(n in 0u8..2, counter in 0u8..15, state in 0u8..3, c in any::<[u8; 6]>()) {
-        let dbc = dbc();
+        for dbc in both_dbcs() {
         let heartbeat = Heartbeat {
             counter: AliveCounter::new(counter).unwrap(),
             state: [NodeState::Init, NodeState::Run, NodeState::Failsafe][usize::from(state)],
@@ -306,6 +318,7 @@ proptest! {
         for (name, count) in ["CorruptFrames", "LostFrames", "RepeatedFrames", "WrongSequence",
             "WatchdogTrips", "RejectedParams"].iter().zip(c) {
             assert_signal(&values, name, f64::from(count));
+        }
         }
     }
 }

@@ -2,7 +2,9 @@
 //! defines, decoded from many encoded frames with the DBC's own bit positions, scale and
 //! offset (parsed by `can-dbc`), equals what the codec reads; the messages are FD frames with
 //! bit-rate switching and the codec's lengths. (`protocol/check_fd_dbc.py` does the same with
-//! cantools.)
+//! cantools.) The parameter and heartbeat frames an FD run also carries are in the same DBC,
+//! as FD frames with the classic payload: `dbc_agrees_with_codec.rs` decodes them with both
+//! DBCs.
 
 #![allow(
     clippy::unwrap_used,
@@ -113,13 +115,16 @@ fn message_attribute(dbc: &DBC, id: u16, name: &str) -> Option<i64> {
 }
 
 #[test]
-fn dbc_lists_both_nodes_fd_frames_with_the_codec_lengths_as_fd_with_brs() {
+fn dbc_lists_every_frame_of_an_fd_run_with_the_codec_lengths_as_fd_with_brs() {
     let dbc = dbc();
-    assert_eq!(dbc.messages().len(), 4);
+    assert_eq!(dbc.messages().len(), 10);
     for n in [NodeId::FRONT, NodeId::REAR] {
         for (id, len) in [
             (FrameId::Motion(n), motion::LEN),
             (FrameId::Force(n), force::LEN),
+            (FrameId::ParamRequest(n), 8),
+            (FrameId::ParamAck(n), 8),
+            (FrameId::Heartbeat(n), 8),
         ] {
             let message = dbc
                 .messages()
