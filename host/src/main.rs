@@ -9,7 +9,7 @@ mod cli;
 use std::io::Write;
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use damper_host::cancel::{cancel_on_signals, CancelToken};
 
 /// Half-car and 1-DOF plants with sequential and constant-orifice dampers
@@ -52,7 +52,11 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    let cli = match Cli::try_parse() {
+    let command = cli::command_line::with_negative_numbers(Cli::command());
+    let cli = match command
+        .try_get_matches()
+        .and_then(|matches| Cli::from_arg_matches(&matches))
+    {
         Ok(cli) => cli,
         Err(e) => return argument_error(&e),
     };

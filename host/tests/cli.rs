@@ -47,7 +47,7 @@ fn tune_writes_its_table_files_and_a_recommendation() {
         String::from_utf8_lossy(&output.stderr)
     );
     let text = stdout(&output);
-    assert!(text.contains("recommended by WkRms: tf = "), "{text}");
+    assert!(text.contains("recommended by wk-rms: tf = "), "{text}");
     for file in ["tune.csv", "metrics.json", "tune.png"] {
         assert!(dir.path().join(file).exists(), "{file} missing");
     }

@@ -10,11 +10,11 @@ pub const DEFAULT_PREFAULT_STACK_KIB: u32 = 256;
 pub struct RealTimeOptions {
     /// Run the cycle under SCHED_FIFO at this priority, 1 (lowest) to 99 (highest); 50 to 80
     /// is usual on a PREEMPT_RT PC. Needs root, CAP_SYS_NICE or an rtprio limit
-    /// (ulimit -r).
+    /// (ulimit -r) [default: the ordinary policy].
     #[arg(long, value_name = "PRIORITY", value_parser = clap::value_parser!(u8).range(1..=99))]
     pub sched_fifo: Option<u8>,
     /// Pin the process to this one CPU (numbered from 0), e.g. one kept free of other work
-    /// with isolcpus=.
+    /// with isolcpus= [default: not pinned].
     #[arg(long, value_name = "N")]
     pub cpu: Option<usize>,
     /// Lock all current and future memory in RAM (mlockall MCL_CURRENT | MCL_FUTURE) so that
@@ -23,7 +23,7 @@ pub struct RealTimeOptions {
     #[arg(long)]
     pub mlockall: bool,
     /// Touch this much stack once at start so that the cycle never faults on a fresh stack
-    /// page (rounded up to 4 KiB). Default: 256 with --mlockall, else 0.
+    /// page (rounded up to 4 KiB) [default: 256 with --mlockall, else 0].
     #[arg(long, value_name = "KIB", value_parser = clap::value_parser!(u32).range(0..=4096))]
     pub prefault_stack_kib: Option<u32>,
 }

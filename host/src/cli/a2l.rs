@@ -17,7 +17,7 @@ pub struct Args {
     /// Describe the CAN FD transport (64-byte XCP packets) instead of classic CAN.
     #[arg(long)]
     fd: bool,
-    /// File to write (default: standard output).
+    /// File to write [default: standard output].
     #[arg(long, value_name = "FILE")]
     out: Option<PathBuf>,
 }

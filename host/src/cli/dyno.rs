@@ -25,7 +25,7 @@ pub struct Args {
     #[arg(long, default_value_t = 0.025, value_parser = parse_positive)]
     amplitude: f64,
     /// Frequencies [Hz], comma-separated.
-    #[arg(long, value_delimiter = ',', value_parser = parse_positive, default_value = "0.5,1,2,4,8")]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, value_parser = parse_positive, default_value = "0.5,1,2,4,8")]
     freq: Vec<f64>,
     /// Recorded cycles per frequency (after one warm-up cycle).
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=1000))]

@@ -3,6 +3,7 @@
 
 pub mod a2l;
 pub mod bench;
+pub mod command_line;
 pub mod console;
 pub mod dyno;
 pub mod faultproxy;
@@ -32,7 +33,8 @@ pub type CommandError = Box<dyn std::error::Error>;
 /// Options shared by the commands that run a model.
 #[derive(Debug, clap::Args)]
 pub struct ModelArgs {
-    /// Parameter file (TOML); keys left out keep the paper's values (see `damper-host params`).
+    /// Parameter file (TOML); keys left out keep the paper's values (see `damper-host params`)
+    /// [default: none, the paper's values].
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
 }
@@ -64,7 +66,8 @@ impl ModelArgs {
     }
 }
 
-/// The `--coupling` option of the in-process studies.
+/// The `--coupling` option of the in-process studies; each command adds its own default to
+/// the help ([`coupling_with_default`]).
 #[derive(Debug, clap::Args)]
 pub struct CouplingArgs {
     /// How the plant meets its dampers: `sampled` (the node's fixed-step core, one exchange
@@ -72,6 +75,21 @@ pub struct CouplingArgs {
     /// Dormand-Prince); beats the config file's numerics.coupling.
     #[arg(long, value_enum)]
     pub coupling: Option<Coupling>,
+}
+
+/// What `simulate` couples by when neither `--coupling` nor the config file says (the
+/// study's `Coupling::Sampled`).
+pub const SIMULATE_COUPLING_DEFAULT: &str = "sampled";
+
+/// What the design studies (`transmissibility`, `tune`, campaigns) couple by when neither
+/// `--coupling` nor the config file says ([`Config::design_study_coupling`]).
+pub const DESIGN_STUDY_COUPLING_DEFAULT: &str =
+    "continuous, or sampled if the relief valve has a time constant";
+
+/// `--coupling`'s help with the default of the command it is in.
+pub fn coupling_with_default(arg: clap::Arg, default: &str) -> clap::Arg {
+    let help = arg.get_help().map(ToString::to_string).unwrap_or_default();
+    arg.help(format!("{help} [default: {default}]"))
 }
 
 impl CouplingArgs {
@@ -146,7 +164,7 @@ pub struct DamperArgs {
     #[arg(long, default_value = "both", value_parser = parse_dampers)]
     pub damper: ::std::vec::Vec<DamperKind>,
     /// Tuning factor tf of the sequential damper; beats the config file's tf and
-    /// relief_pressure_pa.
+    /// relief_pressure_pa [default: the config file's relief setting, tf 1 without one].
     #[arg(long, value_parser = parse_tuning_factor)]
     pub tf: Option<f64>,
 }

@@ -55,6 +55,71 @@ pub fn parse_number(text: &str) -> Result<f64, String> {
         .map_err(|_| format!("{} is not a number", quoted(text)))
 }
 
+/// Parses a number with an optional SI suffix: `k` (10^3), `M` (10^6) or `G` (10^9), so that
+/// `500k`, `1M`, `1e6` and `1000000` are the same kind of value. A lower-case `m` (milli) is
+/// refused, naming `M`.
+pub fn parse_si_number(text: &str) -> Result<f64, String> {
+    let trimmed = text.trim();
+    let (number, scale) = match trimmed.char_indices().last() {
+        Some((at, 'k' | 'K')) => (&trimmed[..at], 1e3),
+        Some((at, 'M')) => (&trimmed[..at], 1e6),
+        Some((at, 'G')) => (&trimmed[..at], 1e9),
+        Some((_, 'm')) => {
+            return Err(format!(
+                "{} has the suffix m (milli); mega is M (e.g. 1M)",
+                quoted(text)
+            ))
+        }
+        _ => (trimmed, 1.0),
+    };
+    number
+        .parse::<f64>()
+        .map(|value| value * scale)
+        .map_err(|_| format!("{} is not a number (SI suffixes: k, M, G)", quoted(text)))
+}
+
+/// Parses a rate or frequency [Hz] (e.g. `--rate 2k`, `--node-clock-hz 168M`): finite, > 0,
+/// SI suffixes allowed.
+pub fn parse_rate_hz(text: &str) -> Result<f64, String> {
+    let value = parse_si_number(text)?;
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(format!("must be finite and > 0 Hz, got {value}"))
+    }
+}
+
+/// The nominal (arbitration-phase) bit rates the checks accept [bit/s].
+pub const BITRATE_RANGE_BIT_S: std::ops::RangeInclusive<u32> = 10_000..=1_000_000;
+
+/// The CAN FD data-phase bit rates the checks accept [bit/s].
+pub const DATA_BITRATE_RANGE_BIT_S: std::ops::RangeInclusive<u32> = 10_000..=15_000_000;
+
+/// Parses a CAN bit rate [bit/s] within `range`: a whole number, SI suffixes allowed
+/// (`500k`, `1M`, `1e6`).
+fn parse_bitrate_in(text: &str, range: &std::ops::RangeInclusive<u32>) -> Result<u32, String> {
+    let value = parse_si_number(text)?;
+    let whole = value.round();
+    if whole != value || !(f64::from(*range.start())..=f64::from(*range.end())).contains(&value) {
+        return Err(format!(
+            "a bit rate must be a whole number of bit/s from {} to {}, got {value}",
+            range.start(),
+            range.end()
+        ));
+    }
+    Ok(whole as u32)
+}
+
+/// Parses `--bitrate` (the nominal, arbitration-phase bit rate) within [`BITRATE_RANGE_BIT_S`].
+pub fn parse_bitrate(text: &str) -> Result<u32, String> {
+    parse_bitrate_in(text, &BITRATE_RANGE_BIT_S)
+}
+
+/// Parses `--data-bitrate` (CAN FD's data phase) within [`DATA_BITRATE_RANGE_BIT_S`].
+pub fn parse_data_bitrate(text: &str) -> Result<u32, String> {
+    parse_bitrate_in(text, &DATA_BITRATE_RANGE_BIT_S)
+}
+
 /// Parses a finite, strictly positive number.
 pub fn parse_positive(text: &str) -> Result<f64, String> {
     let value = parse_number(text)?;
@@ -152,6 +217,30 @@ mod tests {
             parse_dampers("sequential"),
             Ok(vec![DamperKind::Sequential])
         );
+    }
+
+    #[test]
+    fn rates_and_bit_rates_take_si_suffixes() {
+        assert_eq!(parse_bitrate("500k"), Ok(500_000));
+        assert_eq!(parse_bitrate("1M"), Ok(1_000_000));
+        assert_eq!(parse_bitrate("1e6"), Ok(1_000_000));
+        assert_eq!(parse_bitrate("125000"), Ok(125_000));
+        assert_eq!(parse_data_bitrate("5M"), Ok(5_000_000));
+        assert_eq!(parse_rate_hz("2k"), Ok(2000.0));
+        assert_eq!(parse_rate_hz("168M"), Ok(168e6));
+        assert_eq!(parse_rate_hz("2.5k"), Ok(2500.0));
+    }
+
+    #[test]
+    fn a_bit_rate_out_of_range_or_not_whole_is_refused_naming_the_range() {
+        for text in ["2M", "5k", "1.5", "-1M"] {
+            let err = parse_bitrate(text).unwrap_err();
+            assert!(err.contains("10000 to 1000000"), "{text}: {err}");
+        }
+        let milli = parse_bitrate("1m").unwrap_err();
+        assert!(milli.contains("mega is M"), "{milli}");
+        assert!(parse_rate_hz("-1k").unwrap_err().contains("> 0 Hz"));
+        assert!(parse_rate_hz("fast").unwrap_err().contains("not a number"));
     }
 
     #[test]

@@ -19,7 +19,7 @@ pub struct Args {
     /// finish, or a file that is unreadable, cut short or not the size the manifest says; a
     /// run stopped early is reported with a warning.
     dir: PathBuf,
-    /// Output file (default DIR/report.html).
+    /// Output file [default: DIR/report.html].
     #[arg(long)]
     out: Option<PathBuf>,
 }

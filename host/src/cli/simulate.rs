@@ -9,10 +9,14 @@ use damper_host::studies::simulate::{simulate, SimulateSpec};
 use damper_host::studies::StudyError;
 
 use super::parse::parse_duration;
-use super::{CommandError, CouplingArgs, DamperArgs, Mdf4Args, ModelArgs, OutputArgs};
+use super::{
+    coupling_with_default, CommandError, CouplingArgs, DamperArgs, Mdf4Args, ModelArgs, OutputArgs,
+    SIMULATE_COUPLING_DEFAULT,
+};
 
 /// Arguments of `simulate`.
 #[derive(Debug, clap::Args)]
+#[command(mut_arg("coupling", |a| coupling_with_default(a, SIMULATE_COUPLING_DEFAULT)))]
 pub struct Args {
     /// Road input.
     #[arg(long, value_enum, default_value = "half-round")]

@@ -16,7 +16,7 @@ use super::{CommandError, ModelArgs};
 pub struct Args {
     /// Relative tolerances of the continuous coupling, comma-separated, 1e-12 to 1e-2 (wider
     /// than a run accepts: the bench measures each one's error).
-    #[arg(long, value_delimiter = ',', value_parser = parse_swept_tolerance,
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, value_parser = parse_swept_tolerance,
           default_value = "1e-3,1e-4,1e-5,1e-6,1e-7,1e-8")]
     rtol: Vec<f64>,
     /// Timed repetitions per case (the fastest is reported).

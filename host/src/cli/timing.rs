@@ -6,29 +6,29 @@ use damper_host::coupling::bus::node_cost::NodeCost;
 use damper_host::coupling::bus::response_time::DEFAULT_NODE_CLOCK_HZ;
 use damper_host::studies::timing::{timing, TimingSpec};
 
-use super::parse::parse_positive;
+use super::parse::{parse_bitrate, parse_data_bitrate, parse_rate_hz};
 use super::CommandError;
 
 /// Arguments of `timing`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Bus bitrate [bit/s] (with --fd: the arbitration phase's).
-    #[arg(long, default_value_t = 1_000_000, value_parser = clap::value_parser!(u32).range(10_000..=1_000_000))]
+    /// Bus bitrate [bit/s] (with --fd: the arbitration phase's; SI suffixes: 500k, 1M).
+    #[arg(long, default_value = "1M", value_parser = parse_bitrate)]
     bitrate: u32,
     /// Analyse the CAN FD frame set (bit-rate switching; docs/protocol.md, "CAN FD").
     #[arg(long)]
     fd: bool,
-    /// CAN FD data-phase bitrate [bit/s].
-    #[arg(long, requires = "fd", default_value_t = 5_000_000, value_parser = clap::value_parser!(u32).range(10_000..=15_000_000))]
+    /// CAN FD data-phase bitrate [bit/s] (SI suffixes: 5M).
+    #[arg(long, requires = "fd", default_value = "5M", value_parser = parse_data_bitrate)]
     data_bitrate: u32,
-    /// Exchange rate [Hz].
-    #[arg(long, default_value_t = 1000.0, value_parser = parse_positive)]
+    /// Exchange rate [Hz] (SI suffixes: 2k).
+    #[arg(long, default_value = "1k", value_parser = parse_rate_hz)]
     rate: f64,
     /// Number of nodes (struts) on the bus.
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=64))]
     nodes: u32,
-    /// Node core clock [Hz] (default: the STM32F405's 168 MHz).
-    #[arg(long, default_value_t = DEFAULT_NODE_CLOCK_HZ, value_parser = parse_positive)]
+    /// Node core clock [Hz] (SI suffixes: 168M; the default is the STM32F405's 168 MHz).
+    #[arg(long, default_value_t = DEFAULT_NODE_CLOCK_HZ, value_parser = parse_rate_hz)]
     node_clock_hz: f64,
     /// Node cycles (instructions) per exchange [default: the measured figure of
     /// firmware/exchange-cost.json: the emulated board's cycles once measured, else the QEMU

@@ -8,10 +8,14 @@ use damper_host::studies::transmissibility::sweep::{sweep, Start, SweepSpec};
 use damper_host::studies::transmissibility::{Model, SteadyState};
 
 use super::parse::{parse_dampers, parse_positive, parse_tuning_factor};
-use super::{CommandError, CouplingArgs, ModelArgs, OutputArgs};
+use super::{
+    coupling_with_default, CommandError, CouplingArgs, ModelArgs, OutputArgs,
+    DESIGN_STUDY_COUPLING_DEFAULT,
+};
 
 /// Arguments of `transmissibility`.
 #[derive(Debug, clap::Args)]
+#[command(mut_arg("coupling", |a| coupling_with_default(a, DESIGN_STUDY_COUPLING_DEFAULT)))]
 pub struct Args {
     /// Vehicle model.
     #[arg(long, value_enum, default_value = "1dof")]
@@ -20,8 +24,9 @@ pub struct Args {
     // `::std::vec::Vec`: one value that is a list, not a repeatable option (clap's rule).
     #[arg(long, default_value = "both", value_parser = parse_dampers)]
     damper: ::std::vec::Vec<DamperKind>,
-    /// Tuning factor(s) tf of the sequential damper, comma-separated (e.g. 0.5,1,1.5).
-    #[arg(long, value_delimiter = ',', value_parser = parse_tuning_factor)]
+    /// Tuning factor(s) tf of the sequential damper, comma-separated (e.g. 0.5,1,1.5)
+    /// [default: the config file's relief setting, tf 1 without one].
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, value_parser = parse_tuning_factor)]
     tf: Vec<f64>,
     /// Lowest frequency [Hz].
     #[arg(long, default_value_t = 0.1, value_parser = parse_positive)]

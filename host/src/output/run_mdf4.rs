@@ -325,7 +325,7 @@ fn write_traffic(mdf: &mut Mdf4Writer, traffic: &TrafficLog<'_>) -> Result<(), W
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::HalfCar;
+    use crate::model::{HalfCar, Plant};
     use crate::output::trace::Trace;
 
     #[test]

@@ -381,7 +381,7 @@ fn print_bus_figures(
         out,
         "{} over {} ({}, {}): {} exchanges in {:.2} s ({:.0}/s), {} late (held){}, {} stale discarded, \
          {} corrupt, {} deadline misses; latency p50 {} us, p99 {} us, p99.9 {} us, max {} us{}; \
-         node steps {:?}",
+         node steps {}",
         kind.name(),
         bus.interface,
         bus.mode,
@@ -400,6 +400,10 @@ fn print_bus_figures(
         show(bus.latency_max_us),
         wakeup(bus),
         bus.node_steps
+            .iter()
+            .map(ToString::to_string)
+            .collect::<Vec<_>>()
+            .join(", ")
     )?;
     Ok(())
 }

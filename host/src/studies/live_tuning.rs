@@ -5,7 +5,7 @@ use std::io::Write;
 use std::time::{Duration, Instant};
 
 use damper_protocol::frame::heartbeat::Heartbeat;
-use damper_protocol::frame::param::{ParamId, ParamValue};
+use damper_protocol::frame::param::{DamperMode, ParamId, ParamValue};
 use damper_protocol::{FrameId, NodeId};
 
 use super::StudyError;
@@ -127,19 +127,26 @@ pub fn set_parameters_over(
     for setting in settings {
         let param = setting.param;
         let ack = client.set(transport, node, param, setting.value)?;
-        let value = show(ack.value);
+        let value = show(param, ack.value);
         let from = match &setting.derived_from {
             Some(request) => format!(", from {request}"),
             None => String::new(),
         };
         writeln!(
             out,
-            "node {}: {param:?} = {value} (read back{from})",
-            node.value()
+            "node {}: {} = {value} (read back{from})",
+            node.value(),
+            param.label()
         )?;
     }
     let cap = client.get(transport, node, ParamId::ForceCapN)?;
-    writeln!(out, "node {}: ForceCapN = {}", node.value(), show(cap))?;
+    writeln!(
+        out,
+        "node {}: {} = {}",
+        node.value(),
+        ParamId::ForceCapN.label(),
+        show(ParamId::ForceCapN, cap)
+    )?;
     Ok(())
 }
 
@@ -149,7 +156,13 @@ pub fn print_parameters(target: &NodeTarget, out: &mut impl Write) -> Result<(),
     let node = target.node;
     for param in ParamId::ALL.into_iter().filter(|p| *p != ParamId::Resync) {
         let value = client.get(&mut transport, node, param)?;
-        writeln!(out, "node {}: {param:?} = {}", node.value(), show(value))?;
+        writeln!(
+            out,
+            "node {}: {} = {}",
+            node.value(),
+            param.label(),
+            show(param, value)
+        )?;
     }
     Ok(())
 }
@@ -162,12 +175,19 @@ pub fn print_status(target: &NodeTarget, out: &mut impl Write) -> Result<(), Stu
     while let Some(received) = transport.receive_until(deadline)? {
         if received.frame.raw_id() == FrameId::Heartbeat(node).raw() {
             let beat = Heartbeat::parse(node, received.frame.bytes())?;
+            let f = beat.faults;
             writeln!(
                 out,
-                "node {}: state {:?}, faults {:?}",
+                "node {}: state {}; faults: corrupt {}, lost {}, repeated {}, wrong sequence {}, \
+                 watchdog trips {}, rejected parameters {}",
                 node.value(),
-                beat.state,
-                beat.faults
+                beat.state.name(),
+                f.corrupt,
+                f.lost,
+                f.repeated,
+                f.wrong_sequence,
+                f.watchdog_trips,
+                f.rejected_params
             )?;
             return Ok(());
         }
@@ -178,9 +198,30 @@ pub fn print_status(target: &NodeTarget, out: &mut impl Write) -> Result<(), Stu
     })
 }
 
-fn show(value: ParamValue) -> String {
-    match value {
-        ParamValue::Float(v) => format!("{v}"),
-        ParamValue::Count(n) => format!("{n}"),
+/// A parameter's value as a user reads it: the mode by name, numbers as they are.
+fn show(param: ParamId, value: ParamValue) -> String {
+    match (param, DamperMode::from_value(value), value) {
+        (ParamId::Mode, Some(DamperMode::ConstantOrifice), _) => "constant".into(),
+        (ParamId::Mode, Some(DamperMode::Sequential), _) => "sequential".into(),
+        (_, _, ParamValue::Float(v)) => format!("{v}"),
+        (_, _, ParamValue::Count(n)) => format!("{n}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_parameter_is_shown_as_a_user_reads_it() {
+        assert_eq!(show(ParamId::Mode, ParamValue::Float(1.0)), "sequential");
+        assert_eq!(show(ParamId::Mode, ParamValue::Float(0.0)), "constant");
+        assert_eq!(show(ParamId::Mode, ParamValue::Float(0.5)), "0.5");
+        assert_eq!(
+            show(ParamId::ReliefPressurePa, ParamValue::Float(6e5)),
+            "600000"
+        );
+        assert_eq!(show(ParamId::StepCount, ParamValue::Count(7)), "7");
+        assert_eq!(ParamId::ReliefPressurePa.label(), "relief pressure [Pa]");
     }
 }

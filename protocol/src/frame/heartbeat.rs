@@ -37,6 +37,15 @@ impl NodeState {
             Self::Failsafe => 2,
         }
     }
+
+    /// Its name, as the DBC's value table gives it: `init`, `run`, `failsafe`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Init => "init",
+            Self::Run => "run",
+            Self::Failsafe => "failsafe",
+        }
+    }
 }
 
 /// Fault counters, each saturating at 255.

@@ -102,6 +102,23 @@ impl ParamId {
         }
     }
 
+    /// How messages name it for a user, with its unit: `relief pressure [Pa]`.
+    pub const fn label(self) -> &'static str {
+        match self {
+            Self::Mode => "mode",
+            Self::ReliefPressurePa => "relief pressure [Pa]",
+            Self::TuningFactor => "tuning factor",
+            Self::ValveTimeConstantS => "valve time constant [s]",
+            Self::ValveReseatRatio => "reseat ratio",
+            Self::SpringStiffnessNPerM => "spring stiffness [N/m]",
+            Self::WatchdogPeriods => "watchdog periods",
+            Self::ForceCapN => "force cap [N]",
+            Self::StepCount => "step count",
+            Self::Resync => "resync",
+            Self::ExchangePeriodUs => "exchange period [us]",
+        }
+    }
+
     /// The parameter of a code.
     pub fn from_code(code: u8) -> Option<Self> {
         Self::ALL.into_iter().find(|p| p.code() == code)

@@ -505,7 +505,7 @@ fn node_set_retunes_the_emulated_board_acknowledged_and_read_back() {
         .find_map(|l| l.strip_suffix(" (read back, from tf = 2)"))
         .unwrap_or_else(|| panic!("no acknowledged relief pressure: {set_text}"));
     assert!(
-        pressure.starts_with("node 0: ReliefPressurePa = "),
+        pressure.starts_with("node 0: relief pressure [Pa] = "),
         "{set_text}"
     );
     assert!(

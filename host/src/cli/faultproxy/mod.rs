@@ -26,7 +26,7 @@ pub struct Args {
     seed: u64,
     #[command(flatten)]
     rates: FaultRateArgs,
-    /// Stop after this many seconds, at most a day (default: on SIGINT/SIGTERM).
+    /// Stop after this many seconds, at most a day [default: at SIGINT or SIGTERM].
     #[arg(long, value_parser = parse_proxy_duration)]
     duration: Option<f64>,
 }

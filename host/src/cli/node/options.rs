@@ -28,19 +28,19 @@ pub struct Target {
 pub struct Changes {
     /// Tuning factor tf: the host derives the relief pressure from it for the node's axle
     /// spring, with the `relief.design_*` keys of `--config` (as every other command does),
-    /// and sends the pressure.
+    /// and sends the pressure [default: unchanged].
     #[arg(long, value_parser = parse_positive_f32, conflicts_with = "p12_0")]
     tf: Option<f64>,
-    /// Relief pressure (P12)_0 [Pa].
+    /// Relief pressure (P12)_0 [Pa] [default: unchanged].
     #[arg(long = "p12-0", value_parser = parse_positive_f32)]
     p12_0: Option<f64>,
-    /// Damper mode.
+    /// Damper mode [default: unchanged].
     #[arg(long, value_enum)]
     mode: Option<DamperKind>,
-    /// Relief-valve time constant [s] (0 = ideal valve).
+    /// Relief-valve time constant [s] (0 = ideal valve) [default: unchanged].
     #[arg(long, value_parser = parse_time_constant)]
     valve_tau: Option<f64>,
-    /// Reseat pressure as a fraction of the cracking pressure, (0, 1].
+    /// Reseat pressure as a fraction of the cracking pressure, (0, 1] [default: unchanged].
     #[arg(long, value_parser = parse_fraction)]
     reseat: Option<f64>,
     #[command(flatten)]

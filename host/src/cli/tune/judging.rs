@@ -24,7 +24,8 @@ pub struct JudgingArgs {
     #[arg(long, default_value_t = 12, value_parser = clap::value_parser!(u32).range(1..=200))]
     pub harmonic_points: u32,
     /// Run the road inputs against live nodes on this bus (`loopback` for the in-process test
-    /// double, or a SocketCAN interface); harmonic inputs always run in-process.
+    /// double, or a SocketCAN interface); harmonic inputs always run in-process [default:
+    /// none, every input in-process].
     #[arg(long, value_parser = BusChoice::parse)]
     pub bus: Option<BusChoice>,
 }

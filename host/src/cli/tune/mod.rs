@@ -9,13 +9,17 @@ use std::path::PathBuf;
 use damper_host::cancel::CancelToken;
 use damper_host::studies::tune::sweep::{check_inputs_reached, tune, TuneSpec};
 
-use super::{CommandError, CouplingArgs, ModelArgs, OutputArgs};
+use super::{
+    coupling_with_default, CommandError, CouplingArgs, ModelArgs, OutputArgs,
+    DESIGN_STUDY_COUPLING_DEFAULT,
+};
 use campaign::CampaignArgs;
 use judging::JudgingArgs;
 use settings::SettingsArgs;
 
 /// Arguments of `tune`.
 #[derive(Debug, clap::Args)]
+#[command(mut_arg("coupling", |a| coupling_with_default(a, DESIGN_STUDY_COUPLING_DEFAULT)))]
 pub struct Args {
     #[command(flatten)]
     settings: SettingsArgs,

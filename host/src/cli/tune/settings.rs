@@ -9,8 +9,8 @@ use crate::cli::CommandError;
 /// Tuning factors (a list, or an even range) or relief pressures.
 #[derive(Debug, clap::Args)]
 pub struct SettingsArgs {
-    /// Tuning factors to try, comma-separated (default: --tf-from..--tf-to in --tf-points).
-    #[arg(long, value_delimiter = ',', value_parser = parse_tuning_factor, conflicts_with = "p12_0")]
+    /// Tuning factors to try, comma-separated [default: --tf-points from --tf-from to --tf-to].
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, value_parser = parse_tuning_factor, conflicts_with = "p12_0")]
     tf: Vec<f64>,
     /// Lowest tuning factor of the default sweep.
     #[arg(long, default_value_t = 0.5, value_parser = parse_tuning_factor)]
@@ -21,8 +21,9 @@ pub struct SettingsArgs {
     /// Number of tuning factors of the default sweep (evenly spaced).
     #[arg(long, default_value_t = 7, value_parser = clap::value_parser!(u32).range(1..=200))]
     tf_points: u32,
-    /// Relief pressures (P12)_0 [Pa] to try on both axles instead of tuning factors.
-    #[arg(long = "p12-0", value_delimiter = ',', value_parser = parse_positive)]
+    /// Relief pressures (P12)_0 [Pa] to try on both axles instead of tuning factors
+    /// [default: none, tuning factors].
+    #[arg(long = "p12-0", value_delimiter = ',', allow_hyphen_values = true, value_parser = parse_positive)]
     p12_0: Vec<f64>,
 }
 

@@ -18,7 +18,7 @@ use crate::coupling::LinkError;
 #[derive(Debug, thiserror::Error)]
 pub enum ParamError {
     /// The node refused the value.
-    #[error("node {node}: {param:?} rejected: {}", reason.describe())]
+    #[error("node {node}: {} rejected: {}", param.label(), reason.describe())]
     Rejected {
         /// Node id.
         node: u8,
@@ -28,7 +28,7 @@ pub enum ParamError {
         reason: RejectReason,
     },
     /// No acknowledge arrived in time.
-    #[error("node {node}: no acknowledge for {param:?} within {timeout_ms} ms (is damper-node running?)")]
+    #[error("node {node}: no acknowledge for {} within {timeout_ms} ms (is damper-node running?)", param.label())]
     NoAck {
         /// Node id.
         node: u8,

@@ -178,16 +178,16 @@ pub fn write_outputs(
         )?,
         (None, Some(i)) => writeln!(
             out,
-            "recommended by {:?}: {} (P12_0 front {:.4e} Pa, rear {:.4e} Pa)",
-            campaign.criterion,
+            "recommended by {}: {} (P12_0 front {:.4e} Pa, rear {:.4e} Pa)",
+            campaign.criterion.name(),
             describe(summaries[i].setting),
             summaries[i].relief_pressure_pa[0],
             summaries[i].relief_pressure_pa[1]
         )?,
         (None, None) => writeln!(
             out,
-            "no setting can be recommended by {:?}: every setting failed a run or none defines the metric",
-            campaign.criterion
+            "no setting can be recommended by {}: every setting failed a run or none defines the metric",
+            campaign.criterion.name()
         )?,
     }
     let csv = output.file("campaign.csv")?;
@@ -239,7 +239,7 @@ fn cell(value: Option<f64>) -> String {
 }
 
 fn table(campaign: &Campaign, summaries: &[SettingSummary], best: Option<usize>) -> String {
-    let criterion = format!("{:?}", campaign.criterion);
+    let criterion = campaign.criterion.name();
     let mut text = format!("{:<22} {:>12} {criterion:>12}", "setting", "P12_0 front");
     for class in &campaign.road_classes {
         text.push_str(&format!(" {:>9}", format!("class {}", class.name())));
@@ -285,8 +285,8 @@ fn panel(campaign: &Campaign, summaries: &[SettingSummary]) -> Panel {
     };
     Panel {
         title: format!(
-            "{:?}: mean over the runs of each setting",
-            campaign.criterion
+            "{}: mean over the runs of each setting",
+            campaign.criterion.name()
         ),
         y_label: format!("[{unit}]"),
         series,

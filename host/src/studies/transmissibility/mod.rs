@@ -40,6 +40,16 @@ pub enum Model {
     HalfCar,
 }
 
+impl Model {
+    /// Its name on the command line and in the outputs: `1dof`, `halfcar`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::OneDof => "1dof",
+            Self::HalfCar => "halfcar",
+        }
+    }
+}
+
 /// The damper a sweep uses.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum SweepDamper {
@@ -549,4 +559,17 @@ pub fn linear_transmissibility(frequency_ratio: f64, damping_ratio: f64) -> f64 
     let r = frequency_ratio;
     let two_xi_r = 2.0 * damping_ratio * r;
     ((1.0 + two_xi_r * two_xi_r) / ((1.0 - r * r).powi(2) + two_xi_r * two_xi_r)).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_model_is_named_as_on_the_command_line() {
+        use clap::ValueEnum;
+        for model in Model::value_variants() {
+            assert_eq!(model.name(), model.to_possible_value().unwrap().get_name());
+        }
+    }
 }

@@ -206,7 +206,7 @@ fn write_files(
     }
     let png = output.file("transmissibility.png")?;
     let panel = Panel {
-        title: format!("displacement transmissibility ({:?})", file.model),
+        title: format!("displacement transmissibility ({})", file.model.name()),
         y_label: "|x| / X_r [-]".into(),
         series: file
             .series

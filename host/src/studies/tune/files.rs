@@ -55,7 +55,7 @@ pub(super) fn table(
         "{:<22} {:>12} {:>12}",
         "setting",
         "P12_0 front",
-        format!("{criterion:?}")
+        criterion.name()
     );
     for input in inputs {
         text.push_str(&format!(" {:>12}", input.name()));

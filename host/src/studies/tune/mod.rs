@@ -102,6 +102,18 @@ pub enum Criterion {
 }
 
 impl Criterion {
+    /// Its name on the command line and in the outputs: `wk-rms`, `peak-accel`, ...
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::WkRms => "wk-rms",
+            Self::RmsAccel => "rms-accel",
+            Self::PeakAccel => "peak-accel",
+            Self::PeakHeave => "peak-heave",
+            Self::PeakTransmissibility => "peak-transmissibility",
+            Self::HfTransmissibility => "hf-transmissibility",
+        }
+    }
+
     /// The metric of one input, if this input defines it.
     pub fn of(self, result: &InputResult) -> Option<f64> {
         let m = result.metrics.as_ref();
@@ -321,6 +333,15 @@ pub fn setting_result(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn each_criterion_is_named_as_on_the_command_line() {
+        use clap::ValueEnum;
+        for criterion in Criterion::value_variants() {
+            let value = criterion.to_possible_value().unwrap();
+            assert_eq!(criterion.name(), value.get_name());
+        }
+    }
 
     fn result(tf: f64, wk: f64, failed_input: bool) -> SettingResult {
         let metrics = Metrics {

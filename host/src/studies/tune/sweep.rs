@@ -220,13 +220,13 @@ fn print_verdict(
         )?,
         (None, Some(i)) => writeln!(
             out,
-            "recommended by {:?}: {} (P12_0 front {:.4e} Pa, rear {:.4e} Pa)",
-            spec.criterion,
+            "recommended by {}: {} (P12_0 front {:.4e} Pa, rear {:.4e} Pa)",
+            spec.criterion.name(),
             describe(results[i].setting),
             results[i].relief_pressure_pa[0],
             results[i].relief_pressure_pa[1]
         )?,
-        (None, None) => writeln!(out, "no setting can be recommended by {:?}: every setting failed an input or none defines the metric", spec.criterion)?,
+        (None, None) => writeln!(out, "no setting can be recommended by {}: every setting failed an input or none defines the metric", spec.criterion.name())?,
     }
     Ok(())
 }
