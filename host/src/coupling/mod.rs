@@ -83,8 +83,8 @@ pub enum LinkError {
     },
     /// A SocketCAN interface could not be opened.
     #[error(
-        "damper link: cannot open CAN interface {interface}: {source} (does it exist and is it \
-         up? e.g. ip link add dev vcan0 type vcan && ip link set up vcan0)"
+        "damper link: cannot open CAN interface {interface}: {source} ({})",
+        bring_up_hint(interface)
     )]
     Open {
         /// The interface.
@@ -144,6 +144,23 @@ pub enum LinkError {
     NotACanFrame(&'static str),
 }
 
+/// How to bring `interface` up: a virtual one is created, a real adapter is given its bit
+/// rate (docs/rig.md).
+fn bring_up_hint(interface: &str) -> String {
+    if interface.starts_with("vcan") {
+        format!(
+            "does it exist and is it up? ip link add dev {interface} type vcan && ip link set up \
+             {interface}"
+        )
+    } else {
+        format!(
+            "is the adapter plugged in, its driver loaded (ip -details link show {interface}) and \
+             the interface up at the bus's bit rate? ip link set {interface} up type can bitrate \
+             1000000 (CAN FD: add dbitrate 5000000 fd on); see docs/rig.md"
+        )
+    }
+}
+
 /// How a node's Force frame for an exchange failed to come.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum MissingForce {
@@ -181,4 +198,25 @@ pub trait DamperLink<const S: usize> {
         step: u64,
         motions: &[StrutMotion; S],
     ) -> Result<[StrutForce; S], LinkError>;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_real_interface_is_told_how_to_bring_an_adapter_up_not_to_make_a_vcan() {
+        let open = |interface: &str| {
+            LinkError::Open {
+                interface: interface.into(),
+                source: std::io::Error::from_raw_os_error(19),
+            }
+            .to_string()
+        };
+        let can0 = open("can0");
+        assert!(can0.contains("ip link set can0 up type can bitrate 1000000"), "{can0}");
+        assert!(can0.contains("docs/rig.md") && !can0.contains("vcan"), "{can0}");
+        let vcan1 = open("vcan1");
+        assert!(vcan1.contains("ip link add dev vcan1 type vcan"), "{vcan1}");
+    }
 }
