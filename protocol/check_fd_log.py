@@ -27,13 +27,14 @@ import binascii
 import csv
 import json
 import pathlib
-import shutil
 import struct
 import sys
-import tempfile
 
 import can
 import cantools
+
+from check_log import crc8
+from tamper import flip_last_hex_digit, require_refusals
 
 MOTION_BASE, FORCE_BASE = 0x100, 0x180
 NODES = {0: "front", 1: "rear"}
@@ -42,17 +43,6 @@ NODES = {0: "front", 1: "rear"}
 def crc16(data_id, payload):
     """The Profile 5 CRC: over the payload after the CRC's two bytes, then the Data ID."""
     return binascii.crc_hqx(payload[2:] + data_id.to_bytes(2, "little"), 0xFFFF)
-
-
-def crc8(data_id, payload):
-    """The classic payload's Profile 11 CRC-8 (polynomial 0x1D, start 0, no final XOR) over the
-    Data ID (low byte, high byte) and bytes 1-7."""
-    crc = 0
-    for byte in data_id.to_bytes(2, "little") + payload[1:]:
-        crc ^= byte
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
-    return crc
 
 
 def decode_every_frame(dbc, frames):
@@ -137,46 +127,20 @@ def check(out):
             f"exchange, velocity and force")
 
 
-def edit_line(path, pick, change):
-    """Rewrites the first line of `path` that `pick` selects, as `change` returns it."""
-    lines = path.read_text().splitlines(keepends=True)
-    index = next(i for i, line in enumerate(lines) if pick(line))
-    lines[index:index + 1] = change(lines[index])
-    path.write_text("".join(lines))
-
-
-def flip_last_hex_digit(text):
-    """`text` with its last hexadecimal digit before the line end changed."""
-    body = text.rstrip("\n")
-    return [body[:-1] + ("0" if body[-1] != "0" else "1") + "\n"]
-
-
-def tampered_copies(out, work):
-    """Copies of `out` in `work` with one fault each, and the fault's name."""
+def faults(out):
+    """The tampered copies the check must refuse (see `tamper.require_refusals`)."""
     csv_name = next(out.glob("*.csv")).name
-    faults = {
+    return {
         "a bit of a Force payload flipped": ("traffic.log", lambda l: " 180##" in l, flip_last_hex_digit),
         "a Motion line removed": ("traffic.log", lambda l: " 101##" in l, lambda l: []),
         "a heartbeat's bit flipped": ("traffic.log", lambda l: " 701##" in l, flip_last_hex_digit),
         "a CSV force divided by 10": (csv_name, lambda l: "e3," in l, lambda l: [l.replace("e3,", "e2,", 1)]),
     }
-    for name, (file, pick, change) in faults.items():
-        copy = work / name.replace(" ", "-")
-        shutil.copytree(out, copy)
-        edit_line(copy / file, pick, change)
-        yield name, copy
 
 
 def main(out):
     print(check(out))
-    with tempfile.TemporaryDirectory() as work:
-        for fault, copy in tampered_copies(out, pathlib.Path(work)):
-            try:
-                check(copy)
-            except AssertionError as refused:
-                print(f"refused, {fault}: {refused}")
-            else:
-                sys.exit(f"the check did not refuse the copy with {fault}")
+    require_refusals(check, out, faults(out))
 
 
 if __name__ == "__main__":

@@ -28,13 +28,13 @@ import csv
 import json
 import math
 import pathlib
-import shutil
 import sys
-import tempfile
 
 import can
 import cantools
 import numpy
+
+from tamper import flip_last_hex_digit, require_refusals
 
 MOTION_BASE, FORCE_BASE = 0x100, 0x180
 NODES = {0: "front", 1: "rear"}
@@ -149,44 +149,20 @@ def check(out):
             f"({capped} relief caps seen)")
 
 
-def edit_line(path, pick, change):
-    lines = path.read_text().splitlines(keepends=True)
-    index = next(i for i, line in enumerate(lines) if pick(line))
-    lines[index:index + 1] = change(lines[index])
-    path.write_text("".join(lines))
-
-
-def flip_last_hex_digit(text):
-    body = text.rstrip("\n")
-    return [body[:-1] + ("0" if body[-1] != "0" else "1") + "\n"]
-
-
-def tampered_copies(out, work):
-    """Copies of `out` in `work` with one fault each, and the fault's name."""
+def faults(out):
+    """The tampered copies the check must refuse (see `tamper.require_refusals`)."""
     csv_name = next(out.glob("*.csv")).name
-    faults = {
+    return {
         "a bit of a Force payload flipped": ("candump.log", lambda l: " 180#" in l, flip_last_hex_digit),
         "a Motion line removed": ("candump.log", lambda l: " 101#" in l, lambda l: []),
         "a CSV force divided by 10": (csv_name, lambda l: "e3," in l, lambda l: [l.replace("e3,", "e2,", 1)]),
     }
-    for name, (file, pick, change) in faults.items():
-        copy = work / name.replace(" ", "-")
-        shutil.copytree(out, copy)
-        edit_line(copy / file, pick, change)
-        yield name, copy
 
 
 def main(outs):
     for out in outs:
         print(f"{out}: {check(out)}")
-        with tempfile.TemporaryDirectory() as work:
-            for fault, copy in tampered_copies(out, pathlib.Path(work)):
-                try:
-                    check(copy)
-                except AssertionError as refused:
-                    print(f"refused, {fault}: {refused}")
-                else:
-                    sys.exit(f"the check did not refuse the copy of {out} with {fault}")
+        require_refusals(check, out, faults(out))
 
 
 if __name__ == "__main__":

@@ -19,13 +19,13 @@ usage: python protocol/check_mdf4.py OUT_DIR...   (run directories of runs made 
 
 import csv
 import pathlib
-import shutil
 import sys
-import tempfile
 
 import asammdf
 import can
 import numpy as np
+
+from tamper import require_refusals
 
 UNITS = [("_relief_open", ""), ("_m_s2", "m/s^2"), ("_m_s", "m/s"), ("_rad", "rad"),
          ("_m", "m"), ("_n", "N"), ("_s", "s")]
@@ -126,37 +126,21 @@ def check(out):
     return said
 
 
-def edit_line(path, number, change):
-    lines = path.read_text().splitlines(keepends=True)
-    lines[number:number + 1] = change(lines[number])
-    path.write_text("".join(lines))
-
-
-def tampered_copies(out, work):
-    """Copies of `out` in `work` with one fault each, and the fault's name."""
+def faults(out):
+    """The tampered copies the check must refuse (see `tamper.require_refusals`)."""
     csv_name = next(out.glob("*.csv")).name
-    faults = {"a CSV value changed": (csv_name, 5, lambda l: [l.replace(",", ",1", 1)])}
+    changes = {"a CSV value changed": (csv_name, lambda l: l.startswith("0.004000,"),
+                                       lambda l: [l.replace(",", ",1", 1)])}
     if (out / "traffic.log").exists():
-        faults["a traffic.log line removed"] = ("traffic.log", 7, lambda l: [])
-    for name, (file, number, change) in faults.items():
-        copy = work / name.replace(" ", "-")
-        shutil.copytree(out, copy)
-        edit_line(copy / file, number, change)
-        yield name, copy
+        changes["a traffic.log line removed"] = ("traffic.log", lambda l: " 181#" in l, lambda l: [])
+    return changes
 
 
 def main(outs):
     print(f"asammdf {asammdf.__version__}, python-can {can.__version__}")
     for out in outs:
         print(check(out))
-        with tempfile.TemporaryDirectory() as work:
-            for fault, copy in tampered_copies(out, pathlib.Path(work)):
-                try:
-                    check(copy)
-                except AssertionError as refused:
-                    print(f"refused, {fault}: {refused}")
-                else:
-                    sys.exit(f"the check did not refuse the copy of {out} with {fault}")
+        require_refusals(check, out, faults(out))
 
 
 if __name__ == "__main__":

@@ -214,8 +214,14 @@ mod tests {
             .to_string()
         };
         let can0 = open("can0");
-        assert!(can0.contains("ip link set can0 up type can bitrate 1000000"), "{can0}");
-        assert!(can0.contains("docs/rig.md") && !can0.contains("vcan"), "{can0}");
+        assert!(
+            can0.contains("ip link set can0 up type can bitrate 1000000"),
+            "{can0}"
+        );
+        assert!(
+            can0.contains("docs/rig.md") && !can0.contains("vcan"),
+            "{can0}"
+        );
         let vcan1 = open("vcan1");
         assert!(vcan1.contains("ip link add dev vcan1 type vcan"), "{vcan1}");
     }

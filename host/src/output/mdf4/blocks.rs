@@ -65,22 +65,6 @@ fn zero_terminated(content: &str) -> Vec<u8> {
     bytes
 }
 
-/// `text` escaped for XML character data.
-pub fn xml_escaped(text: &str) -> String {
-    let mut escaped = String::with_capacity(text.len());
-    for c in text.chars() {
-        match c {
-            '&' => escaped.push_str("&amp;"),
-            '<' => escaped.push_str("&lt;"),
-            '>' => escaped.push_str("&gt;"),
-            '"' => escaped.push_str("&quot;"),
-            '\'' => escaped.push_str("&apos;"),
-            c => escaped.push(c),
-        }
-    }
-    escaped
-}
-
 /// The header block (`##HD`): links to the first data group, the file history and a comment;
 /// the start time [ns since 1970, UTC].
 pub fn header(first_data_group: u64, file_history: u64, comment: u64, start_ns: u64) -> Vec<u8> {
@@ -321,10 +305,5 @@ mod tests {
             length_of(&value_to_text(&[0, 1], &[0, 0], 0)),
             24 + 7 * 8 + 40
         );
-    }
-
-    #[test]
-    fn xml_text_is_escaped() {
-        assert_eq!(xml_escaped("a<b & 'c'"), "a&lt;b &amp; &apos;c&apos;");
     }
 }

@@ -17,6 +17,8 @@ use std::path::{Path, PathBuf};
 use blocks::{ChannelBlock, ChannelGroupBlock, DataType};
 
 use crate::files::output::{create_new, WriteError};
+// The page's escape of `& < > " '` makes character references that are XML's too.
+use crate::output::html::escape_html as xml_escaped;
 
 /// What a channel holds, and so its size in a record.
 #[derive(Debug, Clone, PartialEq)]
@@ -140,14 +142,14 @@ impl Mdf4Writer {
         let hd = arena.push(blocks::header(0, 0, 0, header.start_ns));
         let hd_comment = arena.push(blocks::metadata(&format!(
             "<HDcomment><TX>{}</TX></HDcomment>",
-            blocks::xml_escaped(&header.comment)
+            xml_escaped(&header.comment)
         )));
         let fh_comment = arena.push(blocks::metadata(&format!(
             "<FHcomment><TX>created</TX><tool_id>{}</tool_id><tool_vendor>{}</tool_vendor>\
              <tool_version>{}</tool_version></FHcomment>",
-            blocks::xml_escaped(header.tool),
+            xml_escaped(header.tool),
             "sequential-damper HIL emulator",
-            blocks::xml_escaped(header.version)
+            xml_escaped(header.version)
         )));
         let fh = arena.push(blocks::file_history(fh_comment, header.start_ns));
         arena.link(hd, 1, fh);
