@@ -13,10 +13,14 @@ use damper_host::studies::simulate::{simulate, SimulateSpec};
 use damper_host::studies::StudyError;
 
 use super::parse::parse_duration;
-use super::{CommandError, CouplingArgs, DamperArgs, ModelArgs, OutputArgs};
+use super::{
+    coupling_with_default, CommandError, CouplingArgs, DamperArgs, Mdf4Args, ModelArgs, OutputArgs,
+    SIMULATE_COUPLING_DEFAULT,
+};
 
 /// Arguments of `simulate`.
 #[derive(Debug, clap::Args)]
+#[command(mut_arg("coupling", |a| coupling_with_default(a, SIMULATE_COUPLING_DEFAULT)))]
 pub struct Args {
     /// Vehicle model: the half-car, or the 1-DOF system of paper Table 1 (its base follows the
     /// road under the front wheel; sampled coupling only).
@@ -35,6 +39,8 @@ pub struct Args {
     out: PathBuf,
     #[command(flatten)]
     output: OutputArgs,
+    #[command(flatten)]
+    mdf4: Mdf4Args,
     #[command(flatten)]
     coupling: CouplingArgs,
     #[command(flatten)]
@@ -55,6 +61,7 @@ pub fn run(args: &Args, cancel: &CancelToken) -> Result<(), CommandError> {
         scenario: args.scenario,
         dampers: args.dampers.damper.clone(),
         duration_s: args.duration,
+        mdf4: args.mdf4.mdf4,
     };
     args.output.run_study(
         &args.out,

@@ -25,6 +25,14 @@ pub enum Model {
 }
 
 impl Model {
+    /// Its name on the command line and in the outputs: `1dof`, `halfcar`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::OneDof => "1dof",
+            Self::HalfCar => "halfcar",
+        }
+    }
+
     /// The model's name in tables and messages.
     pub fn label(self) -> &'static str {
         match self {

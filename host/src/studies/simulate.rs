@@ -4,7 +4,9 @@
 use std::io::Write;
 use std::path::PathBuf;
 
-use super::half_car_outputs::{streaming_trace, write_outputs, LabelledRun, RunContext};
+use super::half_car_outputs::{
+    streaming_trace, write_mdf4, write_outputs, LabelledRun, RunContext,
+};
 use super::half_car_run::{simulate_half_car_partial, PartialRun, PlantRun, RunError};
 use super::one_dof_run::simulate_one_dof_partial;
 use super::StudyError;
@@ -29,6 +31,8 @@ pub struct SimulateSpec {
     pub dampers: Vec<DamperKind>,
     /// Simulated duration [s].
     pub duration_s: f64,
+    /// Whether to write `run.mf4` too.
+    pub mdf4: bool,
 }
 
 /// Runs `spec` with each damper, prints the table to `out`, writes the CSVs, metrics.json and
@@ -134,5 +138,9 @@ fn simulate_model<const S: usize>(
         coupling: CouplingRecord::of(config, config.coupling_or(Coupling::Sampled)),
         damper_link: "in-process",
     };
-    write_outputs(out, output, &context, &labelled)
+    write_outputs(out, output, &context, &labelled)?;
+    if spec.mdf4 {
+        write_mdf4(out, output, &context, &labelled, None)?;
+    }
+    Ok(())
 }

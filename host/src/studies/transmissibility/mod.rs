@@ -538,3 +538,16 @@ pub fn linear_transmissibility(frequency_ratio: f64, damping_ratio: f64) -> f64 
     let two_xi_r = 2.0 * damping_ratio * r;
     ((1.0 + two_xi_r * two_xi_r) / ((1.0 - r * r).powi(2) + two_xi_r * two_xi_r)).sqrt()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_model_is_named_as_on_the_command_line() {
+        use clap::ValueEnum;
+        for model in Model::value_variants() {
+            assert_eq!(model.name(), model.to_possible_value().unwrap().get_name());
+        }
+    }
+}
