@@ -2,18 +2,14 @@
 //! with the gate's limits, and bad arguments get one line. (pya2l reads the file in
 //! scripts/test-all: bench/check_a2l.py.)
 
-use std::process::{Command, Output};
-
 use damper_firmware::node::limits;
 use damper_firmware::xcp::map::{parameter_address, parameter_name, Measurement};
 use damper_protocol::frame::param::ParamId;
 
-fn damper_host(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_damper-host"))
-        .args(args)
-        .output()
-        .expect("damper-host runs")
-}
+#[path = "support/binary.rs"]
+mod binary;
+
+use binary::damper_host;
 
 fn a2l(args: &[&str]) -> String {
     let output = damper_host(args);

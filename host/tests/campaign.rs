@@ -2,7 +2,6 @@
 //! byte; a missing, doubled or foreign shard is refused naming it; a shard resumes.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 /// 2 settings x 2 classes x 2 seeds x 2 durations: 16 runs of unequal cost.
 const CAMPAIGN: &str = r#"
@@ -15,12 +14,10 @@ durations_s = [0.5, 1.0]
 /// The files a whole run and a merge both write.
 const OUTPUTS: [&str; 3] = ["campaign.csv", "metrics.json", "campaign.png"];
 
-fn damper_host(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_damper-host"))
-        .args(args)
-        .output()
-        .expect("damper-host runs")
-}
+#[path = "support/binary.rs"]
+mod binary;
+
+use binary::damper_host;
 
 fn succeeds(args: &[&str]) -> String {
     let output = damper_host(args);

@@ -4,12 +4,10 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
-fn damper_host(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_damper-host"))
-        .args(args)
-        .output()
-        .expect("damper-host runs")
-}
+#[path = "support/binary.rs"]
+mod binary;
+
+use binary::damper_host;
 
 fn stdout(output: &Output) -> String {
     String::from_utf8_lossy(&output.stdout).into_owned()

@@ -4,14 +4,10 @@
 //! the command has it), and outputs name things as the command line does, never by their
 //! Rust names (`WkRms`, `OneDof`, `Some(..)`).
 
-use std::process::{Command, Output};
+#[path = "support/binary.rs"]
+mod binary;
 
-fn damper_host(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_damper-host"))
-        .args(args)
-        .output()
-        .expect("damper-host runs")
-}
+use binary::damper_host;
 
 fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()

@@ -10,12 +10,10 @@ use std::time::{Duration, Instant};
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
 
-fn damper_host(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_damper-host"))
-        .args(args)
-        .output()
-        .expect("damper-host runs")
-}
+#[path = "support/binary.rs"]
+mod binary;
+
+use binary::damper_host;
 
 fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()

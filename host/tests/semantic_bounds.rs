@@ -4,18 +4,15 @@
 //! coupling of the runs it is compared with.
 
 use std::path::Path;
-use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
 /// How long a refusal may take (it comes before any work).
 const PROMPT: Duration = Duration::from_secs(5);
 
-fn damper_host(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_damper-host"))
-        .args(args)
-        .output()
-        .expect("damper-host runs")
-}
+#[path = "support/binary.rs"]
+mod binary;
+
+use binary::damper_host;
 
 /// Runs `damper-host args` and checks that it fails promptly with one line holding `expected`.
 fn refused(args: &[&str], expected: &str) {

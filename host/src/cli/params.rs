@@ -4,10 +4,15 @@ use std::io::Write;
 
 use damper_host::output::run_record::params_text;
 
-use super::{CommandError, CouplingArgs, ModelArgs};
+use super::{coupling_with_default, CommandError, CouplingArgs, ModelArgs};
+
+/// What `params` prints for `numerics.coupling` when neither `--coupling` nor the file sets it.
+const PARAMS_COUPLING_DEFAULT: &str =
+    "the config file's; unset, a comment names each command's own default";
 
 /// Arguments of `params`.
 #[derive(Debug, clap::Args)]
+#[command(mut_arg("coupling", |a| coupling_with_default(a, PARAMS_COUPLING_DEFAULT)))]
 pub struct Args {
     #[command(flatten)]
     model: ModelArgs,

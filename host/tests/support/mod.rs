@@ -1,15 +1,9 @@
 //! What the report and run-record tests share: the binary, and a run that is sure to be
 //! degraded.
 
-use std::process::{Command, Output};
+mod binary;
 
-/// Runs `damper-host` with `args`.
-pub fn damper_host(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_damper-host"))
-        .args(args)
-        .output()
-        .expect("damper-host runs")
-}
+pub use binary::damper_host;
 
 /// `run` in real time over the loopback at 100 kHz, far past what the loop keeps up with:
 /// late Force frames, a degraded run (holding forces never aborts it); `--out` and any
