@@ -29,8 +29,13 @@ fn every_settable_parameter_is_a_characteristic_with_the_gates_limits() {
         match limits(param) {
             Some(l) => {
                 let line = line.unwrap_or_else(|| panic!("{name} is not a characteristic"));
-                let fields: Vec<&str> = line.split_whitespace().collect();
-                let address = u32::from_str_radix(fields[5].trim_start_matches("0x"), 16).unwrap();
+                // After the long identifier (a label with spaces, "relief pressure [Pa]"):
+                // VALUE address layout 0 conversion lower upper.
+                let after_long = line.rsplit_once("\" VALUE ").unwrap().1;
+                let fields: Vec<&str> = after_long.split_whitespace().collect();
+                let address = u32::from_str_radix(fields[0].trim_start_matches("0x"), 16).unwrap();
+                let long = format!("\"{}\"", param.label());
+                assert!(line.contains(&long), "{name}: long identifier {long}");
                 assert_eq!(address, parameter_address(param), "{name}");
                 let lower: f32 = fields[fields.len() - 2].parse().unwrap();
                 let upper: f32 = fields[fields.len() - 1].parse().unwrap();

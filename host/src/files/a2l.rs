@@ -196,8 +196,9 @@ fn characteristics(a: &mut String) {
         };
         let _ = writeln!(
             a,
-            "    /begin CHARACTERISTIC {} \"{param:?}\" VALUE {:#x} {layout} 0 {} {} {}",
+            "    /begin CHARACTERISTIC {} \"{}\" VALUE {:#x} {layout} 0 {} {} {}",
             parameter_name(param),
+            param.label(),
             parameter_address(param),
             compu_method(parameter_unit(param)),
             exact(limits.lower),
