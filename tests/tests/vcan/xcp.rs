@@ -300,7 +300,12 @@ fn check_upload(uploaded: &Value, node_get: &str) {
             .lines()
             .find(|l| l.starts_with(&format!("node 0: {long} = ")))
             .unwrap_or_else(|| panic!("node get has no {long}: {node_get}"));
-        let text = line.rsplit(" = ").next().unwrap();
+        // node get shows the mode by name (the node's values: constant 0, sequential 1).
+        let text = match line.rsplit(" = ").next().unwrap() {
+            "constant" => "0",
+            "sequential" => "1",
+            number => number,
+        };
         let uploaded = c["value"].as_f64().unwrap();
         let agree = match c["type"].as_str() {
             Some("ULONG") => text.parse::<f64>().ok() == Some(uploaded),
