@@ -33,7 +33,7 @@ use super::{counter, lock, require};
 const LATE_FRACTION: f64 = damper_host::coupling::bus::bus_link::LATE_AFTER_PERIOD_FRACTION;
 
 /// Length of each on-time run in virtual time: 5,000 exchanges at 1 kHz, 10,000 at 2 kHz,
-/// 25,000 at 5 kHz.
+/// 20,000 at 4 kHz.
 const SECONDS: u32 = 5;
 
 /// Peak metrics compared with the lockstep run of the same scenario.
@@ -595,27 +595,33 @@ fn real_time_2khz_in_virtual_time_is_on_time_and_matches_lockstep() {
     assert_on_time("2 kHz", &run, &reference, 2000, u64::from(SECONDS));
 }
 
-/// The FD frame set at 5 kHz (200 us period, late after 160 us): on time in virtual time
+/// The FD frame set at 4 kHz (250 us period, late after 200 us): on time in virtual time
 /// over vcan1 carrying FD frames, and the same peaks as the FD loopback in lockstep.
+///
+/// Not 5 kHz: on the one vCPU the host's loop, both nodes' answers and the host's receiver
+/// thread run one after the other in each exchange, and at 5 kHz (late after 160 us) the
+/// longest of those chains came out late in 3 of 33 runs of 5 s (2, 10 and 60 late of
+/// 50,000; latency p99 70-95 us, max up to 131 us on time), so 5 kHz has no margin there;
+/// 4 kHz had 0 late in 6 of 6 runs (latency max 82-108 us against the 200 us threshold).
 #[test]
-fn real_time_5khz_over_fd_in_virtual_time_is_on_time_and_matches_lockstep() {
+fn real_time_4khz_over_fd_in_virtual_time_is_on_time_and_matches_lockstep() {
     let _bus = lock();
     VCAN_FD.prepare();
     require_virtual_time();
     let work = tempfile::tempdir().unwrap();
     let seconds = f64::from(SECONDS);
-    let reference = lockstep_reference(work.path(), 5000, seconds, true);
+    let reference = lockstep_reference(work.path(), 4000, seconds, true);
     let run = closed_loop(
         work.path(),
         "rt",
-        LoopSpec::real_time(5000, seconds).on(VCAN_FD).under_fifo(),
+        LoopSpec::real_time(4000, seconds).on(VCAN_FD).under_fifo(),
     );
-    assert_on_time("5 kHz over FD", &run, &reference, 5000, SECONDS.into());
+    assert_on_time("4 kHz over FD", &run, &reference, 4000, SECONDS.into());
 }
 
 /// The negative case: at a rate the software cannot carry in virtual time, the same check
 /// fails, with counted late frames and the run flagged degraded: classic frames under
-/// ordinary scheduling, and FD frames under `SCHED_FIFO` (the setting that carries 5 kHz).
+/// ordinary scheduling, and FD frames under `SCHED_FIFO` (the setting that carries 4 kHz).
 #[test]
 fn real_time_10khz_in_virtual_time_is_late_and_the_check_says_so() {
     let _bus = lock();
