@@ -121,17 +121,18 @@ impl<'a, P: LinearStrutMotions<D, S>, const D: usize, const S: usize> SegmentPea
         let theta_end = segment.theta_end;
         let indices = P::BODY_STATES;
         let peaks = &mut self.peaks;
-        for theta in component_extrema(dense, indices.heave, theta_end) {
-            raise(&mut peaks.heave_m, dense.component(indices.heave, theta));
-        }
+        raise_to_extrema(&mut peaks.heave_m, &dense.monomials(indices.heave), theta_end);
         if let Some(pitch) = indices.pitch {
-            for theta in component_extrema(dense, pitch, theta_end) {
-                raise(&mut peaks.pitch_rad, dense.component(pitch, theta));
-            }
+            raise_to_extrema(&mut peaks.pitch_rad, &dense.monomials(pitch), theta_end);
         }
         let velocity = indices.heave_velocity;
-        for theta in rate_extrema(dense, velocity, theta_end)
+        // The rate's bound over the segment, in theta: below the peak, no extremum can raise it.
+        let rate_bound = magnitude_bound(&derivative(&dense.monomials(velocity)), theta_end);
+        let may_raise = rate_bound > peaks.heave_accel_m_s2 * dense.h_s;
+        for theta in may_raise
+            .then(|| rate_extrema(dense, velocity, theta_end))
             .into_iter()
+            .flatten()
             .flatten()
         {
             // The interpolant's rate is an order less accurate than its state: where it would
@@ -193,7 +194,7 @@ impl<'a, P: LinearStrutMotions<D, S>, const D: usize, const S: usize> SegmentPea
         let theta_end = segment.theta_end;
         let mut velocity = ends(|m| m.relative_velocity_m_s);
         let dz = &strut.velocity;
-        for theta in sign_changes(|th| slope(dz, th), theta_end) {
+        for theta in interior_extrema(dz, theta_end) {
             let value = value(dz, theta);
             velocity.widen(value);
             if let Some(peak) = self.peaks.relative_velocity_m_s.get_mut(i) {
@@ -202,7 +203,7 @@ impl<'a, P: LinearStrutMotions<D, S>, const D: usize, const S: usize> SegmentPea
         }
         let mut displacement = ends(|m| m.relative_displacement_m);
         let z = &strut.displacement;
-        for theta in sign_changes(|th| slope(z, th), theta_end) {
+        for theta in interior_extrema(z, theta_end) {
             displacement.widen(value(z, theta));
         }
         (displacement, velocity)
@@ -283,6 +284,52 @@ impl<P: LinearStrutMotions<D, S>, const D: usize, const S: usize> SegmentObserve
         self.point(segment.end);
         self.body(segment, sample);
         self.struts(segment);
+    }
+}
+
+/// The derivative in theta of the quartic `p`, as a quartic (its last coefficient 0).
+#[inline]
+fn derivative(p: &[f64; 5]) -> [f64; 5] {
+    [p[1], 2.0 * p[2], 3.0 * p[3], 4.0 * p[4], 0.0]
+}
+
+/// Relative margin of the bounds below over the rounding of their own sums.
+const BOUND_MARGIN: f64 = 1e-12;
+
+/// An upper bound of |`p`| over [0, `theta_end`]: the sum of its terms' magnitudes there.
+#[inline]
+fn magnitude_bound(p: &[f64; 5], theta_end: f64) -> f64 {
+    let [c0, c1, c2, c3, c4] = p.map(f64::abs);
+    let t = theta_end;
+    (c0 + (c1 + (c2 + (c3 + c4 * t) * t) * t) * t) * (1.0 + BOUND_MARGIN)
+}
+
+/// Whether `p` is monotone on [0, `theta_end`]: its slope's constant term outweighs the
+/// bound of the slope's other terms there, so the slope cannot vanish.
+#[inline]
+fn is_monotone(p: &[f64; 5], theta_end: f64) -> bool {
+    let [_, c1, c2, c3, c4] = p.map(f64::abs);
+    let t = theta_end;
+    c1 > (2.0 * c2 + (3.0 * c3 + 4.0 * c4 * t) * t) * t * (1.0 + BOUND_MARGIN)
+}
+
+/// Where the quartic `p` has extrema inside (0, `theta_end`): none if it is monotone there
+/// (no sampling), else where its slope changes sign.
+fn interior_extrema(p: &[f64; 5], theta_end: f64) -> impl Iterator<Item = f64> + '_ {
+    (!is_monotone(p, theta_end))
+        .then(|| sign_changes(move |th| slope(p, th), theta_end))
+        .into_iter()
+        .flatten()
+}
+
+/// Raises `peak` to |`p`| at its extrema inside (0, `theta_end`), searched only where its
+/// bound there exceeds the peak and it is not monotone (the ends are raised elsewhere).
+fn raise_to_extrema(peak: &mut f64, p: &[f64; 5], theta_end: f64) {
+    if magnitude_bound(p, theta_end) <= *peak || is_monotone(p, theta_end) {
+        return;
+    }
+    for theta in sign_changes(|th| slope(p, th), theta_end) {
+        raise(peak, value(p, theta));
     }
 }
 
