@@ -137,7 +137,7 @@ def main():
     parser.add_argument("--reference", required=True, help="the reference's JSON (SciPy DOP853 at 1e-12)")
     parser.add_argument("--crosscheck", action="append", default=[],
                         help="another tight run to compare with the reference (repeatable)")
-    parser.add_argument("--baseline", default="ours:dopri5", help="TOOL:METHOD the times are divided by")
+    parser.add_argument("--baseline", default="ours:tsit5", help="TOOL:METHOD the times are divided by")
     parser.add_argument("--threshold", type=float, default=0.05, help="largest peak error, percent")
     parser.add_argument("--chosen", help="also write each method's chosen setting (tool, method, rtol, atol) "
                         "as JSON to this file, for bench/side_by_side.py")

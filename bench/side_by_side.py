@@ -32,12 +32,12 @@ def main():
     parser.add_argument("--repeat", type=int, default=20)
     args = parser.parse_args()
     chosen = json.load(open(args.chosen))
-    ours = next((c for c in chosen if (c["tool"], c["method"]) == ("ours", "dopri5")), None)
+    ours = next((c for c in chosen if (c["tool"], c["method"]) == ("ours", "tsit5")), None)
     peers = [c for c in chosen if c["tool"] == "gsl"]
     if ours is None or not peers:
-        raise SystemExit(f"side_by_side: {args.chosen} has no chosen ours:dopri5 or no GSL method")
+        raise SystemExit(f"side_by_side: {args.chosen} has no chosen ours:tsit5 or no GSL method")
     os.makedirs(args.out_dir, exist_ok=True)
-    names = ["ours dopri5"] + [f"gsl {p['method']}" for p in peers]
+    names = ["ours tsit5"] + [f"gsl {p['method']}" for p in peers]
     print(f"| round | {' | '.join(f'{n} (ms)' for n in names)} | "
           f"{' | '.join(f'{n} / ours' for n in names[1:])} |")
     print("|" + "---|" * (1 + 2 * len(names) - 1))
@@ -47,7 +47,7 @@ def main():
             os.remove(stale)
         subprocess.run([args.damper_host, "solver-bench", "--repeat", str(args.repeat), "--out-dir",
                         args.out_dir, "--rtol", f"{ours['rtol']:g}"], check=True, stdout=subprocess.DEVNULL)
-        [path] = glob.glob(os.path.join(args.out_dir, "ours_dopri5_*.json"))
+        [path] = glob.glob(os.path.join(args.out_dir, "ours_tsit5_*.json"))
         times = [six_cases(json.load(open(path)))[0]]
         for peer in peers:
             out = subprocess.run([args.gsl, peer["method"], f"{peer['rtol']:g}", f"{peer['atol']:g}",

@@ -587,7 +587,7 @@ fn solver_bench_writes_every_peak_of_each_case() {
         "{}",
         String::from_utf8_lossy(&output.stderr)
     );
-    for file in ["ours_dopri5_1e-3.json", "ours_sampled-rk4.json"] {
+    for file in ["ours_tsit5_1e-3.json", "ours_sampled-rk4.json"] {
         let text = std::fs::read_to_string(dir.path().join(file)).unwrap();
         let figures: serde_json::Value = serde_json::from_str(&text).unwrap();
         let runs = figures["runs"].as_array().unwrap();

@@ -1,4 +1,4 @@
-//! The continuous coupling (adaptive Dormand-Prince, events, corners) against the sampled one,
+//! The continuous coupling (adaptive Tsitouras 5(4), events, corners) against the sampled one,
 //! against itself at a tight tolerance, and on the inputs it must refuse or stop on.
 
 use damper_host::cancel::{CancelToken, Interruption};

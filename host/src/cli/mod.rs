@@ -72,7 +72,7 @@ impl ModelArgs {
 pub struct CouplingArgs {
     /// How the plant meets its dampers: `sampled` (the node's fixed-step core, one exchange
     /// per period: what a bus does) or `continuous` (the paper's equations, adaptive
-    /// Dormand-Prince); beats the config file's numerics.coupling.
+    /// Tsitouras 5(4)); beats the config file's numerics.coupling.
     #[arg(long, value_enum)]
     pub coupling: Option<Coupling>,
 }

@@ -110,7 +110,7 @@ pub enum Coupling {
     /// what a node on a bus does.
     #[default]
     Sampled,
-    /// The paper's continuous equations, the force law inside an adaptive Dormand-Prince
+    /// The paper's continuous equations, the force law inside an adaptive Tsitouras 5(4)
     /// solver (instantaneous relief valves only).
     Continuous,
 }

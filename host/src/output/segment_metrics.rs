@@ -4,7 +4,7 @@
 //! times from samples of the interpolant at the exchange period (as the sampled-data run takes
 //! them).
 
-use crate::coupling::continuous::dopri5::Interpolant;
+use crate::coupling::continuous::adaptive::Interpolant;
 use crate::coupling::continuous::{Point, Segment, SegmentObserver};
 use crate::model::{BodyStateIndices, LinearStrutMotions};
 use crate::output::metrics::{settling_time_s, Metrics, WeightedRms};
@@ -12,7 +12,7 @@ use crate::output::segment_peaks::SegmentPeaks;
 use crate::output::trace::MAX_TRACE_ROWS;
 
 /// Gauss-Legendre nodes and weights on [0, 1], four points (exact for degree 7: the squared
-/// acceleration of a DOPRI5 interpolant has degree 6).
+/// acceleration of a quartic interpolant has degree 6).
 const GAUSS_NODES: [f64; 4] = [
     0.069_431_844_202_973_71,
     0.330_009_478_207_571_9,

@@ -19,7 +19,7 @@
 //! only searched where it could raise the peak: it is nondecreasing in Z and in dZ, so over a
 //! segment |F_D| is at most that of the segment's largest (or smallest) Z and dZ together.
 
-use crate::coupling::continuous::dopri5::Interpolant;
+use crate::coupling::continuous::adaptive::Interpolant;
 use crate::coupling::continuous::roots::locate_root;
 use crate::coupling::continuous::{Point, Segment, SegmentObserver};
 use crate::coupling::StrutMotion;
@@ -121,7 +121,11 @@ impl<'a, P: LinearStrutMotions<D, S>, const D: usize, const S: usize> SegmentPea
         let theta_end = segment.theta_end;
         let indices = P::BODY_STATES;
         let peaks = &mut self.peaks;
-        raise_to_extrema(&mut peaks.heave_m, &dense.monomials(indices.heave), theta_end);
+        raise_to_extrema(
+            &mut peaks.heave_m,
+            &dense.monomials(indices.heave),
+            theta_end,
+        );
         if let Some(pitch) = indices.pitch {
             raise_to_extrema(&mut peaks.pitch_rad, &dense.monomials(pitch), theta_end);
         }

@@ -98,7 +98,7 @@ pub fn solver_bench(
     let mut written = Vec::new();
     for &rtol in &spec.relative_tolerances {
         let figures = continuous_figures(spec.repeat, config, rtol, cancel)?;
-        let name = format!("ours_dopri5_{rtol:e}.json");
+        let name = format!("ours_tsit5_{rtol:e}.json");
         write_json(&directory.join(&name), &figures)?;
         written.push(name);
     }
@@ -154,7 +154,7 @@ fn continuous_figures(
     })?;
     Ok(SettingFigures {
         tool: "ours",
-        method: "dopri5",
+        method: "tsit5",
         rtol: Some(tolerances.relative),
         atol: Some(tolerances.absolute),
         runs,

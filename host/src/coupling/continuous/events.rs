@@ -5,7 +5,7 @@
 use damper_firmware::strut::MIN_GAS_VOLUME_FRACTION;
 use damper_firmware::{DamperMode, Strut};
 
-use super::dopri5::Interpolant;
+use super::adaptive::Interpolant;
 use super::roots::locate_root;
 use super::system::Point;
 use crate::coupling::StrutMotion;

@@ -1,5 +1,5 @@
 //! The continuous-time coupling for the in-process design studies: the paper's equations with
-//! the damper law inside the right-hand side, solved by an adaptive Dormand-Prince 5(4) pair
+//! the damper law inside the right-hand side, solved by Tsitouras' adaptive 5(4) pair
 //! (docs/design.md §4.6).
 //!
 //! The sampled-data [`integrator`](crate::coupling::integrator) stays the reference for what a
@@ -18,10 +18,11 @@
 //! A valve with a time constant (a lagged opening) is not modelled here: such a run needs the
 //! sampled-data coupling, and [`integrate`] refuses it.
 
-pub mod dopri5;
+pub mod adaptive;
 pub mod events;
 pub mod roots;
 pub mod system;
+pub mod tsit5;
 
 use damper_firmware::Strut;
 use nalgebra::SVector;
@@ -30,10 +31,11 @@ use crate::cancel::CancelToken;
 use crate::coupling::integrator::SimError;
 use crate::coupling::StrutMotion;
 use crate::model::{Plant, RoadCorner};
-pub use dopri5::Tolerances;
-use dopri5::{Interpolant, StepController, Stepper};
+pub use adaptive::Tolerances;
+use adaptive::{Interpolant, StepController};
 use events::{first_event, Event, EventKind, StrutEvents};
 pub use system::{Point, System};
+use tsit5::Stepper;
 
 /// Settings of a continuous run.
 #[derive(Debug, Clone, Copy, PartialEq)]
