@@ -252,17 +252,24 @@ fn strut_polynomials<P: LinearStrutMotions<D, S>, const D: usize, const S: usize
     plant: &P,
     dense: &Interpolant<D>,
 ) -> [StrutPolynomials; S] {
-    let motions = dense
-        .coefficients()
-        .each_ref()
-        .map(|c| plant.strut_motions(dense.t0_s, c));
-    std::array::from_fn(|i| {
-        let pick = |of: fn(&StrutMotion) -> f64| motions.map(|m| m.get(i).map_or(0.0, of));
-        StrutPolynomials {
-            displacement: pick(|m| m.relative_displacement_m),
-            velocity: pick(|m| m.relative_velocity_m_s),
+    let mut polynomials = [StrutPolynomials {
+        displacement: [0.0; 5],
+        velocity: [0.0; 5],
+    }; S];
+    for (k, c) in dense.coefficients().iter().enumerate() {
+        let motions = plant.strut_motions(dense.t0_s, c);
+        for (polynomial, motion) in polynomials.iter_mut().zip(&motions) {
+            let StrutPolynomials {
+                displacement,
+                velocity,
+            } = polynomial;
+            if let (Some(z), Some(dz)) = (displacement.get_mut(k), velocity.get_mut(k)) {
+                *z = motion.relative_displacement_m;
+                *dz = motion.relative_velocity_m_s;
+            }
         }
-    })
+    }
+    polynomials
 }
 
 /// The polynomial with monomial coefficients `p` at `theta`.
