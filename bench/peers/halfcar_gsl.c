@@ -10,16 +10,18 @@
  * segment starts with the initial step of Hairer, Norsett and Wanner (Solving ODEs I, II.4,
  * as SciPy's solve_ivp), 2 right-hand-side evaluations. Every right-hand-side evaluation is
  * counted, GSL's own included (evolve_apply evaluates f at the start of each step, the steppers
- * at the end of each step). Only the integration is timed (CLOCK_MONOTONIC), best of --repeat.
+ * at the end of each step). Timed (CLOCK_MONOTONIC, best of --repeat) as ours is: the integration
+ * and the peaks together (wall_time_s), and the integration alone (integration_wall_time_s).
  *
- * Peaks, read after the timed integration from the accepted steps (state and derivative at both
+ * Peaks, read after the integration from the accepted steps (state and derivative at both
  * ends, as GSL computed them) with cubic Hermite interpolation:
  * - heave (state 0) and pitch (state 1): the endpoints and the interior extrema of each step's
  *   Hermite cubic, found analytically (roots of its quadratic derivative);
  * - C.G. acceleration (derivative of state 4: the right-hand side at the Hermite-interpolated
  *   state) and each strut's |F_D| and |dZ| (at the Hermite-interpolated state): the step ends,
  *   and inside each step 8 sub-intervals, refined by golden-section search around the largest
- *   sample to 1e-12 of the step.
+ *   sample to 1e-12 of the step where that sample is within 5 % of the run's peak so far.
+ *   The peaks' evaluations of the right-hand side are not counted (they are not the solver's).
  *
  * usage: halfcar_gsl METHOD RTOL ATOL [--repeat N] [--duration S] [--max-step S]
  *   METHOD: rkf45, rkck or rk8pd
@@ -301,9 +303,16 @@ static double quantity_at(const step_record *s, model *m, enum sampled_quantity 
   }
 }
 
+/* How far below the running peak a step's largest sample must be for its refinement to be
+ * skipped: 8 samples a step put the largest within far less of the step's maximum (the
+ * quantities' fastest oscillation, the 11 Hz wheel hop, spans tens of steps); the sweep's peaks
+ * are bit for bit those of refining every step. */
+static const double REFINE_BELOW_PEAK = 0.05;
+
 /* The largest |quantity q| on a step: the ends and the interior, 8 samples then golden-section
- * search around the largest. */
-static double sampled_peak(const step_record *s, model *m, enum sampled_quantity q)
+ * search around the largest, unless it is more than REFINE_BELOW_PEAK below `peak` (the run's
+ * so far). */
+static double sampled_peak(const step_record *s, model *m, enum sampled_quantity q, double peak)
 {
   enum { SAMPLES = 8 };
   double values[SAMPLES + 1];
@@ -313,6 +322,8 @@ static double sampled_peak(const step_record *s, model *m, enum sampled_quantity
   for (int k = 1; k <= SAMPLES; k++)
     if (values[k] > values[best])
       best = k;
+  if (values[best] < (1 - REFINE_BELOW_PEAK) * peak)
+    return values[best];
   double lo = fmax(best - 1, 0) / SAMPLES, hi = fmin(best + 1, SAMPLES) / SAMPLES;
   const double g = (sqrt(5.0) - 1) / 2;
   double x1 = hi - g * (hi - lo), x2 = lo + g * (hi - lo);
@@ -329,6 +340,23 @@ static double sampled_peak(const step_record *s, model *m, enum sampled_quantity
   return fmax(values[best], fmax(v1, v2));
 }
 
+/* Every peak of a run from its accepted steps: heave and pitch off each step's Hermite cubics,
+ * the sampled quantities by sampled_peak (the model's evaluation counter is left as the
+ * integration left it: the peaks' evaluations are not the solver's). */
+static void peaks(const trajectory *tr, model *m, double *heave, double *pitch, double sampled[SAMPLED_QUANTITIES])
+{
+  const long evaluations = m->evaluations;
+  *heave = 0, *pitch = 0;
+  for (int q = 0; q < SAMPLED_QUANTITIES; q++)
+    sampled[q] = 0;
+  for (size_t k = 0; k < tr->len; k++) {
+    *heave = fmax(*heave, hermite_peak(&tr->steps[k], 0));
+    *pitch = fmax(*pitch, hermite_peak(&tr->steps[k], 1));
+    for (int q = 0; q < SAMPLED_QUANTITIES; q++)
+      sampled[q] = fmax(sampled[q], sampled_peak(&tr->steps[k], m, (enum sampled_quantity)q, sampled[q]));
+  }
+  m->evaluations = evaluations;
+}
 static double now_s(void)
 {
   struct timespec ts;
@@ -410,15 +438,20 @@ int main(int argc, char **argv)
         m.relief_pa[0] = KSF * XS / ALPHA;
         m.relief_pa[1] = KSR * XS / ALPHA;
       }
-      double best = INFINITY;
+      double best = INFINITY, best_integration = INFINITY;
       long evaluations = 0;
       int failed = 0;
+      double heave = 0, pitch = 0, sampled[SAMPLED_QUANTITIES] = {0};
       for (long r = 0; r < repeat && !failed; r++) {
         m.evaluations = 0;
         const double start = now_s();
         failed = integrate(&sv, &m, rtol, atol, duration, max_step, &tr);
-        best = fmin(best, now_s() - start);
+        best_integration = fmin(best_integration, now_s() - start);
         evaluations = m.evaluations;
+        if (failed)
+          break;
+        peaks(&tr, &m, &heave, &pitch, sampled);
+        best = fmin(best, now_s() - start);
       }
       printf("%s{\"scenario\": \"%s\", \"damper\": \"%s\", ", sc + d ? ", " : "", SCENARIO_NAMES[sc],
              DAMPER_NAMES[d]);
@@ -426,16 +459,9 @@ int main(int argc, char **argv)
         printf("\"success\": false}");
         continue;
       }
-      double heave = 0, pitch = 0, sampled[SAMPLED_QUANTITIES] = {0};
-      for (size_t k = 0; k < tr.len; k++) {
-        heave = fmax(heave, hermite_peak(&tr.steps[k], 0));
-        pitch = fmax(pitch, hermite_peak(&tr.steps[k], 1));
-        for (int q = 0; q < SAMPLED_QUANTITIES; q++)
-          sampled[q] = fmax(sampled[q], sampled_peak(&tr.steps[k], &m, (enum sampled_quantity)q));
-      }
-      printf("\"success\": true, \"wall_time_s\": %.9g, \"rhs_evaluations\": %ld, \"accepted_steps\": %zu, "
-             "\"peak_heave_m\": %.17g, \"peak_pitch_rad\": %.17g",
-             best, evaluations, tr.len, heave, pitch);
+      printf("\"success\": true, \"wall_time_s\": %.9g, \"integration_wall_time_s\": %.9g, "
+             "\"rhs_evaluations\": %ld, \"accepted_steps\": %zu, \"peak_heave_m\": %.17g, \"peak_pitch_rad\": %.17g",
+             best, best_integration, evaluations, tr.len, heave, pitch);
       for (int q = 0; q < SAMPLED_QUANTITIES; q++)
         printf(", \"%s\": %.17g", SAMPLED_KEYS[q], sampled[q]);
       printf("}");
