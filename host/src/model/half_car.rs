@@ -212,6 +212,10 @@ impl Plant<8, 2> for HalfCar {
         self.road.corner_times_s(until_s)
     }
 
+    fn smooth_between_corners(&self) -> bool {
+        self.road.is_smooth_between_corners()
+    }
+
     fn final_heave_m(&self) -> f64 {
         self.road.final_height_m()
     }

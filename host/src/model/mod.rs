@@ -126,6 +126,12 @@ pub trait Plant<const D: usize, const S: usize> {
         Vec::new()
     }
 
+    /// Whether the input is smooth between its corners (a random road's slope jumps at every
+    /// sample of its profile, where no step stops). True by default.
+    fn smooth_between_corners(&self) -> bool {
+        true
+    }
+
     /// Heave [m] the body settles to long after the input (the ramp's height, else 0): the
     /// final value of the heave's settling time.
     fn final_heave_m(&self) -> f64 {

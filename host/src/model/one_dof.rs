@@ -110,6 +110,10 @@ impl Plant<2, 1> for OneDof {
         self.base.front_corner_times_s(until_s)
     }
 
+    fn smooth_between_corners(&self) -> bool {
+        self.base.is_smooth_between_corners()
+    }
+
     fn final_heave_m(&self) -> f64 {
         self.base.final_height_m()
     }

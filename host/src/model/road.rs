@@ -273,6 +273,13 @@ impl RoadInput {
         }
     }
 
+    /// Whether the input is smooth between its corners: false for a random road, whose
+    /// profile is linear between samples 2 cm apart (its slope jumps at every sample, and no
+    /// step stops there).
+    pub fn is_smooth_between_corners(&self) -> bool {
+        !matches!(self, Self::Random { .. })
+    }
+
     /// As [`Self::corner_times_s`], for the front wheel alone (the 1-DOF model's base).
     pub fn front_corner_times_s(&self, until_s: f64) -> Vec<RoadCorner> {
         self.corners_under(&[0.0], until_s)

@@ -6,7 +6,7 @@ use serde::Serialize;
 use crate::config::{Config, Coupling};
 
 /// The integration method of the continuous coupling, as recorded.
-pub const CONTINUOUS_METHOD: &str = "Tsitouras 5(4)";
+pub const CONTINUOUS_METHOD: &str = crate::coupling::continuous::method::Method::RECORDED;
 
 /// A coupling and the settings it ran with.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -101,7 +101,7 @@ mod tests {
         assert!(continuous.get("substeps_per_exchange").is_none());
         assert!(continuous.get("exchange_period_s").is_none());
         let line = CouplingRecord::of(&config, Coupling::Continuous).summary();
-        assert!(line.starts_with("continuous coupling, Tsitouras 5(4) at rtol 1e-5"));
+        assert!(line.starts_with("continuous coupling, Tsitouras 5(4) (Dormand-Prince 5(4) on random roads) at rtol 1e-5"));
         assert!(!line.contains("sub-steps"), "{line}");
     }
 }

@@ -1,6 +1,6 @@
 //! The continuous-time coupling for the in-process design studies: the paper's equations with
-//! the damper law inside the right-hand side, solved by Tsitouras' adaptive 5(4) pair
-//! (docs/design.md §4.6).
+//! the damper law inside the right-hand side, solved by an adaptive 5(4) Runge-Kutta pair
+//! (Tsitouras', or Dormand-Prince's on a random road: `method`; docs/design.md §4.6).
 //!
 //! The sampled-data [`integrator`](crate::coupling::integrator) stays the reference for what a
 //! node on a bus does; this module answers "what do the continuous equations give", fast:
@@ -19,7 +19,9 @@
 //! sampled-data coupling, and [`integrate`] refuses it.
 
 pub mod adaptive;
+pub mod dopri5;
 pub mod events;
+pub mod method;
 pub mod roots;
 pub mod system;
 pub mod tsit5;
@@ -35,7 +37,7 @@ pub use adaptive::Tolerances;
 use adaptive::{Interpolant, StepController};
 use events::{first_event, Event, EventKind, StrutEvents};
 pub use system::{Point, System};
-use tsit5::Stepper;
+use method::{Method, Stepper};
 
 /// Settings of a continuous run.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -233,7 +235,10 @@ impl<'a, P: Plant<D, S>, const D: usize, const S: usize> ContinuousRun<'a, P, D,
         Ok(Self {
             events: system.struts.map(|s| StrutEvents::new(&s)),
             system,
-            stepper: Stepper::new(settings.tolerances),
+            stepper: Stepper::new(
+                Method::for_input(plant.smooth_between_corners()),
+                settings.tolerances,
+            ),
             controller: StepController::default(),
             max_step_s: settings.max_step_s,
             h: INITIAL_STEP_S.min(settings.max_step_s),
