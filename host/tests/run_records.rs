@@ -110,7 +110,10 @@ fn a_design_study_records_the_coupling_it_defaulted_to() {
     assert!(params.contains("coupling = \"continuous\""), "{params}");
     let m = manifest(&out);
     assert_eq!(m["coupling"]["kind"], "continuous");
-    assert_eq!(m["coupling"]["method"], "Tsitouras 5(4) (Dormand-Prince 5(4) on random roads)");
+    assert_eq!(
+        m["coupling"]["method"],
+        "Tsitouras 5(4) (Dormand-Prince 5(4) on random roads)"
+    );
 }
 
 #[test]

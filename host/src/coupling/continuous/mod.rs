@@ -36,8 +36,8 @@ use crate::model::{Plant, RoadCorner};
 pub use adaptive::Tolerances;
 use adaptive::{Interpolant, StepController};
 use events::{first_event, Event, EventKind, StrutEvents};
-pub use system::{Point, System};
 use method::{Method, Stepper};
+pub use system::{Point, System};
 
 /// Settings of a continuous run.
 #[derive(Debug, Clone, Copy, PartialEq)]
