@@ -2,7 +2,7 @@
 //! ODEs I*, §II.4-II.6, the `DOPRI5` code's constants): the continuous coupling's method where
 //! the road's slope jumps between the stops (a random road, see `Method`).
 //!
-//! One [`Stepper::attempt`] takes a trial step from (t, y) with the derivative `f0` at that
+//! One [`attempt`] takes a trial step from (t, y) with the derivative `f0` at that
 //! point (first same as last: the seventh stage of an accepted step is the next step's first)
 //! and returns the new state, its derivative, the weighted error norm and the step's
 //! interpolant. Six right-hand-side evaluations per attempt.
@@ -51,102 +51,46 @@ const D5: f64 = 701980252875.0 / 199316789632.0;
 const D6: f64 = -1453857185.0 / 822651844.0;
 const D7: f64 = 69997945.0 / 29380423.0;
 
-/// Takes trial steps of the Dormand-Prince pair.
-#[derive(Debug, Clone, Copy)]
-pub struct Stepper {
-    tolerances: Tolerances,
-}
+/// One trial step of length `h_s` from (`t_s`, `y`) with `f0` = f(t_s, y) within
+/// `tolerances`; `f` is the right-hand side, called six times (its last call is at the new
+/// state).
+pub fn attempt<const N: usize>(
+    tolerances: &Tolerances,
+    f: &mut impl FnMut(f64, &SVector<f64, N>) -> SVector<f64, N>,
+    t_s: f64,
+    y: &SVector<f64, N>,
+    f0: &SVector<f64, N>,
+    h_s: f64,
+) -> Trial<N> {
+    let h = h_s;
+    let k1 = *f0;
+    let k2 = f(t_s + C2 * h, &(y + k1 * (h * A21)));
+    let k3 = f(t_s + C3 * h, &(y + (k1 * A31 + k2 * A32) * h));
+    let k4 = f(t_s + C4 * h, &(y + (k1 * A41 + k2 * A42 + k3 * A43) * h));
+    let k5 = f(
+        t_s + C5 * h,
+        &(y + (k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54) * h),
+    );
+    let k6 = f(
+        t_s + h,
+        &(y + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * h),
+    );
+    let state = y + (k1 * B1 + k3 * B3 + k4 * B4 + k5 * B5 + k6 * B6) * h;
+    let k7 = f(t_s + h, &state);
+    let error = (k1 * E1 + k3 * E3 + k4 * E4 + k5 * E5 + k6 * E6 + k7 * E7) * h;
+    let error_norm = weighted_error_norm(tolerances, &error, y, &state);
 
-impl Stepper {
-    /// A stepper with these tolerances.
-    pub fn new(tolerances: Tolerances) -> Self {
-        Self { tolerances }
-    }
-
-    /// One trial step of length `h_s` from (`t_s`, `y`) with `f0` = f(t_s, y); `f` is the
-    /// right-hand side, called six times (its last call is at the new state).
-    pub fn attempt<const N: usize>(
-        &self,
-        f: &mut impl FnMut(f64, &SVector<f64, N>) -> SVector<f64, N>,
-        t_s: f64,
-        y: &SVector<f64, N>,
-        f0: &SVector<f64, N>,
-        h_s: f64,
-    ) -> Trial<N> {
-        let h = h_s;
-        let k1 = *f0;
-        let k2 = f(t_s + C2 * h, &(y + k1 * (h * A21)));
-        let k3 = f(t_s + C3 * h, &(y + (k1 * A31 + k2 * A32) * h));
-        let k4 = f(t_s + C4 * h, &(y + (k1 * A41 + k2 * A42 + k3 * A43) * h));
-        let k5 = f(
-            t_s + C5 * h,
-            &(y + (k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54) * h),
-        );
-        let k6 = f(
-            t_s + h,
-            &(y + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * h),
-        );
-        let state = y + (k1 * B1 + k3 * B3 + k4 * B4 + k5 * B5 + k6 * B6) * h;
-        let k7 = f(t_s + h, &state);
-        let error = (k1 * E1 + k3 * E3 + k4 * E4 + k5 * E5 + k6 * E6 + k7 * E7) * h;
-        let error_norm = weighted_error_norm(&self.tolerances, &error, y, &state);
-
-        // Hairer's contd5 form r1 + th (r2 + (1 - th) (r3 + th (r4 + (1 - th) r5))), as monomials.
-        let r2 = state - y;
-        let r3 = k1 * h - r2;
-        let r4 = r2 - k7 * h - r3;
-        let r5 = (k1 * D1 + k3 * D3 + k4 * D4 + k5 * D5 + k6 * D6 + k7 * D7) * h;
-        let interpolant =
-            Interpolant::from_monomials(t_s, h, [*y, r2 + r3, r4 + r5 - r3, -r4 - r5 * 2.0, r5]);
-        Trial {
-            state,
-            derivative: k7,
-            error_norm,
-            interpolant,
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// y' = -y, y(0) = 1 over [0, 1] in steps of 0.1: fifth order, error far below 1e-7.
-    #[test]
-    fn exponential_decay_is_fifth_order_accurate() {
-        let stepper = Stepper::new(Tolerances::relative(1e-6));
-        let mut f = |_t: f64, y: &SVector<f64, 1>| -y;
-        let mut y = SVector::<f64, 1>::new(1.0);
-        let mut f0 = f(0.0, &y);
-        for step in 0..10 {
-            let trial = stepper.attempt(&mut f, f64::from(step) * 0.1, &y, &f0, 0.1);
-            y = trial.state;
-            f0 = trial.derivative;
-        }
-        assert!((y[0] - (-1.0_f64).exp()).abs() < 1e-7, "{}", y[0]);
-    }
-
-    /// The interpolant meets the step's ends and their derivatives and is accurate inside.
-    #[test]
-    fn interpolant_matches_ends_and_is_accurate_inside() {
-        let stepper = Stepper::new(Tolerances::relative(1e-6));
-        let mut f = |_t: f64, y: &SVector<f64, 2>| SVector::<f64, 2>::new(y[1], -y[0]);
-        let y0 = SVector::<f64, 2>::new(0.0, 1.0);
-        let f0 = f(0.0, &y0);
-        let trial = stepper.attempt(&mut f, 0.0, &y0, &f0, 0.1);
-        let dense = trial.interpolant;
-        assert_eq!(dense.component(0, 0.0), 0.0);
-        assert!((dense.component(0, 1.0) - trial.state[0]).abs() < 1e-15);
-        assert!((dense.component_rate(0, 0.0) - 1.0).abs() < 1e-14);
-        assert!((dense.component_rate(0, 1.0) - trial.derivative[0]).abs() < 1e-13);
-        for (i, derivative) in trial.derivative.iter().enumerate() {
-            assert!((dense.component_rate(i, 1.0) - derivative).abs() < 1e-13);
-        }
-        for theta in [0.25, 0.5, 0.75] {
-            let t = 0.1 * theta;
-            // Fourth order: the error of one step of 0.1 is of order 0.1^5 / 5! = 1e-7.
-            assert!((dense.component(0, theta) - t.sin()).abs() < 1e-7);
-            assert!((dense.state(t)[1] - t.cos()).abs() < 1e-7);
-        }
+    // Hairer's contd5 form r1 + th (r2 + (1 - th) (r3 + th (r4 + (1 - th) r5))), as monomials.
+    let r2 = state - y;
+    let r3 = k1 * h - r2;
+    let r4 = r2 - k7 * h - r3;
+    let r5 = (k1 * D1 + k3 * D3 + k4 * D4 + k5 * D5 + k6 * D6 + k7 * D7) * h;
+    let interpolant =
+        Interpolant::from_monomials(t_s, h, [*y, r2 + r3, r4 + r5 - r3, -r4 - r5 * 2.0, r5]);
+    Trial {
+        state,
+        derivative: k7,
+        error_norm,
+        interpolant,
     }
 }

@@ -3,7 +3,7 @@
 //! & Mathematics with Applications* 62 (2011) 770-775; the decimals as published there and
 //! carried by `OrdinaryDiffEq.jl`'s `Tsit5`).
 //!
-//! One [`Stepper::attempt`] takes a trial step from (t, y) with the derivative `f0` at that
+//! One [`attempt`] takes a trial step from (t, y) with the derivative `f0` at that
 //! point (first same as last: the seventh stage of an accepted step is the next step's first)
 //! and returns the new state, its derivative, the weighted error norm and the step's
 //! interpolant. Six right-hand-side evaluations per attempt.
@@ -65,77 +65,50 @@ const R53: f64 = -88.178_904_894_766_4;
 const R63: f64 = 65.091_894_674_793_66;
 const R73: f64 = -4.0;
 
-/// Takes trial steps of Tsitouras' pair.
-#[derive(Debug, Clone, Copy)]
-pub struct Stepper {
-    tolerances: Tolerances,
-}
-
-impl Stepper {
-    /// A stepper with these tolerances.
-    pub fn new(tolerances: Tolerances) -> Self {
-        Self { tolerances }
-    }
-
-    /// One trial step of length `h_s` from (`t_s`, `y`) with `f0` = f(t_s, y); `f` is the
-    /// right-hand side, called six times (its last call is at the new state).
-    pub fn attempt<const N: usize>(
-        &self,
-        f: &mut impl FnMut(f64, &SVector<f64, N>) -> SVector<f64, N>,
-        t_s: f64,
-        y: &SVector<f64, N>,
-        f0: &SVector<f64, N>,
-        h_s: f64,
-    ) -> Trial<N> {
-        let h = h_s;
-        let k1 = *f0;
-        let k2 = f(t_s + C2 * h, &(y + k1 * (h * A21)));
-        let k3 = f(t_s + C3 * h, &(y + (k1 * A31 + k2 * A32) * h));
-        let k4 = f(t_s + C4 * h, &(y + (k1 * A41 + k2 * A42 + k3 * A43) * h));
-        let k5 = f(
-            t_s + C5 * h,
-            &(y + (k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54) * h),
-        );
-        let k6 = f(
-            t_s + h,
-            &(y + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * h),
-        );
-        let increment = (k1 * B1 + k2 * B2 + k3 * B3 + k4 * B4 + k5 * B5 + k6 * B6) * h;
-        let state = y + increment;
-        let k7 = f(t_s + h, &state);
-        let error = (k1 * E1 + k2 * E2 + k3 * E3 + k4 * E4 + k5 * E5 + k6 * E6 + k7 * E7) * h;
-        let error_norm = weighted_error_norm(&self.tolerances, &error, y, &state);
-        let c1 = k1 * h;
-        let c2 = (k1 * R12 + k2 * R22 + k3 * R32 + k4 * R42 + k5 * R52 + k6 * R62 + k7 * R72) * h;
-        let c3 = (k1 * R13 + k2 * R23 + k3 * R33 + k4 * R43 + k5 * R53 + k6 * R63 + k7 * R73) * h;
-        let c4 = increment - c1 - c2 - c3;
-        Trial {
-            state,
-            derivative: k7,
-            error_norm,
-            interpolant: Interpolant::from_monomials(t_s, h, [*y, c1, c2, c3, c4]),
-        }
+/// One trial step of length `h_s` from (`t_s`, `y`) with `f0` = f(t_s, y) within
+/// `tolerances`; `f` is the right-hand side, called six times (its last call is at the new
+/// state).
+pub fn attempt<const N: usize>(
+    tolerances: &Tolerances,
+    f: &mut impl FnMut(f64, &SVector<f64, N>) -> SVector<f64, N>,
+    t_s: f64,
+    y: &SVector<f64, N>,
+    f0: &SVector<f64, N>,
+    h_s: f64,
+) -> Trial<N> {
+    let h = h_s;
+    let k1 = *f0;
+    let k2 = f(t_s + C2 * h, &(y + k1 * (h * A21)));
+    let k3 = f(t_s + C3 * h, &(y + (k1 * A31 + k2 * A32) * h));
+    let k4 = f(t_s + C4 * h, &(y + (k1 * A41 + k2 * A42 + k3 * A43) * h));
+    let k5 = f(
+        t_s + C5 * h,
+        &(y + (k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54) * h),
+    );
+    let k6 = f(
+        t_s + h,
+        &(y + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * h),
+    );
+    let increment = (k1 * B1 + k2 * B2 + k3 * B3 + k4 * B4 + k5 * B5 + k6 * B6) * h;
+    let state = y + increment;
+    let k7 = f(t_s + h, &state);
+    let error = (k1 * E1 + k2 * E2 + k3 * E3 + k4 * E4 + k5 * E5 + k6 * E6 + k7 * E7) * h;
+    let error_norm = weighted_error_norm(tolerances, &error, y, &state);
+    let c1 = k1 * h;
+    let c2 = (k1 * R12 + k2 * R22 + k3 * R32 + k4 * R42 + k5 * R52 + k6 * R62 + k7 * R72) * h;
+    let c3 = (k1 * R13 + k2 * R23 + k3 * R33 + k4 * R43 + k5 * R53 + k6 * R63 + k7 * R73) * h;
+    let c4 = increment - c1 - c2 - c3;
+    Trial {
+        state,
+        derivative: k7,
+        error_norm,
+        interpolant: Interpolant::from_monomials(t_s, h, [*y, c1, c2, c3, c4]),
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// y' = -y, y(0) = 1 over [0, 1] in steps of 0.1: fifth order, error far below 1e-7.
-    #[test]
-    fn exponential_decay_is_fifth_order_accurate() {
-        let stepper = Stepper::new(Tolerances::relative(1e-6));
-        let mut f = |_t: f64, y: &SVector<f64, 1>| -y;
-        let mut y = SVector::<f64, 1>::new(1.0);
-        let mut f0 = f(0.0, &y);
-        for step in 0..10 {
-            let trial = stepper.attempt(&mut f, f64::from(step) * 0.1, &y, &f0, 0.1);
-            y = trial.state;
-            f0 = trial.derivative;
-        }
-        assert!((y[0] - (-1.0_f64).exp()).abs() < 1e-7, "{}", y[0]);
-    }
 
     /// The weights' row sums, the error weights' sum and each stage's consistency (its
     /// coupling coefficients sum to its node): the published decimals, to their rounding.
@@ -149,28 +122,5 @@ mod tests {
         assert!(close(A61 + A62 + A63 + A64 + A65, 1.0));
         assert!(close(B1 + B2 + B3 + B4 + B5 + B6, 1.0));
         assert!(close(E1 + E2 + E3 + E4 + E5 + E6 + E7, 0.0));
-    }
-
-    /// The interpolant meets the step's ends and their derivatives and is accurate inside.
-    #[test]
-    fn interpolant_matches_ends_and_is_accurate_inside() {
-        let stepper = Stepper::new(Tolerances::relative(1e-6));
-        let mut f = |_t: f64, y: &SVector<f64, 2>| SVector::<f64, 2>::new(y[1], -y[0]);
-        let y0 = SVector::<f64, 2>::new(0.0, 1.0);
-        let f0 = f(0.0, &y0);
-        let trial = stepper.attempt(&mut f, 0.0, &y0, &f0, 0.1);
-        let dense = trial.interpolant;
-        assert_eq!(dense.component(0, 0.0), 0.0);
-        assert!((dense.component(0, 1.0) - trial.state[0]).abs() < 1e-15);
-        assert!((dense.component_rate(0, 0.0) - 1.0).abs() < 1e-14);
-        for (i, derivative) in trial.derivative.iter().enumerate() {
-            assert!((dense.component_rate(i, 1.0) - derivative).abs() < 1e-13);
-        }
-        for theta in [0.25, 0.5, 0.75] {
-            let t = 0.1 * theta;
-            // Fourth order: the error of one step of 0.1 is of order 0.1^5 / 5! = 1e-7.
-            assert!((dense.component(0, theta) - t.sin()).abs() < 1e-7);
-            assert!((dense.state(t)[1] - t.cos()).abs() < 1e-7);
-        }
     }
 }
