@@ -74,6 +74,37 @@ impl<const S: usize> Peaks<S> {
 pub struct SegmentPeaks<'a, P, const D: usize, const S: usize> {
     peaks: Peaks<S>,
     plant: &'a P,
+    /// Per strut: where its force law is known to stay within its peak.
+    force_envelopes: [ForceEnvelope; S],
+}
+
+/// Two motions of one strut between which its |F_D| is known to be at most its peak: the law
+/// is nondecreasing in Z and dZ, so F_D <= F_D(`ceiling`) <= peak at any motion at most
+/// `ceiling` in both, and F_D >= F_D(`floor`) >= -peak at any motion at least `floor` in both
+/// (peaks only grow, so an envelope stays true).
+#[derive(Debug, Clone, Copy, Default)]
+struct ForceEnvelope {
+    ceiling: Option<StrutMotion>,
+    floor: Option<StrutMotion>,
+}
+
+/// How far past a segment's corner motion the envelope is tried, as a multiple of the corner's
+/// magnitude (so that later segments of a smaller oscillation fall inside it).
+const ENVELOPE_REACH: f64 = 1.0;
+
+/// `motion` moved outwards by [`ENVELOPE_REACH`] of its magnitude, towards `sign`.
+fn reach(motion: &StrutMotion, sign: f64) -> StrutMotion {
+    let out = |x: f64| x + sign * ENVELOPE_REACH * x.abs();
+    StrutMotion {
+        relative_displacement_m: out(motion.relative_displacement_m),
+        relative_velocity_m_s: out(motion.relative_velocity_m_s),
+    }
+}
+
+/// Whether `motion` is at most `bound` in both Z and dZ.
+fn at_most(motion: &StrutMotion, bound: &StrutMotion) -> bool {
+    motion.relative_displacement_m <= bound.relative_displacement_m
+        && motion.relative_velocity_m_s <= bound.relative_velocity_m_s
 }
 
 impl<'a, P: LinearStrutMotions<D, S>, const D: usize, const S: usize> SegmentPeaks<'a, P, D, S> {
@@ -88,6 +119,7 @@ impl<'a, P: LinearStrutMotions<D, S>, const D: usize, const S: usize> SegmentPea
                 relative_velocity_m_s: [0.0; S],
             },
             plant,
+            force_envelopes: [ForceEnvelope::default(); S],
         }
     }
 
@@ -164,20 +196,50 @@ impl<'a, P: LinearStrutMotions<D, S>, const D: usize, const S: usize> SegmentPea
                 relative_displacement_m: displacement.min,
                 relative_velocity_m_s: velocity.min,
             };
-            // The force law is nondecreasing in Z and dZ: |F_D| over the segment is at most
-            // that of its largest or smallest Z and dZ together (known if both are at one end).
-            let force_at = |motion: &StrutMotion| {
-                let at_end = |point: &Point<D, S>| {
+            // The force law is nondecreasing in Z and dZ: over the segment F_D is at most that
+            // of its largest Z and dZ together and at least that of its smallest (known if
+            // both are at one end, or if the strut's envelope holds them).
+            let at_end = |motion: &StrutMotion| {
+                let at = |point: &Point<D, S>| {
                     (point.motions.get(i) == Some(motion))
                         .then(|| point.damper_forces_n.get(i).copied())
                         .flatten()
                 };
-                at_end(segment.end)
-                    .or_else(|| at_end(segment.start))
-                    .unwrap_or_else(|| (segment.strut_force)(i, motion))
+                at(segment.end).or_else(|| at(segment.start))
             };
-            let bound = force_at(&high).abs().max(force_at(&low).abs());
-            if bound > self.peaks.damper_force_n.get(i).copied().unwrap_or(0.0) {
+            let peak = self.peaks.damper_force_n.get(i).copied().unwrap_or(0.0);
+            let law = |motion: &StrutMotion| (segment.strut_force)(i, motion);
+            let Some(envelope) = self.force_envelopes.get_mut(i) else {
+                continue;
+            };
+            let high_within = envelope.ceiling.is_some_and(|c| at_most(&high, &c))
+                || match at_end(&high) {
+                    Some(force) => force <= peak,
+                    None => {
+                        let probe = reach(&high, 1.0);
+                        if law(&probe) <= peak {
+                            envelope.ceiling = Some(probe);
+                            true
+                        } else {
+                            law(&high) <= peak
+                        }
+                    }
+                };
+            let low_within = high_within
+                && (envelope.floor.is_some_and(|f| at_most(&f, &low))
+                    || match at_end(&low) {
+                        Some(force) => force >= -peak,
+                        None => {
+                            let probe = reach(&low, -1.0);
+                            if law(&probe) >= -peak {
+                                envelope.floor = Some(probe);
+                                true
+                            } else {
+                                law(&low) >= -peak
+                            }
+                        }
+                    });
+            if !low_within {
                 self.strut_force(segment, strut, i);
             }
         }
