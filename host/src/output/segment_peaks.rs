@@ -19,7 +19,7 @@
 //! only searched where it could raise the peak: it is nondecreasing in Z and in dZ, so over a
 //! segment |F_D| is at most that of the segment's largest (or smallest) Z and dZ together.
 
-use crate::coupling::continuous::dopri5::Interpolant;
+use crate::coupling::continuous::adaptive::Interpolant;
 use crate::coupling::continuous::roots::locate_root;
 use crate::coupling::continuous::{Point, Segment, SegmentObserver};
 use crate::coupling::StrutMotion;
@@ -74,6 +74,37 @@ impl<const S: usize> Peaks<S> {
 pub struct SegmentPeaks<'a, P, const D: usize, const S: usize> {
     peaks: Peaks<S>,
     plant: &'a P,
+    /// Per strut: where its force law is known to stay within its peak.
+    force_envelopes: [ForceEnvelope; S],
+}
+
+/// Two motions of one strut between which its |F_D| is known to be at most its peak: the law
+/// is nondecreasing in Z and dZ, so F_D <= F_D(`ceiling`) <= peak at any motion at most
+/// `ceiling` in both, and F_D >= F_D(`floor`) >= -peak at any motion at least `floor` in both
+/// (peaks only grow, so an envelope stays true).
+#[derive(Debug, Clone, Copy, Default)]
+struct ForceEnvelope {
+    ceiling: Option<StrutMotion>,
+    floor: Option<StrutMotion>,
+}
+
+/// How far past a segment's corner motion the envelope is tried, as a multiple of the corner's
+/// magnitude (so that later segments of a smaller oscillation fall inside it).
+const ENVELOPE_REACH: f64 = 1.0;
+
+/// `motion` moved outwards by [`ENVELOPE_REACH`] of its magnitude, towards `sign`.
+fn reach(motion: &StrutMotion, sign: f64) -> StrutMotion {
+    let out = |x: f64| x + sign * ENVELOPE_REACH * x.abs();
+    StrutMotion {
+        relative_displacement_m: out(motion.relative_displacement_m),
+        relative_velocity_m_s: out(motion.relative_velocity_m_s),
+    }
+}
+
+/// Whether `motion` is at most `bound` in both Z and dZ.
+fn at_most(motion: &StrutMotion, bound: &StrutMotion) -> bool {
+    motion.relative_displacement_m <= bound.relative_displacement_m
+        && motion.relative_velocity_m_s <= bound.relative_velocity_m_s
 }
 
 impl<'a, P: LinearStrutMotions<D, S>, const D: usize, const S: usize> SegmentPeaks<'a, P, D, S> {
@@ -88,6 +119,7 @@ impl<'a, P: LinearStrutMotions<D, S>, const D: usize, const S: usize> SegmentPea
                 relative_velocity_m_s: [0.0; S],
             },
             plant,
+            force_envelopes: [ForceEnvelope::default(); S],
         }
     }
 
@@ -121,17 +153,22 @@ impl<'a, P: LinearStrutMotions<D, S>, const D: usize, const S: usize> SegmentPea
         let theta_end = segment.theta_end;
         let indices = P::BODY_STATES;
         let peaks = &mut self.peaks;
-        for theta in component_extrema(dense, indices.heave, theta_end) {
-            raise(&mut peaks.heave_m, dense.component(indices.heave, theta));
-        }
+        raise_to_extrema(
+            &mut peaks.heave_m,
+            &dense.monomials(indices.heave),
+            theta_end,
+        );
         if let Some(pitch) = indices.pitch {
-            for theta in component_extrema(dense, pitch, theta_end) {
-                raise(&mut peaks.pitch_rad, dense.component(pitch, theta));
-            }
+            raise_to_extrema(&mut peaks.pitch_rad, &dense.monomials(pitch), theta_end);
         }
         let velocity = indices.heave_velocity;
-        for theta in rate_extrema(dense, velocity, theta_end)
+        // The rate's bound over the segment, in theta: below the peak, no extremum can raise it.
+        let rate_bound = magnitude_bound(&derivative(&dense.monomials(velocity)), theta_end);
+        let may_raise = rate_bound > peaks.heave_accel_m_s2 * dense.h_s;
+        for theta in may_raise
+            .then(|| rate_extrema(dense, velocity, theta_end))
             .into_iter()
+            .flatten()
             .flatten()
         {
             // The interpolant's rate is an order less accurate than its state: where it would
@@ -159,20 +196,50 @@ impl<'a, P: LinearStrutMotions<D, S>, const D: usize, const S: usize> SegmentPea
                 relative_displacement_m: displacement.min,
                 relative_velocity_m_s: velocity.min,
             };
-            // The force law is nondecreasing in Z and dZ: |F_D| over the segment is at most
-            // that of its largest or smallest Z and dZ together (known if both are at one end).
-            let force_at = |motion: &StrutMotion| {
-                let at_end = |point: &Point<D, S>| {
+            // The force law is nondecreasing in Z and dZ: over the segment F_D is at most that
+            // of its largest Z and dZ together and at least that of its smallest (known if
+            // both are at one end, or if the strut's envelope holds them).
+            let at_end = |motion: &StrutMotion| {
+                let at = |point: &Point<D, S>| {
                     (point.motions.get(i) == Some(motion))
                         .then(|| point.damper_forces_n.get(i).copied())
                         .flatten()
                 };
-                at_end(segment.end)
-                    .or_else(|| at_end(segment.start))
-                    .unwrap_or_else(|| (segment.strut_force)(i, motion))
+                at(segment.end).or_else(|| at(segment.start))
             };
-            let bound = force_at(&high).abs().max(force_at(&low).abs());
-            if bound > self.peaks.damper_force_n.get(i).copied().unwrap_or(0.0) {
+            let peak = self.peaks.damper_force_n.get(i).copied().unwrap_or(0.0);
+            let law = |motion: &StrutMotion| (segment.strut_force)(i, motion);
+            let Some(envelope) = self.force_envelopes.get_mut(i) else {
+                continue;
+            };
+            let high_within = envelope.ceiling.is_some_and(|c| at_most(&high, &c))
+                || match at_end(&high) {
+                    Some(force) => force <= peak,
+                    None => {
+                        let probe = reach(&high, 1.0);
+                        if law(&probe) <= peak {
+                            envelope.ceiling = Some(probe);
+                            true
+                        } else {
+                            law(&high) <= peak
+                        }
+                    }
+                };
+            let low_within = high_within
+                && (envelope.floor.is_some_and(|f| at_most(&f, &low))
+                    || match at_end(&low) {
+                        Some(force) => force >= -peak,
+                        None => {
+                            let probe = reach(&low, -1.0);
+                            if law(&probe) >= -peak {
+                                envelope.floor = Some(probe);
+                                true
+                            } else {
+                                law(&low) >= -peak
+                            }
+                        }
+                    });
+            if !low_within {
                 self.strut_force(segment, strut, i);
             }
         }
@@ -193,7 +260,7 @@ impl<'a, P: LinearStrutMotions<D, S>, const D: usize, const S: usize> SegmentPea
         let theta_end = segment.theta_end;
         let mut velocity = ends(|m| m.relative_velocity_m_s);
         let dz = &strut.velocity;
-        for theta in sign_changes(|th| slope(dz, th), theta_end) {
+        for theta in interior_extrema(dz, theta_end) {
             let value = value(dz, theta);
             velocity.widen(value);
             if let Some(peak) = self.peaks.relative_velocity_m_s.get_mut(i) {
@@ -202,7 +269,7 @@ impl<'a, P: LinearStrutMotions<D, S>, const D: usize, const S: usize> SegmentPea
         }
         let mut displacement = ends(|m| m.relative_displacement_m);
         let z = &strut.displacement;
-        for theta in sign_changes(|th| slope(z, th), theta_end) {
+        for theta in interior_extrema(z, theta_end) {
             displacement.widen(value(z, theta));
         }
         (displacement, velocity)
@@ -247,17 +314,24 @@ fn strut_polynomials<P: LinearStrutMotions<D, S>, const D: usize, const S: usize
     plant: &P,
     dense: &Interpolant<D>,
 ) -> [StrutPolynomials; S] {
-    let motions = dense
-        .coefficients()
-        .each_ref()
-        .map(|c| plant.strut_motions(dense.t0_s, c));
-    std::array::from_fn(|i| {
-        let pick = |of: fn(&StrutMotion) -> f64| motions.map(|m| m.get(i).map_or(0.0, of));
-        StrutPolynomials {
-            displacement: pick(|m| m.relative_displacement_m),
-            velocity: pick(|m| m.relative_velocity_m_s),
+    let mut polynomials = [StrutPolynomials {
+        displacement: [0.0; 5],
+        velocity: [0.0; 5],
+    }; S];
+    for (k, c) in dense.coefficients().iter().enumerate() {
+        let motions = plant.strut_motions(dense.t0_s, c);
+        for (polynomial, motion) in polynomials.iter_mut().zip(&motions) {
+            let StrutPolynomials {
+                displacement,
+                velocity,
+            } = polynomial;
+            if let (Some(z), Some(dz)) = (displacement.get_mut(k), velocity.get_mut(k)) {
+                *z = motion.relative_displacement_m;
+                *dz = motion.relative_velocity_m_s;
+            }
         }
-    })
+    }
+    polynomials
 }
 
 /// The polynomial with monomial coefficients `p` at `theta`.
@@ -283,6 +357,52 @@ impl<P: LinearStrutMotions<D, S>, const D: usize, const S: usize> SegmentObserve
         self.point(segment.end);
         self.body(segment, sample);
         self.struts(segment);
+    }
+}
+
+/// The derivative in theta of the quartic `p`, as a quartic (its last coefficient 0).
+#[inline]
+fn derivative(p: &[f64; 5]) -> [f64; 5] {
+    [p[1], 2.0 * p[2], 3.0 * p[3], 4.0 * p[4], 0.0]
+}
+
+/// Relative margin of the bounds below over the rounding of their own sums.
+const BOUND_MARGIN: f64 = 1e-12;
+
+/// An upper bound of |`p`| over [0, `theta_end`]: the sum of its terms' magnitudes there.
+#[inline]
+fn magnitude_bound(p: &[f64; 5], theta_end: f64) -> f64 {
+    let [c0, c1, c2, c3, c4] = p.map(f64::abs);
+    let t = theta_end;
+    (c0 + (c1 + (c2 + (c3 + c4 * t) * t) * t) * t) * (1.0 + BOUND_MARGIN)
+}
+
+/// Whether `p` is monotone on [0, `theta_end`]: its slope's constant term outweighs the
+/// bound of the slope's other terms there, so the slope cannot vanish.
+#[inline]
+fn is_monotone(p: &[f64; 5], theta_end: f64) -> bool {
+    let [_, c1, c2, c3, c4] = p.map(f64::abs);
+    let t = theta_end;
+    c1 > (2.0 * c2 + (3.0 * c3 + 4.0 * c4 * t) * t) * t * (1.0 + BOUND_MARGIN)
+}
+
+/// Where the quartic `p` has extrema inside (0, `theta_end`): none if it is monotone there
+/// (no sampling), else where its slope changes sign.
+fn interior_extrema(p: &[f64; 5], theta_end: f64) -> impl Iterator<Item = f64> + '_ {
+    (!is_monotone(p, theta_end))
+        .then(|| sign_changes(move |th| slope(p, th), theta_end))
+        .into_iter()
+        .flatten()
+}
+
+/// Raises `peak` to |`p`| at its extrema inside (0, `theta_end`), searched only where its
+/// bound there exceeds the peak and it is not monotone (the ends are raised elsewhere).
+fn raise_to_extrema(peak: &mut f64, p: &[f64; 5], theta_end: f64) {
+    if magnitude_bound(p, theta_end) <= *peak || is_monotone(p, theta_end) {
+        return;
+    }
+    for theta in sign_changes(|th| slope(p, th), theta_end) {
+        raise(peak, value(p, theta));
     }
 }
 
