@@ -602,7 +602,7 @@ fn real_time_2khz_in_virtual_time_is_on_time_and_matches_lockstep() {
 /// thread run one after the other in each exchange, and at 5 kHz (late after 160 us) the
 /// longest of those chains came out late in 3 of 33 runs of 5 s (2, 10 and 60 late of
 /// 50,000; latency p99 70-95 us, max up to 131 us on time), so 5 kHz has no margin there;
-/// 4 kHz had 0 late in 6 of 6 runs (latency max 82-108 us against the 200 us threshold).
+/// 4 kHz had 0 late in 20 of 20 runs (latency max 82-129 us against the 200 us threshold).
 #[test]
 fn real_time_4khz_over_fd_in_virtual_time_is_on_time_and_matches_lockstep() {
     let _bus = lock();
