@@ -316,6 +316,10 @@ fn a_rate_whose_period_is_not_whole_microseconds_is_refused_in_one_line() {
         "--rate",
         "3125",
         "--ignore-budget",
+        // What is checked is the period accepted and recorded, not the timing: late forces
+        // are held for the whole run (a loaded machine missed 51 exchanges in a row here).
+        "--max-held-steps",
+        "1000000",
         "--duration",
         "0.05",
         "--out",
