@@ -5,7 +5,7 @@
 //! Needs the project's Python environment with Dask (`scripts/python-env`), so it is not part
 //! of a plain `cargo test` (`test = false` in Cargo.toml: that stage of scripts/test-all runs
 //! beside the one that makes the environment) and has a stage of its own after it:
-//! `cargo test -p damper-host --release --test campaign_dask`. Without `.venv/bin/python` it
+//! `cargo test --workspace --release --test campaign_dask`. Without `.venv/bin/python` it
 //! fails, it does not skip.
 
 use std::path::Path;
