@@ -3,6 +3,7 @@
 //! modelDescription.xml, `binaries/x86_64-linux/damper.so` (FMI 3; `binaries/linux64/` for FMI 2: the crate's shared library, built
 //! beside this binary) and `documentation/index.html`. Prints each file and its size.
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -56,9 +57,20 @@ fn run() -> Result<(), String> {
         ])
         .map_err(|e| e.to_string())?;
         let path = out.join(format!("{MODEL_NAME}-{tag}.fmu"));
-        std::fs::write(&path, &archive).map_err(|e| format!("{}: {e}", path.display()))?;
+        write_replacing(&path, &archive).map_err(|e| format!("{}: {e}", path.display()))?;
         println!("wrote {} ({} bytes)", path.display(), archive.len());
     }
+    Ok(())
+}
+
+/// Writes `bytes` as the whole of `path`: into a new temporary file in the same directory,
+/// then renamed over the name, so a symbolic link there is replaced, never written through,
+/// and a reader sees the old archive or the new one, never half of one.
+fn write_replacing(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let mut temporary = tempfile::NamedTempFile::new_in(dir)?;
+    temporary.write_all(bytes)?;
+    temporary.persist(path).map_err(|e| e.error)?;
     Ok(())
 }
 
