@@ -10,9 +10,12 @@
     clippy::indexing_slicing
 )]
 
+mod common;
+
 use std::collections::HashMap;
 
-use can_dbc::{ByteOrder, MessageId, MultiplexIndicator, SignalExtendedValueType, ValueType, DBC};
+use can_dbc::{MessageId, MultiplexIndicator, SignalExtendedValueType, DBC};
+use common::{decode, flag, node, parse, signal};
 use damper_protocol::frame::force::Force;
 use damper_protocol::frame::heartbeat::{FaultCounters, Heartbeat, NodeState};
 use damper_protocol::frame::motion::Motion;
@@ -31,83 +34,15 @@ fn both_dbcs() -> [DBC; 2] {
     [parse("damper.dbc"), parse("damper_fd.dbc")]
 }
 
-fn parse(name: &str) -> DBC {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(name);
-    let text = std::fs::read_to_string(path).unwrap();
-    match DBC::try_from(text.as_str()) {
-        Ok(dbc) => dbc,
-        Err(can_dbc::Error::Incomplete(_, rest)) => panic!(
-            "{name}: cannot parse from: {}",
-            &rest[..rest.len().min(200)]
-        ),
-        Err(_) => panic!("{name} does not parse"),
-    }
-}
-
-/// Every signal of the frame with this id that is present in `payload` (multiplexed signals
-/// only under their multiplexer value), as physical values by the DBC's definitions.
-fn decode(dbc: &DBC, id: u16, payload: &[u8; 8]) -> HashMap<String, f64> {
-    let message = dbc
-        .messages()
-        .iter()
-        .find(|m| *m.message_id() == MessageId::Standard(id))
-        .unwrap_or_else(|| panic!("no message 0x{id:03X} in the DBC"));
-    assert_eq!(*message.message_size(), 8);
-    let bits = u64::from_le_bytes(*payload);
-    let raw = |start: u64, size: u64| (bits >> start) & ((1u128 << size) - 1) as u64;
-    let mux = message
-        .signals()
-        .iter()
-        .find(|s| *s.multiplexer_indicator() == MultiplexIndicator::Multiplexor)
-        .map(|s| raw(s.start_bit, s.signal_size));
-    let mut values = HashMap::new();
-    for signal in message.signals() {
-        assert_eq!(
-            *signal.byte_order(),
-            ByteOrder::LittleEndian,
-            "{}",
-            signal.name()
-        );
-        if let MultiplexIndicator::MultiplexedSignal(value) = signal.multiplexer_indicator() {
-            if Some(*value) != mux {
-                continue;
-            }
-        }
-        let r = raw(signal.start_bit, signal.signal_size);
-        let is_float = matches!(
-            dbc.extended_value_type_for_signal(*message.message_id(), signal.name()),
-            Some(SignalExtendedValueType::IEEEfloat32Bit)
-        );
-        let value = if is_float {
-            f64::from(f32::from_bits(r as u32))
-        } else if *signal.value_type() == ValueType::Signed {
-            let shift = 64 - signal.signal_size;
-            (((r << shift) as i64) >> shift) as f64
-        } else {
-            r as f64
-        };
-        values.insert(signal.name().clone(), value * signal.factor + signal.offset);
-    }
-    values
-}
-
+/// The DBC's value of signal `name` is the codec's `expected`, to a millionth of it (at least
+/// of 1: the DBC's factors are decimal, the codec's scaling is in f32).
 fn assert_signal(values: &HashMap<String, f64>, name: &str, expected: f64) {
-    let actual = *values
-        .get(name)
-        .unwrap_or_else(|| panic!("signal {name} missing"));
+    let actual = signal(values, name);
     let tolerance = 1e-6 * expected.abs().max(1.0);
     assert!(
         (actual - expected).abs() <= tolerance,
         "{name}: DBC {actual} vs codec {expected}"
     );
-}
-
-fn flag(b: bool) -> f64 {
-    f64::from(u8::from(b))
-}
-
-fn node(index: u8) -> NodeId {
-    NodeId::new(index).unwrap()
 }
 
 #[test]

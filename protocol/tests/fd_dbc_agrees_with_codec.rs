@@ -13,84 +13,29 @@
     clippy::indexing_slicing
 )]
 
+mod common;
+
 use std::collections::HashMap;
 
-use can_dbc::{
-    AttributeValue, AttributeValuedForObjectType, ByteOrder, MessageId, SignalExtendedValueType,
-    ValueType, DBC,
-};
+use can_dbc::{AttributeValue, AttributeValuedForObjectType, MessageId, DBC};
+use common::{decode, flag, node, parse, signal};
 use damper_protocol::fd::force::{self, ForceFd};
 use damper_protocol::fd::motion::{self, MotionFd};
 use damper_protocol::{FrameId, NodeId};
 use proptest::prelude::*;
 
 fn dbc() -> DBC {
-    let text =
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/damper_fd.dbc")).unwrap();
-    match DBC::try_from(text.as_str()) {
-        Ok(dbc) => dbc,
-        Err(can_dbc::Error::Incomplete(_, rest)) => panic!(
-            "damper_fd.dbc: cannot parse from: {}",
-            &rest[..rest.len().min(200)]
-        ),
-        Err(_) => panic!("damper_fd.dbc does not parse"),
-    }
+    parse("damper_fd.dbc")
 }
 
-/// `size` bits from `start` (little-endian bit numbering, as the DBC's `@1`).
-fn raw_bits(payload: &[u8], start: u64, size: u64) -> u64 {
-    (0..size).fold(0u64, |acc, i| {
-        let bit = start + i;
-        let set = (payload[(bit / 8) as usize] >> (bit % 8)) & 1;
-        acc | (u64::from(set) << i)
-    })
-}
-
-/// Every signal of the frame with this id, as physical values by the DBC's definitions.
-fn decode(dbc: &DBC, id: u16, payload: &[u8]) -> HashMap<String, f64> {
-    let message = dbc
-        .messages()
-        .iter()
-        .find(|m| *m.message_id() == MessageId::Standard(id))
-        .unwrap_or_else(|| panic!("no message 0x{id:03X} in the DBC"));
-    assert_eq!(*message.message_size() as usize, payload.len());
-    let mut values = HashMap::new();
-    for signal in message.signals() {
-        assert_eq!(*signal.byte_order(), ByteOrder::LittleEndian);
-        let r = raw_bits(payload, signal.start_bit, signal.signal_size);
-        let is_float = matches!(
-            dbc.extended_value_type_for_signal(*message.message_id(), signal.name()),
-            Some(SignalExtendedValueType::IEEEfloat32Bit)
-        );
-        let value = if is_float {
-            f64::from(f32::from_bits(r as u32))
-        } else if *signal.value_type() == ValueType::Signed {
-            let shift = 64 - signal.signal_size;
-            (((r << shift) as i64) >> shift) as f64
-        } else {
-            r as f64
-        };
-        values.insert(signal.name().clone(), value * signal.factor + signal.offset);
-    }
-    values
-}
-
+/// The DBC's value of signal `name` is the codec's `expected` exactly (FD carries f32 values
+/// unscaled; NaN equals NaN here).
 fn assert_signal(values: &HashMap<String, f64>, name: &str, expected: f64) {
-    let actual = *values
-        .get(name)
-        .unwrap_or_else(|| panic!("signal {name} missing"));
+    let actual = signal(values, name);
     assert!(
         actual == expected || (actual.is_nan() && expected.is_nan()),
         "{name}: DBC {actual} vs codec {expected}"
     );
-}
-
-fn flag(b: bool) -> f64 {
-    f64::from(u8::from(b))
-}
-
-fn node(index: u8) -> NodeId {
-    NodeId::new(index).unwrap()
 }
 
 /// The message attribute `name` of message `id`, as an integer (enum index or number).
