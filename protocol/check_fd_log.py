@@ -24,8 +24,6 @@ usage: python protocol/check_fd_log.py OUT_DIR   (the --out of a lockstep `run -
 """
 
 import binascii
-import csv
-import json
 import pathlib
 import struct
 import sys
@@ -33,11 +31,9 @@ import sys
 import can
 import cantools
 
-from check_log import crc8
+# What the classic and the FD log checks share: protocol/can_log_checks.py.
+from can_log_checks import NODES, crc8, decode_node, exchanges_with_rows, faults, read_frames, read_run
 from tamper import flip_last_hex_digit, require_refusals
-
-MOTION_BASE, FORCE_BASE = 0x100, 0x180
-NODES = {0: "front", 1: "rear"}
 
 
 def crc16(data_id, payload):
@@ -45,15 +41,23 @@ def crc16(data_id, payload):
     return binascii.crc_hqx(payload[2:] + data_id.to_bytes(2, "little"), 0xFFFF)
 
 
+def check_crc(name, ident, payload):
+    """A MotionFd's or ForceFd's CRC-16 (its first two bytes, little-endian) checks."""
+    crc = int.from_bytes(payload[:2], "little")
+    assert crc == crc16(ident, payload), f"{name}: CRC {crc:#06x} does not check"
+
+
 def decode_every_frame(dbc, frames):
     """Every frame decoded with the DBC, the CRC-8 of the classic payloads checked; the
     count of each message."""
     counts = {}
     for number, frame in enumerate(frames, 1):
+        not_in_dbc = f"frame {number}: id {frame.arbitration_id:#05x} is not in the DBC"
+        assert not frame.is_extended_id, not_in_dbc  # the DBC's ids are all 11-bit
         try:
             message = dbc.get_message_by_frame_id(frame.arbitration_id)
         except KeyError:
-            raise AssertionError(f"frame {number}: id {frame.arbitration_id:#05x} is not in the DBC")
+            raise AssertionError(not_in_dbc)
         payload = bytes(frame.data)
         assert len(payload) == message.length, f"frame {number}, {message.name}: {len(payload)} bytes"
         message.decode(payload, decode_choices=False)
@@ -76,49 +80,21 @@ def applied_force(force, velocity, sent_velocity):
     return force["GasForce"] + orifice
 
 
-def read_frames(log):
-    """Every frame of the log, as python-can reads it."""
-    with can.CanutilsLogReader(log) as reader:
-        return list(reader)
-
-
 def check(out):
     """Checks the outputs in `out`; returns what it read, or raises AssertionError."""
     assert binascii.crc_hqx(b"123456789", 0xFFFF) == 0x29B1, "CRC-16/CCITT-FALSE check value"
     dbc = cantools.database.load_file(pathlib.Path(__file__).with_name("damper_fd.dbc"))
     frames = read_frames(out / "traffic.log")
-    assert frames, "no frames in the log"
     for number, frame in enumerate(frames, 1):
         assert frame.is_fd and frame.bitrate_switch, f"frame {number}: {frame} is not FD with BRS"
     counts = decode_every_frame(dbc, frames)
-    run = json.loads((out / "metrics.json").read_text())["runs"][0]
-    exchanges = run["bus"]["exchanges"]
-    csvs = list(out.glob("*.csv"))
-    assert len(csvs) == 1, f"one CSV expected in {out}, found {len(csvs)}"
-    with open(csvs[0], newline="") as f:
-        rows = list(csv.DictReader(f))
-    assert len(rows) == exchanges, f"{len(rows)} CSV rows for {exchanges} exchanges (a row per step expected)"
-    for node, strut in NODES.items():
-        decoded = {}
-        for base, kind in [(MOTION_BASE, "Motion"), (FORCE_BASE, "Force")]:
-            ident = base + node
-            message = dbc.get_message_by_frame_id(ident)
-            mine = [f for f in frames if f.arbitration_id == ident]
-            for f in mine:
-                payload = bytes(f.data)
-                assert len(payload) == message.length, f"{message.name}: {len(payload)} bytes"
-                crc = int.from_bytes(payload[:2], "little")
-                assert crc == crc16(ident, payload), f"{message.name}: CRC {crc:#06x} does not check"
-            decoded[kind] = [message.decode(bytes(f.data), decode_choices=False) for f in mine]
-            assert len(mine) == exchanges, f"node {node}: {len(mine)} {kind} frames, {exchanges} exchanges"
-        for step, (motion, force) in enumerate(zip(decoded["Motion"], decoded["Force"])):
-            where = f"node {node}, exchange {step}"
-            assert motion["Counter"] == force["Counter"] == step % 256, f"{where}: counters"
-            row = rows[step]
-            velocity = float(row[f"{strut}_relative_velocity_m_s"])
+    exchanges, rows = read_run(out)
+    for node in NODES:
+        decoded = decode_node(dbc, frames, node, exchanges, check_crc)
+        for where, motion, force, velocity, recorded in exchanges_with_rows(node, decoded, rows, 256):
             sent = motion["RelativeVelocity"]
             assert sent == as_f32(velocity), f"{where}: velocity {sent} against CSV {velocity}"
-            applied, recorded = applied_force(force, velocity, sent), float(row[f"{strut}_damper_force_n"])
+            applied = applied_force(force, velocity, sent)
             assert applied == recorded, f"{where}: force {applied} from the log against CSV {recorded}"
     per_message = ", ".join(f"{name} {n}" for name, n in counts.items())
     return (f"python-can {can.__version__} read {len(frames)} FD frames (all with bit-rate switching); "
@@ -127,20 +103,10 @@ def check(out):
             f"exchange, velocity and force")
 
 
-def faults(out):
-    """The tampered copies the check must refuse (see `tamper.require_refusals`)."""
-    csv_name = next(out.glob("*.csv")).name
-    return {
-        "a bit of a Force payload flipped": ("traffic.log", lambda l: " 180##" in l, flip_last_hex_digit),
-        "a Motion line removed": ("traffic.log", lambda l: " 101##" in l, lambda l: []),
-        "a heartbeat's bit flipped": ("traffic.log", lambda l: " 701##" in l, flip_last_hex_digit),
-        "a CSV force divided by 10": (csv_name, lambda l: "e3," in l, lambda l: [l.replace("e3,", "e2,", 1)]),
-    }
-
-
 def main(out):
     print(check(out))
-    require_refusals(check, out, faults(out))
+    heartbeat = {"a heartbeat's bit flipped": ("traffic.log", lambda l: " 701##" in l, flip_last_hex_digit)}
+    require_refusals(check, out, faults(out, "traffic.log", "##", heartbeat))
 
 
 if __name__ == "__main__":

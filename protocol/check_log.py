@@ -24,8 +24,6 @@ usage: python protocol/check_log.py DIR...   (each DIR: candump.log, metrics.jso
        of a lockstep run with one damper, every step in it)
 """
 
-import csv
-import json
 import math
 import pathlib
 import sys
@@ -34,27 +32,12 @@ import can
 import cantools
 import numpy
 
-from tamper import flip_last_hex_digit, require_refusals
+# What the classic and the FD log checks share: protocol/can_log_checks.py.
+from can_log_checks import NODES, crc8, decode_node, exchanges_with_rows, faults, read_frames, read_run
+from tamper import require_refusals
 
-MOTION_BASE, FORCE_BASE = 0x100, 0x180
-NODES = {0: "front", 1: "rear"}
 VELOCITY_SCALE = 1e-5
 FORCE_SCALES = {"DamperForce": 0.01, "ForceSlope": 2.0, "GasForce": 1.0}
-
-
-def crc8(data_id, payload):
-    """AUTOSAR E2E Profile 11, Data ID both: CRC-8/SAE-J1850 without final XOR, start 0."""
-    crc = 0
-    for byte in data_id.to_bytes(2, "little") + payload[1:]:
-        crc ^= byte
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
-    return crc
-
-
-def read_frames(log):
-    with can.CanutilsLogReader(log) as reader:
-        return list(reader)
 
 
 def f32(value):
@@ -79,32 +62,16 @@ def as_received(force):
     return {name: f32_product(force[name], scale) for name, scale in FORCE_SCALES.items()}
 
 
-def decode_node(dbc, frames, node, exchanges):
-    """Node `node`'s Motions and Forces, decoded, after their CRC and counter checks."""
-    decoded = {}
-    for base, kind in [(MOTION_BASE, "Motion"), (FORCE_BASE, "Force")]:
-        ident = base + node
-        message = dbc.get_message_by_frame_id(ident)
-        mine = [f for f in frames if f.arbitration_id == ident and not f.is_extended_id]
-        assert len(mine) == exchanges, f"node {node}: {len(mine)} {kind} frames, {exchanges} exchanges"
-        for f in mine:
-            payload = bytes(f.data)
-            assert len(payload) == message.length, f"{message.name}: {len(payload)} bytes"
-            assert payload[0] == crc8(ident, payload), f"{message.name}: CRC {payload[0]:#04x} does not check"
-        decoded[kind] = [message.decode(bytes(f.data), decode_choices=False, scaling=False) for f in mine]
-    return decoded
+def check_crc(name, ident, payload):
+    """A Motion's or Force's CRC-8 (its first byte) checks."""
+    assert payload[0] == crc8(ident, payload), f"{name}: CRC {payload[0]:#04x} does not check"
 
 
 def check_forces(node, decoded, rows):
     """Reconciles node `node`'s decoded exchanges (raw counts) with the CSV rows; returns the
     relief caps seen (one per relief state)."""
-    strut = NODES[node]
     caps = {}
-    for step, (motion, force) in enumerate(zip(decoded["Motion"], decoded["Force"])):
-        where = f"node {node}, exchange {step}"
-        assert motion["Counter"] == force["Counter"] == step % 15, f"{where}: counters"
-        row = rows[step]
-        velocity = float(row[f"{strut}_relative_velocity_m_s"])
+    for where, motion, force, velocity, recorded in exchanges_with_rows(node, decoded, rows, 15):
         sent = motion["RelativeVelocity"]
         assert sent == encoded_counts(velocity, VELOCITY_SCALE), \
             f"{where}: velocity {sent} counts against CSV {velocity}"
@@ -112,7 +79,6 @@ def check_forces(node, decoded, rows):
         got = as_received(force)
         delta = got["ForceSlope"] * (velocity - f32_product(sent, VELOCITY_SCALE))
         orifice = got["DamperForce"] - got["GasForce"] + delta
-        recorded = float(row[f"{strut}_damper_force_n"])
         if got["GasForce"] + orifice == recorded:
             continue
         # Capped at the strut's relief limit: the same sign, smaller, one cap per state.
@@ -130,39 +96,23 @@ def check(out):
     assert crc8(0x123, bytes(8)) == 0xCC, "the profile's published example (Data ID 0x123, zeros)"
     dbc = cantools.database.load_file(pathlib.Path(__file__).with_name("damper.dbc"))
     frames = read_frames(out / "candump.log")
-    assert frames, "no frames in the log"
     for number, frame in enumerate(frames, 1):
         assert not frame.is_fd, f"frame {number}: {frame} is an FD frame"
-    run = json.loads((out / "metrics.json").read_text())["runs"][0]
-    exchanges = run["bus"]["exchanges"]
-    csvs = list(out.glob("*.csv"))
-    assert len(csvs) == 1, f"one CSV expected in {out}, found {len(csvs)}"
-    with open(csvs[0], newline="") as f:
-        rows = list(csv.DictReader(f))
-    assert len(rows) == exchanges, f"{len(rows)} CSV rows for {exchanges} exchanges (a row per step expected)"
+    exchanges, rows = read_run(out)
     capped = 0
     for node in NODES:
-        capped += len(check_forces(node, decode_node(dbc, frames, node, exchanges), rows))
+        decoded = decode_node(dbc, frames, node, exchanges, check_crc, scaling=False)
+        capped += len(check_forces(node, decoded, rows))
     return (f"python-can {can.__version__} read {len(frames)} classic frames; cantools "
             f"{cantools.__version__} decoded {2 * len(NODES) * exchanges} Motion and Force frames, "
             f"their CRC-8s checked, each the run's exchange, velocity and force "
             f"({capped} relief caps seen)")
 
 
-def faults(out):
-    """The tampered copies the check must refuse (see `tamper.require_refusals`)."""
-    csv_name = next(out.glob("*.csv")).name
-    return {
-        "a bit of a Force payload flipped": ("candump.log", lambda l: " 180#" in l, flip_last_hex_digit),
-        "a Motion line removed": ("candump.log", lambda l: " 101#" in l, lambda l: []),
-        "a CSV force divided by 10": (csv_name, lambda l: "e3," in l, lambda l: [l.replace("e3,", "e2,", 1)]),
-    }
-
-
 def main(outs):
     for out in outs:
         print(f"{out}: {check(out)}")
-        require_refusals(check, out, faults(out))
+        require_refusals(check, out, faults(out, "candump.log", "#"))
 
 
 if __name__ == "__main__":
