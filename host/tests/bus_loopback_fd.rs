@@ -3,49 +3,30 @@
 //! the force cap the node computes, so the run is bit-identical to the in-process one (the
 //! classic set agrees within 1 % by its peaks, `bus_loopback.rs`).
 
-use std::time::Duration;
+mod lockstep_loopback;
 
-use damper_firmware::node::NodeConfig;
 use damper_host::config::{Config, DamperKind};
 use damper_host::coupling::bus::loopback::LoopbackBus;
-use damper_host::coupling::bus::param_client::ParamClient;
-use damper_host::coupling::bus::{BusLink, FrameFormat, Pacing, Transport};
+use damper_host::coupling::bus::FrameFormat;
 use damper_host::model::road::Scenario;
-use damper_host::studies::half_car_run::{run_half_car, simulate_half_car, HalfCarRun};
+use damper_host::studies::half_car_run::{simulate_half_car, HalfCarRun};
 use damper_protocol::fd::force::ForceFd;
 use damper_protocol::fd::motion::MotionFd;
-use damper_protocol::{FrameId, NodeId};
+use damper_protocol::FrameId;
+use lockstep_loopback::{lockstep_loopback_run, NODES};
 
-const NODES: [NodeId; 2] = [NodeId::FRONT, NodeId::REAR];
-
+/// A lockstep run over the FD frame set, no frame corrupt: the run, the bus afterwards, the
+/// exchanges made.
 fn fd_loopback_run(
     config: &Config,
     scenario: Scenario,
     kind: DamperKind,
     duration_s: f64,
 ) -> (HalfCarRun, LoopbackBus, u64) {
-    let configs = NODES.map(|node| NodeConfig {
-        format: FrameFormat::Fd,
-        ..NodeConfig::paper(node)
-    });
-    let mut bus = LoopbackBus::new(&configs).unwrap();
-    assert_eq!(bus.format(), FrameFormat::Fd);
-    let struts = config.half_car_struts(kind);
-    let mut client = ParamClient::new(Duration::from_millis(100));
-    for (node, strut) in NODES.iter().zip(&struts) {
-        client.configure_strut(&mut bus, *node, strut).unwrap();
-        client.resync(&mut bus, *node).unwrap();
-    }
-    bus.record_traffic();
-    let pacing = Pacing::Lockstep {
-        timeout: Duration::from_millis(100),
-        max_held_steps: 0,
-    };
-    let link = BusLink::new(bus, NODES, struts, pacing).unwrap();
-    let (run, link) = run_half_car(config, scenario, link, duration_s).unwrap();
-    let exchanges = link.stats().exchanges;
-    assert_eq!(link.stats().corrupt, 0);
-    (run, link.into_transport(), exchanges)
+    let (run, bus, stats) =
+        lockstep_loopback_run(config, scenario, kind, duration_s, FrameFormat::Fd);
+    assert_eq!(stats.corrupt, 0);
+    (run, bus, stats.exchanges)
 }
 
 fn csv(run: &HalfCarRun) -> String {
