@@ -4,27 +4,14 @@
 mod lockstep_loopback;
 
 use damper_host::config::{Config, DamperKind};
-use damper_host::coupling::bus::loopback::LoopbackBus;
 use damper_host::coupling::bus::FrameFormat;
 use damper_host::model::road::Scenario;
 use damper_host::output::metrics::Metrics;
-use damper_host::studies::half_car_run::{simulate_half_car, HalfCarRun};
+use damper_host::studies::half_car_run::simulate_half_car;
 use damper_protocol::frame::force::Force;
 use damper_protocol::frame::motion::Motion;
 use damper_protocol::FrameId;
 use lockstep_loopback::{lockstep_loopback_run, NODES};
-
-/// A lockstep run over the classic frame set: the run, the bus afterwards, the exchanges made.
-fn loopback_run(
-    config: &Config,
-    scenario: Scenario,
-    kind: DamperKind,
-    duration_s: f64,
-) -> (HalfCarRun, LoopbackBus, u64) {
-    let (run, bus, stats) =
-        lockstep_loopback_run(config, scenario, kind, duration_s, FrameFormat::Classic);
-    (run, bus, stats.exchanges)
-}
 
 fn peaks(m: &Metrics) -> [f64; 5] {
     [
@@ -42,7 +29,8 @@ fn codec_path_agrees_with_in_process_within_one_percent() {
     for scenario in Scenario::ALL {
         for kind in [DamperKind::Constant, DamperKind::Sequential] {
             let direct = simulate_half_car(&config, scenario, kind, 3.0).unwrap();
-            let (bus, _, _) = loopback_run(&config, scenario, kind, 3.0);
+            let (bus, _, _) =
+                lockstep_loopback_run(&config, scenario, kind, 3.0, FrameFormat::Classic);
             for (a, b) in peaks(&direct.metrics).into_iter().zip(peaks(&bus.metrics)) {
                 assert!(
                     ((b - a) / a).abs() < 0.01,
@@ -56,8 +44,10 @@ fn codec_path_agrees_with_in_process_within_one_percent() {
 #[test]
 fn loopback_runs_are_bit_identical() {
     let config = Config::default();
-    let (first, _, _) = loopback_run(&config, Scenario::HalfRound, DamperKind::Sequential, 2.0);
-    let (second, _, _) = loopback_run(&config, Scenario::HalfRound, DamperKind::Sequential, 2.0);
+    let (scenario, kind) = (Scenario::HalfRound, DamperKind::Sequential);
+    let run = || lockstep_loopback_run(&config, scenario, kind, 2.0, FrameFormat::Classic);
+    let (first, _, _) = run();
+    let (second, _, _) = run();
     let (mut a, mut b) = (Vec::new(), Vec::new());
     first.trace.write_csv(&mut a).unwrap();
     second.trace.write_csv(&mut b).unwrap();
@@ -67,8 +57,13 @@ fn loopback_runs_are_bit_identical() {
 #[test]
 fn every_motion_is_answered_exactly_once_in_order() {
     let config = Config::default();
-    let (_, bus, exchanges) =
-        loopback_run(&config, Scenario::SineBump, DamperKind::Sequential, 2.0);
+    let (_, bus, exchanges) = lockstep_loopback_run(
+        &config,
+        Scenario::SineBump,
+        DamperKind::Sequential,
+        2.0,
+        FrameFormat::Classic,
+    );
     assert_eq!(exchanges, 2000);
     for (index, node) in NODES.iter().enumerate() {
         let mut expected_counter = 0u8;

@@ -6,7 +6,6 @@
 mod lockstep_loopback;
 
 use damper_host::config::{Config, DamperKind};
-use damper_host::coupling::bus::loopback::LoopbackBus;
 use damper_host::coupling::bus::FrameFormat;
 use damper_host::model::road::Scenario;
 use damper_host::studies::half_car_run::{simulate_half_car, HalfCarRun};
@@ -14,20 +13,6 @@ use damper_protocol::fd::force::ForceFd;
 use damper_protocol::fd::motion::MotionFd;
 use damper_protocol::FrameId;
 use lockstep_loopback::{lockstep_loopback_run, NODES};
-
-/// A lockstep run over the FD frame set, no frame corrupt: the run, the bus afterwards, the
-/// exchanges made.
-fn fd_loopback_run(
-    config: &Config,
-    scenario: Scenario,
-    kind: DamperKind,
-    duration_s: f64,
-) -> (HalfCarRun, LoopbackBus, u64) {
-    let (run, bus, stats) =
-        lockstep_loopback_run(config, scenario, kind, duration_s, FrameFormat::Fd);
-    assert_eq!(stats.corrupt, 0);
-    (run, bus, stats.exchanges)
-}
 
 fn csv(run: &HalfCarRun) -> String {
     let mut bytes = Vec::new();
@@ -66,7 +51,8 @@ fn the_fd_lockstep_run_is_bit_identical_to_the_in_process_run() {
     for scenario in [Scenario::HalfRound, Scenario::SineBump] {
         for kind in [DamperKind::Constant, DamperKind::Sequential] {
             let direct = simulate_half_car(&config, scenario, kind, 2.0).unwrap();
-            let (fd, _, exchanges) = fd_loopback_run(&config, scenario, kind, 2.0);
+            let (fd, _, exchanges) =
+                lockstep_loopback_run(&config, scenario, kind, 2.0, FrameFormat::Fd);
             assert_eq!(exchanges, 2000);
             let (a, b) = (csv(&direct), csv(&fd));
             // The CSV writes every value in its shortest round-trip form: equal text is
@@ -83,9 +69,10 @@ fn the_fd_lockstep_run_is_bit_identical_to_the_in_process_run() {
 #[test]
 fn fd_loopback_runs_are_bit_identical_and_every_frame_is_fd() {
     let config = Config::default();
-    let (first, bus, _) =
-        fd_loopback_run(&config, Scenario::HalfRound, DamperKind::Sequential, 1.0);
-    let (second, _, _) = fd_loopback_run(&config, Scenario::HalfRound, DamperKind::Sequential, 1.0);
+    let (scenario, kind) = (Scenario::HalfRound, DamperKind::Sequential);
+    let run = || lockstep_loopback_run(&config, scenario, kind, 1.0, FrameFormat::Fd);
+    let (first, bus, _) = run();
+    let (second, _, _) = run();
     assert_eq!(csv(&first), csv(&second));
     assert!(bus.traffic().iter().all(|f| f.is_fd()));
     // `run` makes its runs one after another on one bus: the nodes are resynced between them.

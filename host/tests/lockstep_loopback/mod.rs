@@ -8,7 +8,7 @@ use damper_firmware::node::NodeConfig;
 use damper_host::config::{Config, DamperKind};
 use damper_host::coupling::bus::loopback::LoopbackBus;
 use damper_host::coupling::bus::param_client::ParamClient;
-use damper_host::coupling::bus::{BusLink, ExchangeStats, FrameFormat, Pacing, Transport};
+use damper_host::coupling::bus::{BusLink, FrameFormat, Pacing, Transport};
 use damper_host::model::road::Scenario;
 use damper_host::studies::half_car_run::{run_half_car, HalfCarRun};
 use damper_protocol::NodeId;
@@ -20,15 +20,15 @@ pub const NODES: [NodeId; 2] = [NodeId::FRONT, NodeId::REAR];
 /// Force, holding none) over a loopback bus of the paper's two nodes on the frame set
 /// `format`, each node's strut configured and the node resynced by parameter frames first,
 /// the traffic recorded from then on. Returns the run, the bus afterwards (its traffic and
-/// nodes) and the link's exchange counts. Panics if the bus does not use `format` or any step
-/// fails.
+/// nodes) and the number of exchanges made. Panics if the bus does not use `format`, a step
+/// fails or a frame on the nodes' ids was corrupt.
 pub fn lockstep_loopback_run(
     config: &Config,
     scenario: Scenario,
     kind: DamperKind,
     duration_s: f64,
     format: FrameFormat,
-) -> (HalfCarRun, LoopbackBus, ExchangeStats) {
+) -> (HalfCarRun, LoopbackBus, u64) {
     let configs = NODES.map(|node| NodeConfig {
         format,
         ..NodeConfig::paper(node)
@@ -48,6 +48,7 @@ pub fn lockstep_loopback_run(
     };
     let link = BusLink::new(bus, NODES, struts, pacing).unwrap();
     let (run, link) = run_half_car(config, scenario, link, duration_s).unwrap();
-    let stats = link.stats().clone();
-    (run, link.into_transport(), stats)
+    let exchanges = link.stats().exchanges;
+    assert_eq!(link.stats().corrupt, 0);
+    (run, link.into_transport(), exchanges)
 }
