@@ -112,94 +112,111 @@ impl Output {
     ];
 }
 
-/// One damper-geometry parameter: a field of `DamperGeometry`.
+/// One f32 field of a parameter struct `T` (`DamperGeometry`, `ReliefTuning`), exposed as a
+/// fixed, positive Float64 parameter.
 #[derive(Debug, Clone, Copy)]
-pub struct GeometryField {
-    /// The field's name (the host's `[damper]` key).
+pub struct Field<T> {
+    /// The field's name (the host's key: in `[damper]` for the geometry, `relief.design_*`
+    /// for the design point).
     pub name: &'static str,
     /// Its unit ("" if dimensionless).
     pub unit: &'static str,
     /// What it is.
     pub description: &'static str,
     /// Reads it.
-    pub get: fn(&DamperGeometry) -> f32,
+    pub get: fn(&T) -> f32,
     /// Writes it.
-    pub set: fn(&mut DamperGeometry, f32),
+    pub set: fn(&mut T, f32),
+}
+
+impl<T> Field<T> {
+    /// The variable row of `field` (empty names for an index beyond the table).
+    fn row(field: Option<&Self>) -> Row {
+        (
+            field.map_or("", |f| f.name),
+            field.map_or("", |f| f.unit),
+            field.map_or("", |f| f.description),
+            Kind::Float64,
+            Causality::Parameter,
+            Variability::Fixed,
+            POSITIVE,
+        )
+    }
 }
 
 /// The damper geometry, field by field (paper Table 1).
-pub const GEOMETRY: [GeometryField; 11] = [
-    GeometryField {
+pub const GEOMETRY: [Field<DamperGeometry>; 11] = [
+    Field {
         name: "fluid_density_kg_m3",
         unit: "kg/m3",
         description: "hydraulic fluid density rho",
         get: |g| g.fluid_density_kg_m3,
         set: |g, v| g.fluid_density_kg_m3 = v,
     },
-    GeometryField {
+    Field {
         name: "piston_area_m2",
         unit: "m2",
         description: "piston area A_p",
         get: |g| g.piston_area_m2,
         set: |g, v| g.piston_area_m2 = v,
     },
-    GeometryField {
+    Field {
         name: "rod_area_m2",
         unit: "m2",
         description: "piston-rod area A_r",
         get: |g| g.rod_area_m2,
         set: |g, v| g.rod_area_m2 = v,
     },
-    GeometryField {
+    Field {
         name: "piston_orifice_area_m2",
         unit: "m2",
         description: "area of one piston orifice A_n1",
         get: |g| g.piston_orifice_area_m2,
         set: |g, v| g.piston_orifice_area_m2 = v,
     },
-    GeometryField {
+    Field {
         name: "base_orifice_area_m2",
         unit: "m2",
         description: "base orifice area A_n2",
         get: |g| g.base_orifice_area_m2,
         set: |g, v| g.base_orifice_area_m2 = v,
     },
-    GeometryField {
+    Field {
         name: "piston_discharge_coefficient",
         unit: "",
         description: "discharge coefficient of the piston orifices C_d1",
         get: |g| g.piston_discharge_coefficient,
         set: |g, v| g.piston_discharge_coefficient = v,
     },
-    GeometryField {
+    Field {
         name: "base_discharge_coefficient",
         unit: "",
         description: "discharge coefficient of the base orifice C_d2",
         get: |g| g.base_discharge_coefficient,
         set: |g, v| g.base_discharge_coefficient = v,
     },
-    GeometryField {
+    Field {
         name: "piston_orifice_count",
         unit: "",
         description: "number of piston orifices n",
         get: |g| g.piston_orifice_count,
         set: |g, v| g.piston_orifice_count = v,
     },
-    GeometryField {
+    Field {
         name: "gas_pressure_pa",
         unit: "Pa",
         description: "gas pressure at static equilibrium P_0",
         get: |g| g.gas_pressure_pa,
         set: |g, v| g.gas_pressure_pa = v,
     },
-    GeometryField {
+    Field {
         name: "gas_volume_m3",
         unit: "m3",
         description: "gas volume at static equilibrium V_0",
         get: |g| g.gas_volume_m3,
         set: |g, v| g.gas_volume_m3 = v,
     },
-    GeometryField {
+    Field {
         name: "polytropic_index",
         unit: "",
         description: "polytropic index of the gas nu",
@@ -208,31 +225,17 @@ pub const GEOMETRY: [GeometryField; 11] = [
     },
 ];
 
-/// One parameter of the tuning factor's design point: a field of `ReliefTuning`.
-#[derive(Debug, Clone, Copy)]
-pub struct DesignField {
-    /// The name (the host's `relief.design_*` key).
-    pub name: &'static str,
-    /// Its unit.
-    pub unit: &'static str,
-    /// What it is.
-    pub description: &'static str,
-    /// Reads it.
-    pub get: fn(&ReliefTuning) -> f32,
-    /// Writes it.
-    pub set: fn(&mut ReliefTuning, f32),
-}
-
-/// The design point the tuning factor is taken at (paper eqs. 12-14).
-pub const DESIGN: [DesignField; 2] = [
-    DesignField {
+/// The design point the tuning factor is taken at (paper eqs. 12-14): the fields of
+/// `ReliefTuning`.
+pub const DESIGN: [Field<ReliefTuning>; 2] = [
+    Field {
         name: "design_damping_ratio",
         unit: "",
         description: "damping ratio xi of the linear design system the tuning factor refers to",
         get: |t| t.design_damping_ratio,
         set: |t, v| t.design_damping_ratio = v,
     },
-    DesignField {
+    Field {
         name: "design_amplitude_m",
         unit: "m",
         description: "base amplitude X_r of the design point the tuning factor refers to",
@@ -415,30 +418,8 @@ impl Quantity {
                     limits,
                 )
             }
-            Self::Geometry(i) => {
-                let field = GEOMETRY.get(i);
-                (
-                    field.map_or("", |f| f.name),
-                    field.map_or("", |f| f.unit),
-                    field.map_or("", |f| f.description),
-                    Kind::Float64,
-                    Causality::Parameter,
-                    Variability::Fixed,
-                    POSITIVE,
-                )
-            }
-            Self::Design(i) => {
-                let field = DESIGN.get(i);
-                (
-                    field.map_or("", |f| f.name),
-                    field.map_or("", |f| f.unit),
-                    field.map_or("", |f| f.description),
-                    Kind::Float64,
-                    Causality::Parameter,
-                    Variability::Fixed,
-                    POSITIVE,
-                )
-            }
+            Self::Geometry(i) => Field::row(GEOMETRY.get(i)),
+            Self::Design(i) => Field::row(DESIGN.get(i)),
         };
         Variable {
             quantity: self,
