@@ -7,12 +7,12 @@
 use std::ffi::{c_char, c_int, c_void, CStr, CString};
 
 use super::{
-    get_values, guard, null_argument, set_values, slice, slice_mut, wrong_type, Host, Status,
+    free, get_boolean, get_exact, get_values, guard, into_pointer, none_of, null_argument,
+    set_boolean, set_exact, set_values, with_host, wrong_type, Host, Status,
 };
-use super::{none_of, with_host};
 use crate::instance::{FmuError, Instance, Value};
 use crate::model_description::instantiation_token;
-use crate::variables::{Kind, ValueReference};
+use crate::variables::{Kind, ValueReference, Variable};
 
 type Fmi2Status = c_int;
 type Fmi2Boolean = c_int;
@@ -143,18 +143,14 @@ pub unsafe extern "C" fn fmi2Instantiate(
             );
             return std::ptr::null_mut();
         }
-        Box::into_raw(Box::new(h)).cast()
+        into_pointer(h)
     })
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2FreeInstance(component: *mut c_void) {
-    guard((), || {
-        if !component.is_null() {
-            // SAFETY: made by `Box::into_raw` in fmi2Instantiate; the master frees it once.
-            drop(unsafe { Box::from_raw(component.cast::<Fmi2Host>()) });
-        }
-    })
+    // SAFETY: made by fmi2Instantiate; the master frees it once.
+    unsafe { free::<Fmi2Host>(component) }
 }
 
 #[no_mangle]
@@ -213,65 +209,47 @@ pub unsafe extern "C" fn fmi2DoStep(
     }
 }
 
+/// Get and set of the types the FMU has variables of, converted by `$to_c` and `$from_c`;
+/// one count for the value references and the values. `@one` is a get or a set, the two of
+/// the same shape.
 macro_rules! typed_access {
     ($get:ident, $set:ident, $t:ty, $to_c:expr, $from_c:expr) => {
+        typed_access!(@one $get, *mut $t, get_values, $to_c);
+        typed_access!(@one $set, *const $t, set_values, $from_c);
+    };
+    (@one $name:ident, $values:ty, $access:ident, $convert:expr) => {
         #[no_mangle]
-        pub unsafe extern "C" fn $get(
+        pub unsafe extern "C" fn $name(
             component: *mut c_void,
             vrs: *const ValueReference,
             n: usize,
-            values: *mut $t,
+            values: $values,
         ) -> Fmi2Status {
+            // SAFETY: the master passes an instance this library made, or null, and arrays of
+            // `n` elements (the standard's contract).
             unsafe {
-                with(component, stringify!($get), |i| {
-                    let vrs = slice(vrs, n).ok_or_else(null_argument)?;
-                    let out = slice_mut(values, n).ok_or_else(null_argument)?;
-                    get_values(i, vrs, out, $to_c)
-                })
-            }
-        }
-
-        #[no_mangle]
-        pub unsafe extern "C" fn $set(
-            component: *mut c_void,
-            vrs: *const ValueReference,
-            n: usize,
-            values: *const $t,
-        ) -> Fmi2Status {
-            unsafe {
-                with(component, stringify!($set), |i| {
-                    let vrs = slice(vrs, n).ok_or_else(null_argument)?;
-                    let values = slice(values, n).ok_or_else(null_argument)?;
-                    set_values(i, vrs, values, $from_c)
+                with(component, stringify!($name), |i| {
+                    $access(i, (vrs, n), (values, n), $convert)
                 })
             }
         }
     };
 }
 
-typed_access!(
-    fmi2GetReal,
-    fmi2SetReal,
-    f64,
-    |v| match v {
-        Value::Float64(x) => Some(x),
-        _ => None,
-    },
-    |x, v| match v.kind {
-        Kind::Float64 => Ok(Value::Float64(x)),
-        _ => Err(wrong_type(v.value_reference)),
-    }
-);
-typed_access!(
-    fmi2GetInteger,
-    fmi2SetInteger,
-    c_int,
-    |v| match v {
+/// An Integer variable's value: an Int32 as it is, a UInt32 above 2^31 - 1 as 2^31 - 1;
+/// `None` for another type.
+fn get_integer(value: Value) -> Option<c_int> {
+    match value {
         Value::Int32(x) => Some(x),
         Value::UInt32(x) => Some(i32::try_from(x).unwrap_or(i32::MAX)),
         _ => None,
-    },
-    |x: c_int, v| match v.kind {
+    }
+}
+
+/// The value `x` sets an Integer variable `v` to: a UInt32 refuses a negative `x`; refused
+/// for a variable of another type.
+fn set_integer(x: c_int, v: &Variable) -> Result<Value, FmuError> {
+    match v.kind {
         Kind::Int32 => Ok(Value::Int32(x)),
         Kind::UInt32 => u32::try_from(x)
             .map(Value::UInt32)
@@ -281,19 +259,22 @@ typed_access!(
             }),
         _ => Err(wrong_type(v.value_reference)),
     }
+}
+
+typed_access!(fmi2GetReal, fmi2SetReal, f64, get_exact, set_exact);
+typed_access!(
+    fmi2GetInteger,
+    fmi2SetInteger,
+    c_int,
+    get_integer,
+    set_integer
 );
 typed_access!(
     fmi2GetBoolean,
     fmi2SetBoolean,
     Fmi2Boolean,
-    |v| match v {
-        Value::Boolean(x) => Some(c_int::from(x)),
-        _ => None,
-    },
-    |x: c_int, v| match v.kind {
-        Kind::Boolean => Ok(Value::Boolean(x != 0)),
-        _ => Err(wrong_type(v.value_reference)),
-    }
+    get_boolean,
+    set_boolean
 );
 
 #[no_mangle]

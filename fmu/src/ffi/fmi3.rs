@@ -6,12 +6,12 @@
 use std::ffi::{c_char, c_void, CStr, CString};
 
 use super::{
-    get_values, guard, null_argument, set_values, slice, slice_mut, wrong_type, Host, Status,
+    free, get_boolean, get_exact, get_values, guard, into_pointer, none_of, set_boolean, set_exact,
+    set_values, with_host, Host, Status,
 };
-use super::{none_of, with_host};
-use crate::instance::{FmuError, Instance, Value};
+use crate::instance::{FmuError, Instance};
 use crate::model_description::instantiation_token;
-use crate::variables::{Kind, ValueReference};
+use crate::variables::ValueReference;
 
 type Fmi3Status = i32;
 type Fmi3Boolean = u8;
@@ -125,7 +125,7 @@ pub unsafe extern "C" fn fmi3InstantiateCoSimulation(
             );
             return std::ptr::null_mut();
         }
-        Box::into_raw(Box::new(h)).cast()
+        into_pointer(h)
     })
 }
 
@@ -144,12 +144,8 @@ pub extern "C" fn fmi3InstantiateModelExchange(
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi3FreeInstance(instance: *mut c_void) {
-    guard((), || {
-        if !instance.is_null() {
-            // SAFETY: made by `Box::into_raw` in instantiate; the master frees it once.
-            drop(unsafe { Box::from_raw(instance.cast::<Fmi3Host>()) });
-        }
-    })
+    // SAFETY: made by instantiate; the master frees it once.
+    unsafe { free::<Fmi3Host>(instance) }
 }
 
 #[no_mangle]
@@ -229,96 +225,42 @@ pub unsafe extern "C" fn fmi3DoStep(
     }
 }
 
-/// Get and set of the types the FMU has variables of.
+/// Get and set of the types the FMU has variables of, converted by `$to_c` and `$from_c`:
+/// `@one` is a get or a set, the two of the same shape.
 macro_rules! typed_access {
     ($get:ident, $set:ident, $t:ty, $to_c:expr, $from_c:expr) => {
+        typed_access!(@one $get, *mut $t, get_values, $to_c);
+        typed_access!(@one $set, *const $t, set_values, $from_c);
+    };
+    (@one $name:ident, $values:ty, $access:ident, $convert:expr) => {
         #[no_mangle]
-        pub unsafe extern "C" fn $get(
+        pub unsafe extern "C" fn $name(
             instance: *mut c_void,
             vrs: *const ValueReference,
             n_vrs: usize,
-            values: *mut $t,
+            values: $values,
             n_values: usize,
         ) -> Fmi3Status {
+            // SAFETY: the master passes an instance this library made, or null, and arrays of
+            // the lengths it gives (the standard's contract).
             unsafe {
-                with(instance, stringify!($get), |i| {
-                    let vrs = slice(vrs, n_vrs).ok_or_else(null_argument)?;
-                    let out = slice_mut(values, n_values).ok_or_else(null_argument)?;
-                    get_values(i, vrs, out, $to_c)
-                })
-            }
-        }
-
-        #[no_mangle]
-        pub unsafe extern "C" fn $set(
-            instance: *mut c_void,
-            vrs: *const ValueReference,
-            n_vrs: usize,
-            values: *const $t,
-            n_values: usize,
-        ) -> Fmi3Status {
-            unsafe {
-                with(instance, stringify!($set), |i| {
-                    let vrs = slice(vrs, n_vrs).ok_or_else(null_argument)?;
-                    let values = slice(values, n_values).ok_or_else(null_argument)?;
-                    set_values(i, vrs, values, $from_c)
+                with(instance, stringify!($name), |i| {
+                    $access(i, (vrs, n_vrs), (values, n_values), $convert)
                 })
             }
         }
     };
 }
 
-typed_access!(
-    fmi3GetFloat64,
-    fmi3SetFloat64,
-    f64,
-    |v| match v {
-        Value::Float64(x) => Some(x),
-        _ => None,
-    },
-    |x, v| match v.kind {
-        Kind::Float64 => Ok(Value::Float64(x)),
-        _ => Err(wrong_type(v.value_reference)),
-    }
-);
-typed_access!(
-    fmi3GetInt32,
-    fmi3SetInt32,
-    i32,
-    |v| match v {
-        Value::Int32(x) => Some(x),
-        _ => None,
-    },
-    |x, v| match v.kind {
-        Kind::Int32 => Ok(Value::Int32(x)),
-        _ => Err(wrong_type(v.value_reference)),
-    }
-);
-typed_access!(
-    fmi3GetUInt32,
-    fmi3SetUInt32,
-    u32,
-    |v| match v {
-        Value::UInt32(x) => Some(x),
-        _ => None,
-    },
-    |x, v| match v.kind {
-        Kind::UInt32 => Ok(Value::UInt32(x)),
-        _ => Err(wrong_type(v.value_reference)),
-    }
-);
+typed_access!(fmi3GetFloat64, fmi3SetFloat64, f64, get_exact, set_exact);
+typed_access!(fmi3GetInt32, fmi3SetInt32, i32, get_exact, set_exact);
+typed_access!(fmi3GetUInt32, fmi3SetUInt32, u32, get_exact, set_exact);
 typed_access!(
     fmi3GetBoolean,
     fmi3SetBoolean,
     Fmi3Boolean,
-    |v| match v {
-        Value::Boolean(x) => Some(u8::from(x)),
-        _ => None,
-    },
-    |x, v| match v.kind {
-        Kind::Boolean => Ok(Value::Boolean(x != 0)),
-        _ => Err(wrong_type(v.value_reference)),
-    }
+    get_boolean,
+    set_boolean
 );
 
 /// Get and set of a type the FMU has no variables of: any value reference is unknown.

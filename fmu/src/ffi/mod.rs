@@ -1,10 +1,11 @@
 //! What the FMI 3 and FMI 2 C functions share: the entry guard (no panic crosses the C
-//! boundary), pointer checks, and getting and setting arrays of values.
+//! boundary), pointer checks, an instance's allocation, and getting and setting arrays of
+//! values with the conversions between the C types and the variables' values.
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use crate::instance::{FmuError, Instance, Value};
-use crate::variables::{Quantity, ValueReference, Variable};
+use crate::variables::{Kind, Quantity, ValueReference, Variable};
 
 mod fmi2;
 mod fmi3;
@@ -50,6 +51,25 @@ pub(crate) fn guard<T>(fallback: T, body: impl FnOnce() -> T) -> T {
 pub(crate) unsafe fn host<'a, H>(pointer: *mut std::ffi::c_void) -> Option<&'a mut H> {
     // SAFETY: the caller's contract: a pointer from `Box::into_raw` of an `H`, or null.
     unsafe { pointer.cast::<H>().as_mut() }
+}
+
+/// The pointer the master holds for the host `h` (freed by [`free`]).
+pub(crate) fn into_pointer<H>(h: H) -> *mut std::ffi::c_void {
+    Box::into_raw(Box::new(h)).cast()
+}
+
+/// Frees the host `H` behind `pointer` (nothing for a null pointer); a panic in the drop is
+/// caught.
+///
+/// # Safety
+/// `pointer` is null or was returned by [`into_pointer`] of an `H` and not yet freed.
+pub(crate) unsafe fn free<H>(pointer: *mut std::ffi::c_void) {
+    guard((), || {
+        if !pointer.is_null() {
+            // SAFETY: the caller's contract: made by `Box::into_raw`, freed once.
+            drop(unsafe { Box::from_raw(pointer.cast::<H>()) });
+        }
+    })
 }
 
 /// The `n` elements at `pointer` (none if `n` is 0); `None` for a null pointer with `n` > 0.
@@ -100,13 +120,22 @@ pub(crate) fn wrong_type(vr: ValueReference) -> FmuError {
     }
 }
 
-/// Reads each of `vrs` into `out`, converted by `convert` (which refuses another type).
-pub(crate) fn get_values<T>(
+/// The body of a typed get function (fmi3GetFloat64, fmi2GetReal, ...): reads the `n_vrs`
+/// variables at `vrs` into the `n_values` values at `values`, each converted by `convert`
+/// (which refuses another type).
+///
+/// # Safety
+/// As [`slice`] for `vrs` and as [`slice_mut`] for `values`.
+pub(crate) unsafe fn get_values<T>(
     instance: &Instance,
-    vrs: &[ValueReference],
-    out: &mut [T],
+    (vrs, n_vrs): (*const ValueReference, usize),
+    (values, n_values): (*mut T, usize),
     convert: impl Fn(Value) -> Option<T>,
 ) -> Result<(), FmuError> {
+    // SAFETY: the caller's contract.
+    let vrs = unsafe { slice(vrs, n_vrs) }.ok_or_else(null_argument)?;
+    // SAFETY: the caller's contract.
+    let out = unsafe { slice_mut(values, n_values) }.ok_or_else(null_argument)?;
     if vrs.len() != out.len() {
         return Err(FmuError::ValueCount);
     }
@@ -116,14 +145,23 @@ pub(crate) fn get_values<T>(
     Ok(())
 }
 
-/// Sets each of `vrs` from `values`, converted by `convert` (given the variable), in order;
-/// stops at the first refusal (the values before it are in force).
-pub(crate) fn set_values<T: Copy>(
+/// The body of a typed set function (fmi3SetFloat64, fmi2SetReal, ...): sets the `n_vrs`
+/// variables at `vrs` from the `n_values` values at `values`, each converted by `convert`
+/// (given the variable), in order; stops at the first refusal (the values before it are in
+/// force).
+///
+/// # Safety
+/// As [`slice`] for `vrs` and `values`.
+pub(crate) unsafe fn set_values<T: Copy>(
     instance: &mut Instance,
-    vrs: &[ValueReference],
-    values: &[T],
+    (vrs, n_vrs): (*const ValueReference, usize),
+    (values, n_values): (*const T, usize),
     convert: impl Fn(T, &Variable) -> Result<Value, FmuError>,
 ) -> Result<(), FmuError> {
+    // SAFETY: the caller's contract.
+    let vrs = unsafe { slice(vrs, n_vrs) }.ok_or_else(null_argument)?;
+    // SAFETY: the caller's contract.
+    let values = unsafe { slice(values, n_values) }.ok_or_else(null_argument)?;
     if vrs.len() != values.len() {
         return Err(FmuError::ValueCount);
     }
@@ -132,6 +170,73 @@ pub(crate) fn set_values<T: Copy>(
         instance.set(*vr, convert(*value, &v)?)?;
     }
     Ok(())
+}
+
+/// A C type that holds the values of one variable type as they are: `f64` those of Float64
+/// (FMI 2 Real), `i32` of Int32, `u32` of UInt32.
+pub(crate) trait Exact: Copy {
+    /// The variable type.
+    const KIND: Kind;
+    /// The C value of `value`; `None` for a value of another type.
+    fn from_value(value: Value) -> Option<Self>;
+    /// The value of the C value.
+    fn into_value(self) -> Value;
+}
+
+/// [`Exact`] for `$t`, the C type of `Kind::$kind` and `Value::$kind`.
+macro_rules! exact {
+    ($t:ty, $kind:ident) => {
+        impl Exact for $t {
+            const KIND: Kind = Kind::$kind;
+
+            fn from_value(value: Value) -> Option<Self> {
+                match value {
+                    Value::$kind(x) => Some(x),
+                    _ => None,
+                }
+            }
+
+            fn into_value(self) -> Value {
+                Value::$kind(self)
+            }
+        }
+    };
+}
+
+exact!(f64, Float64);
+exact!(i32, Int32);
+exact!(u32, UInt32);
+
+/// The C value of a variable's `value` of an exact type `T`; `None` for another type.
+pub(crate) fn get_exact<T: Exact>(value: Value) -> Option<T> {
+    T::from_value(value)
+}
+
+/// The value `x` sets variable `v` to; refused unless `v` is of `T`'s type.
+pub(crate) fn set_exact<T: Exact>(x: T, v: &Variable) -> Result<Value, FmuError> {
+    if v.kind == T::KIND {
+        Ok(x.into_value())
+    } else {
+        Err(wrong_type(v.value_reference))
+    }
+}
+
+/// A Boolean variable's `value` as a C boolean `T` (FMI 3's byte, FMI 2's int): 1 for true, 0
+/// for false; `None` for a value of another type.
+pub(crate) fn get_boolean<T: From<bool>>(value: Value) -> Option<T> {
+    match value {
+        Value::Boolean(x) => Some(T::from(x)),
+        _ => None,
+    }
+}
+
+/// The value the C boolean `x` sets variable `v` to: true unless 0; refused unless `v` is a
+/// Boolean.
+pub(crate) fn set_boolean<T: Default + PartialEq>(x: T, v: &Variable) -> Result<Value, FmuError> {
+    match v.kind {
+        Kind::Boolean => Ok(Value::Boolean(x != T::default())),
+        _ => Err(wrong_type(v.value_reference)),
+    }
 }
 
 /// Runs an entry point's `body` on the host `H` behind `pointer`: Error for a null pointer,
