@@ -7,8 +7,8 @@
 use std::ffi::{c_char, c_int, c_void, CStr, CString};
 
 use super::{
-    free, get_boolean, get_exact, get_values, guard, into_pointer, none_of, null_argument,
-    set_boolean, set_exact, set_values, with_host, wrong_type, Host, Status,
+    free, get_boolean, get_exact, get_values, guard, into_pointer, no_variables_of, null_argument,
+    set_boolean, set_exact, set_values, unsupported, with_host, wrong_type, Host, Status,
 };
 use crate::instance::{FmuError, Instance, Value};
 use crate::model_description::instantiation_token;
@@ -210,8 +210,8 @@ pub unsafe extern "C" fn fmi2DoStep(
 }
 
 /// Get and set of the types the FMU has variables of, converted by `$to_c` and `$from_c`;
-/// one count for the value references and the values. `@one` is a get or a set, the two of
-/// the same shape.
+/// one count for the value references and the values (`@one` makes one of the two, alike but
+/// for the values' constness).
 macro_rules! typed_access {
     ($get:ident, $set:ident, $t:ty, $to_c:expr, $from_c:expr) => {
         typed_access!(@one $get, *mut $t, get_values, $to_c);
@@ -277,24 +277,9 @@ typed_access!(
     set_boolean
 );
 
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetString(
-    component: *mut c_void,
-    vrs: *const ValueReference,
-    n: usize,
-    _values: *mut *const c_char,
-) -> Fmi2Status {
-    unsafe { with(component, "fmi2GetString", |_| none_of(vrs, n)) }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2SetString(
-    component: *mut c_void,
-    vrs: *const ValueReference,
-    n: usize,
-    _values: *const *const c_char,
-) -> Fmi2Status {
-    unsafe { with(component, "fmi2SetString", |_| none_of(vrs, n)) }
+no_variables_of! { Fmi2Host;
+    fmi2GetString(values: *mut *const c_char);
+    fmi2SetString(values: *const *const c_char);
 }
 
 #[no_mangle]
@@ -313,31 +298,19 @@ pub unsafe extern "C" fn fmi2GetStatus(
     }
 }
 
-macro_rules! unsupported {
-    ($name:ident ( $($arg:ident : $t:ty),* )) => {
-        #[no_mangle]
-        pub unsafe extern "C" fn $name(component: *mut c_void $(, $arg: $t)*) -> Fmi2Status {
-            $(let _ = $arg;)*
-            unsafe {
-                with(component, stringify!($name), |_| {
-                    Err(FmuError::Unsupported(stringify!($name)))
-                })
-            }
-        }
-    };
+unsupported! { Fmi2Host;
+    fmi2GetFMUstate(state: *mut *mut c_void);
+    fmi2SetFMUstate(state: *mut c_void);
+    fmi2FreeFMUstate(state: *mut *mut c_void);
+    fmi2SerializedFMUstateSize(state: *mut c_void, size: *mut usize);
+    fmi2SerializeFMUstate(state: *mut c_void, bytes: *mut c_char, size: usize);
+    fmi2DeSerializeFMUstate(bytes: *const c_char, size: usize, state: *mut *mut c_void);
+    fmi2GetDirectionalDerivative(u: *const ValueReference, nu: usize, k: *const ValueReference, nk: usize, seed: *const f64, out: *mut f64);
+    fmi2SetRealInputDerivatives(vrs: *const ValueReference, n: usize, orders: *const c_int, values: *const f64);
+    fmi2GetRealOutputDerivatives(vrs: *const ValueReference, n: usize, orders: *const c_int, values: *mut f64);
+    fmi2CancelStep();
+    fmi2GetRealStatus(kind: c_int, value: *mut f64);
+    fmi2GetIntegerStatus(kind: c_int, value: *mut c_int);
+    fmi2GetBooleanStatus(kind: c_int, value: *mut Fmi2Boolean);
+    fmi2GetStringStatus(kind: c_int, value: *mut *const c_char);
 }
-
-unsupported!(fmi2GetFMUstate(state: *mut *mut c_void));
-unsupported!(fmi2SetFMUstate(state: *mut c_void));
-unsupported!(fmi2FreeFMUstate(state: *mut *mut c_void));
-unsupported!(fmi2SerializedFMUstateSize(state: *mut c_void, size: *mut usize));
-unsupported!(fmi2SerializeFMUstate(state: *mut c_void, bytes: *mut c_char, size: usize));
-unsupported!(fmi2DeSerializeFMUstate(bytes: *const c_char, size: usize, state: *mut *mut c_void));
-unsupported!(fmi2GetDirectionalDerivative(u: *const ValueReference, nu: usize, k: *const ValueReference, nk: usize, seed: *const f64, out: *mut f64));
-unsupported!(fmi2SetRealInputDerivatives(vrs: *const ValueReference, n: usize, orders: *const c_int, values: *const f64));
-unsupported!(fmi2GetRealOutputDerivatives(vrs: *const ValueReference, n: usize, orders: *const c_int, values: *mut f64));
-unsupported!(fmi2CancelStep());
-unsupported!(fmi2GetRealStatus(kind: c_int, value: *mut f64));
-unsupported!(fmi2GetIntegerStatus(kind: c_int, value: *mut c_int));
-unsupported!(fmi2GetBooleanStatus(kind: c_int, value: *mut Fmi2Boolean));
-unsupported!(fmi2GetStringStatus(kind: c_int, value: *mut *const c_char));

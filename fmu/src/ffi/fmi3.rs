@@ -6,8 +6,8 @@
 use std::ffi::{c_char, c_void, CStr, CString};
 
 use super::{
-    free, get_boolean, get_exact, get_values, guard, into_pointer, none_of, set_boolean, set_exact,
-    set_values, with_host, Host, Status,
+    free, get_boolean, get_exact, get_values, guard, into_pointer, no_variables_of, set_boolean,
+    set_exact, set_values, unsupported, with_host, Host, Status,
 };
 use crate::instance::{FmuError, Instance};
 use crate::model_description::instantiation_token;
@@ -225,8 +225,8 @@ pub unsafe extern "C" fn fmi3DoStep(
     }
 }
 
-/// Get and set of the types the FMU has variables of, converted by `$to_c` and `$from_c`:
-/// `@one` is a get or a set, the two of the same shape.
+/// Get and set of the types the FMU has variables of, converted by `$to_c` and `$from_c`
+/// (`@one` makes one of the two, alike but for the values' constness).
 macro_rules! typed_access {
     ($get:ident, $set:ident, $t:ty, $to_c:expr, $from_c:expr) => {
         typed_access!(@one $get, *mut $t, get_values, $to_c);
@@ -263,138 +263,68 @@ typed_access!(
     set_boolean
 );
 
-/// Get and set of a type the FMU has no variables of: any value reference is unknown.
-macro_rules! no_variables_of {
-    ($get:ident, $set:ident, $t:ty) => {
-        #[no_mangle]
-        pub unsafe extern "C" fn $get(
-            instance: *mut c_void,
-            vrs: *const ValueReference,
-            n_vrs: usize,
-            _values: *mut $t,
-            _n_values: usize,
-        ) -> Fmi3Status {
-            unsafe { with(instance, stringify!($get), |_| none_of(vrs, n_vrs)) }
-        }
-
-        #[no_mangle]
-        pub unsafe extern "C" fn $set(
-            instance: *mut c_void,
-            vrs: *const ValueReference,
-            n_vrs: usize,
-            _values: *const $t,
-            _n_values: usize,
-        ) -> Fmi3Status {
-            unsafe { with(instance, stringify!($set), |_| none_of(vrs, n_vrs)) }
-        }
-    };
+no_variables_of! { Fmi3Host;
+    fmi3GetFloat32(values: *mut f32, n_values: usize);
+    fmi3SetFloat32(values: *const f32, n_values: usize);
+    fmi3GetInt8(values: *mut i8, n_values: usize);
+    fmi3SetInt8(values: *const i8, n_values: usize);
+    fmi3GetUInt8(values: *mut u8, n_values: usize);
+    fmi3SetUInt8(values: *const u8, n_values: usize);
+    fmi3GetInt16(values: *mut i16, n_values: usize);
+    fmi3SetInt16(values: *const i16, n_values: usize);
+    fmi3GetUInt16(values: *mut u16, n_values: usize);
+    fmi3SetUInt16(values: *const u16, n_values: usize);
+    fmi3GetInt64(values: *mut i64, n_values: usize);
+    fmi3SetInt64(values: *const i64, n_values: usize);
+    fmi3GetUInt64(values: *mut u64, n_values: usize);
+    fmi3SetUInt64(values: *const u64, n_values: usize);
+    fmi3GetString(values: *mut *const c_char, n_values: usize);
+    fmi3SetString(values: *const *const c_char, n_values: usize);
+    fmi3GetBinary(sizes: *mut usize, values: *mut *const u8, n_values: usize);
+    fmi3SetBinary(sizes: *const usize, values: *const *const u8, n_values: usize);
+    fmi3GetClock(values: *mut Fmi3Boolean);
+    fmi3SetClock(values: *const Fmi3Boolean);
 }
 
-no_variables_of!(fmi3GetFloat32, fmi3SetFloat32, f32);
-no_variables_of!(fmi3GetInt8, fmi3SetInt8, i8);
-no_variables_of!(fmi3GetUInt8, fmi3SetUInt8, u8);
-no_variables_of!(fmi3GetInt16, fmi3SetInt16, i16);
-no_variables_of!(fmi3GetUInt16, fmi3SetUInt16, u16);
-no_variables_of!(fmi3GetInt64, fmi3SetInt64, i64);
-no_variables_of!(fmi3GetUInt64, fmi3SetUInt64, u64);
-no_variables_of!(fmi3GetString, fmi3SetString, *const c_char);
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetBinary(
-    instance: *mut c_void,
-    vrs: *const ValueReference,
-    n_vrs: usize,
-    _sizes: *mut usize,
-    _values: *mut *const u8,
-    _n_values: usize,
-) -> Fmi3Status {
-    unsafe { with(instance, "fmi3GetBinary", |_| none_of(vrs, n_vrs)) }
+unsupported! { Fmi3Host;
+    fmi3EnterEventMode();
+    fmi3GetNumberOfVariableDependencies(vr: ValueReference, n: *mut usize);
+    fmi3GetVariableDependencies(dependent: ValueReference, a: *mut usize, b: *mut ValueReference, c: *mut usize, d: *mut i32, n: usize);
+    fmi3GetFMUState(state: *mut *mut c_void);
+    fmi3SetFMUState(state: *mut c_void);
+    fmi3FreeFMUState(state: *mut *mut c_void);
+    fmi3SerializedFMUStateSize(state: *mut c_void, size: *mut usize);
+    fmi3SerializeFMUState(state: *mut c_void, bytes: *mut u8, size: usize);
+    fmi3DeserializeFMUState(bytes: *const u8, size: usize, state: *mut *mut c_void);
+    fmi3GetDirectionalDerivative(u: *const ValueReference, nu: usize, k: *const ValueReference, nk: usize, seed: *const f64, ns: usize, out: *mut f64, no: usize);
+    fmi3GetAdjointDerivative(u: *const ValueReference, nu: usize, k: *const ValueReference, nk: usize, seed: *const f64, ns: usize, out: *mut f64, no: usize);
+    fmi3EnterConfigurationMode();
+    fmi3ExitConfigurationMode();
+    fmi3GetIntervalDecimal(vrs: *const ValueReference, n: usize, intervals: *mut f64, qualifiers: *mut i32);
+    fmi3GetIntervalFraction(vrs: *const ValueReference, n: usize, counters: *mut u64, resolutions: *mut u64, qualifiers: *mut i32);
+    fmi3GetShiftDecimal(vrs: *const ValueReference, n: usize, shifts: *mut f64);
+    fmi3GetShiftFraction(vrs: *const ValueReference, n: usize, counters: *mut u64, resolutions: *mut u64);
+    fmi3SetIntervalDecimal(vrs: *const ValueReference, n: usize, intervals: *const f64);
+    fmi3SetIntervalFraction(vrs: *const ValueReference, n: usize, counters: *const u64, resolutions: *const u64);
+    fmi3SetShiftDecimal(vrs: *const ValueReference, n: usize, shifts: *const f64);
+    fmi3SetShiftFraction(vrs: *const ValueReference, n: usize, counters: *const u64, resolutions: *const u64);
+    fmi3EvaluateDiscreteStates();
+    fmi3UpdateDiscreteStates(a: *mut Fmi3Boolean, b: *mut Fmi3Boolean, c: *mut Fmi3Boolean, d: *mut Fmi3Boolean, e: *mut Fmi3Boolean, f: *mut f64);
+    fmi3GetOutputDerivatives(vrs: *const ValueReference, n: usize, orders: *const i32, values: *mut f64, nv: usize);
+    // Model exchange and scheduled execution are not provided (the description claims neither);
+    // their functions exist because an importer may resolve every fmi3 symbol.
+    fmi3EnterContinuousTimeMode();
+    fmi3CompletedIntegratorStep(no_set_prior: Fmi3Boolean, enter_event_mode: *mut Fmi3Boolean, terminate: *mut Fmi3Boolean);
+    fmi3SetTime(time: f64);
+    fmi3SetContinuousStates(states: *const f64, n: usize);
+    fmi3GetContinuousStateDerivatives(derivatives: *mut f64, n: usize);
+    fmi3GetEventIndicators(indicators: *mut f64, n: usize);
+    fmi3GetContinuousStates(states: *mut f64, n: usize);
+    fmi3GetNominalsOfContinuousStates(nominals: *mut f64, n: usize);
+    fmi3GetNumberOfEventIndicators(n: *mut usize);
+    fmi3GetNumberOfContinuousStates(n: *mut usize);
+    fmi3ActivateModelPartition(clock: ValueReference, time: f64);
 }
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi3SetBinary(
-    instance: *mut c_void,
-    vrs: *const ValueReference,
-    n_vrs: usize,
-    _sizes: *const usize,
-    _values: *const *const u8,
-    _n_values: usize,
-) -> Fmi3Status {
-    unsafe { with(instance, "fmi3SetBinary", |_| none_of(vrs, n_vrs)) }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi3GetClock(
-    instance: *mut c_void,
-    vrs: *const ValueReference,
-    n_vrs: usize,
-    _values: *mut Fmi3Boolean,
-) -> Fmi3Status {
-    unsafe { with(instance, "fmi3GetClock", |_| none_of(vrs, n_vrs)) }
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi3SetClock(
-    instance: *mut c_void,
-    vrs: *const ValueReference,
-    n_vrs: usize,
-    _values: *const Fmi3Boolean,
-) -> Fmi3Status {
-    unsafe { with(instance, "fmi3SetClock", |_| none_of(vrs, n_vrs)) }
-}
-
-/// Functions of capabilities the model description does not claim: refused in the log.
-macro_rules! unsupported {
-    ($name:ident ( $($arg:ident : $t:ty),* )) => {
-        #[no_mangle]
-        pub unsafe extern "C" fn $name(instance: *mut c_void $(, $arg: $t)*) -> Fmi3Status {
-            $(let _ = $arg;)*
-            unsafe {
-                with(instance, stringify!($name), |_| {
-                    Err(FmuError::Unsupported(stringify!($name)))
-                })
-            }
-        }
-    };
-}
-
-unsupported!(fmi3EnterEventMode());
-unsupported!(fmi3GetNumberOfVariableDependencies(vr: ValueReference, n: *mut usize));
-unsupported!(fmi3GetVariableDependencies(dependent: ValueReference, a: *mut usize, b: *mut ValueReference, c: *mut usize, d: *mut i32, n: usize));
-unsupported!(fmi3GetFMUState(state: *mut *mut c_void));
-unsupported!(fmi3SetFMUState(state: *mut c_void));
-unsupported!(fmi3FreeFMUState(state: *mut *mut c_void));
-unsupported!(fmi3SerializedFMUStateSize(state: *mut c_void, size: *mut usize));
-unsupported!(fmi3SerializeFMUState(state: *mut c_void, bytes: *mut u8, size: usize));
-unsupported!(fmi3DeserializeFMUState(bytes: *const u8, size: usize, state: *mut *mut c_void));
-unsupported!(fmi3GetDirectionalDerivative(u: *const ValueReference, nu: usize, k: *const ValueReference, nk: usize, seed: *const f64, ns: usize, out: *mut f64, no: usize));
-unsupported!(fmi3GetAdjointDerivative(u: *const ValueReference, nu: usize, k: *const ValueReference, nk: usize, seed: *const f64, ns: usize, out: *mut f64, no: usize));
-unsupported!(fmi3EnterConfigurationMode());
-unsupported!(fmi3ExitConfigurationMode());
-unsupported!(fmi3GetIntervalDecimal(vrs: *const ValueReference, n: usize, intervals: *mut f64, qualifiers: *mut i32));
-unsupported!(fmi3GetIntervalFraction(vrs: *const ValueReference, n: usize, counters: *mut u64, resolutions: *mut u64, qualifiers: *mut i32));
-unsupported!(fmi3GetShiftDecimal(vrs: *const ValueReference, n: usize, shifts: *mut f64));
-unsupported!(fmi3GetShiftFraction(vrs: *const ValueReference, n: usize, counters: *mut u64, resolutions: *mut u64));
-unsupported!(fmi3SetIntervalDecimal(vrs: *const ValueReference, n: usize, intervals: *const f64));
-unsupported!(fmi3SetIntervalFraction(vrs: *const ValueReference, n: usize, counters: *const u64, resolutions: *const u64));
-unsupported!(fmi3SetShiftDecimal(vrs: *const ValueReference, n: usize, shifts: *const f64));
-unsupported!(fmi3SetShiftFraction(vrs: *const ValueReference, n: usize, counters: *const u64, resolutions: *const u64));
-unsupported!(fmi3EvaluateDiscreteStates());
-unsupported!(fmi3UpdateDiscreteStates(a: *mut Fmi3Boolean, b: *mut Fmi3Boolean, c: *mut Fmi3Boolean, d: *mut Fmi3Boolean, e: *mut Fmi3Boolean, f: *mut f64));
-unsupported!(fmi3GetOutputDerivatives(vrs: *const ValueReference, n: usize, orders: *const i32, values: *mut f64, nv: usize));
-// Model exchange and scheduled execution are not provided (the description claims neither);
-// their functions exist because an importer may resolve every fmi3 symbol.
-unsupported!(fmi3EnterContinuousTimeMode());
-unsupported!(fmi3CompletedIntegratorStep(no_set_prior: Fmi3Boolean, enter_event_mode: *mut Fmi3Boolean, terminate: *mut Fmi3Boolean));
-unsupported!(fmi3SetTime(time: f64));
-unsupported!(fmi3SetContinuousStates(states: *const f64, n: usize));
-unsupported!(fmi3GetContinuousStateDerivatives(derivatives: *mut f64, n: usize));
-unsupported!(fmi3GetEventIndicators(indicators: *mut f64, n: usize));
-unsupported!(fmi3GetContinuousStates(states: *mut f64, n: usize));
-unsupported!(fmi3GetNominalsOfContinuousStates(nominals: *mut f64, n: usize));
-unsupported!(fmi3GetNumberOfEventIndicators(n: *mut usize));
-unsupported!(fmi3GetNumberOfContinuousStates(n: *mut usize));
-unsupported!(fmi3ActivateModelPartition(clock: ValueReference, time: f64));
 
 #[no_mangle]
 pub extern "C" fn fmi3InstantiateScheduledExecution(

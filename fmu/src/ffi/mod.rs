@@ -10,6 +10,51 @@ use crate::variables::{Kind, Quantity, ValueReference, Variable};
 mod fmi2;
 mod fmi3;
 
+/// The get and set functions of types the FMU has no variables of, on the host `$host` (the
+/// FMI version's): a value reference is unknown (refused in the log), an empty call is OK.
+/// Each takes the instance, the value references and their count, and the arguments listed
+/// (the standard's, unused).
+macro_rules! no_variables_of {
+    ($host:ty; $($name:ident ( $($arg:ident : $t:ty),* );)*) => {$(
+        #[no_mangle]
+        pub unsafe extern "C" fn $name(
+            instance: *mut ::std::ffi::c_void,
+            vrs: *const $crate::variables::ValueReference,
+            n_vrs: usize
+            $(, $arg: $t)*
+        ) -> i32 {
+            $(let _ = $arg;)*
+            // SAFETY: the master passes an instance this library made, or null, and `n_vrs`
+            // value references (the standard's contract).
+            unsafe {
+                $crate::ffi::with_host::<$host>(instance, stringify!($name), |_| {
+                    $crate::ffi::none_of(vrs, n_vrs)
+                })
+            }
+        }
+    )*};
+}
+pub(crate) use no_variables_of;
+
+/// The functions of capabilities the model description does not claim, on the host `$host`
+/// (the FMI version's): each refuses in the log. Each takes the instance and the arguments
+/// listed (the standard's, unused).
+macro_rules! unsupported {
+    ($host:ty; $($name:ident ( $($arg:ident : $t:ty),* );)*) => {$(
+        #[no_mangle]
+        pub unsafe extern "C" fn $name(instance: *mut ::std::ffi::c_void $(, $arg: $t)*) -> i32 {
+            $(let _ = $arg;)*
+            // SAFETY: the master passes an instance this library made, or null.
+            unsafe {
+                $crate::ffi::with_host::<$host>(instance, stringify!($name), |_| {
+                    Err($crate::instance::FmuError::Unsupported(stringify!($name)))
+                })
+            }
+        }
+    )*};
+}
+pub(crate) use unsupported;
+
 /// The status codes, the same numbers in FMI 2 and FMI 3.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(i32)]
