@@ -13,7 +13,7 @@ mod fmi3;
 /// The get and set functions of types the FMU has no variables of, on the host `$host` (the
 /// FMI version's): a value reference is unknown (refused in the log), an empty call is OK.
 /// Each takes the instance, the value references and their count, and the arguments listed
-/// (the standard's, unused).
+/// (the standard's, unused), and returns the status (a C int in both versions).
 macro_rules! no_variables_of {
     ($host:ty; $($name:ident ( $($arg:ident : $t:ty),* );)*) => {$(
         #[no_mangle]
@@ -38,7 +38,7 @@ pub(crate) use no_variables_of;
 
 /// The functions of capabilities the model description does not claim, on the host `$host`
 /// (the FMI version's): each refuses in the log. Each takes the instance and the arguments
-/// listed (the standard's, unused).
+/// listed (the standard's, unused), and returns the status (a C int in both versions).
 macro_rules! unsupported {
     ($host:ty; $($name:ident ( $($arg:ident : $t:ty),* );)*) => {$(
         #[no_mangle]
