@@ -187,6 +187,9 @@ impl<'a, P: LinearStrutMotions<D, S>, const D: usize, const S: usize> SegmentPea
     fn struts(&mut self, segment: &Segment<'_, D, S>) {
         let polynomials = strut_polynomials(self.plant, segment.interpolant);
         for (i, strut) in polynomials.iter().enumerate() {
+            if self.settled_within(segment, strut, i) {
+                continue;
+            }
             let (displacement, velocity) = self.strut_motion(segment, strut, i);
             let high = StrutMotion {
                 relative_displacement_m: displacement.max,
@@ -243,6 +246,55 @@ impl<'a, P: LinearStrutMotions<D, S>, const D: usize, const S: usize> SegmentPea
                 self.strut_force(segment, strut, i);
             }
         }
+    }
+
+    /// Whether strut `i` can raise neither peak over `segment` (`strut`: its motion along it),
+    /// known without locating its extrema: the bound of |dZ| there is within its peak, and
+    /// the bounds of Z and dZ lie inside its force envelope. Where this holds, the search of
+    /// [`Self::strut_motion`] and the envelope test after it would find the same: the bounds
+    /// contain the ranges it locates, so that test would pass on the envelope alone.
+    fn settled_within(
+        &self,
+        segment: &Segment<'_, D, S>,
+        strut: &StrutPolynomials,
+        i: usize,
+    ) -> bool {
+        let (Some(envelope), Some(&peak)) = (
+            self.force_envelopes.get(i),
+            self.peaks.relative_velocity_m_s.get(i),
+        ) else {
+            return false;
+        };
+        let (Some(ceiling), Some(floor)) = (envelope.ceiling, envelope.floor) else {
+            return false;
+        };
+        let theta_end = segment.theta_end;
+        if magnitude_bound(&strut.velocity, theta_end) > peak {
+            return false;
+        }
+        let ends = |pick: fn(&StrutMotion) -> f64| {
+            let at = |point: &Point<D, S>| point.motions.get(i).map_or(0.0, pick);
+            Range::of(at(segment.start), at(segment.end))
+        };
+        let displacement = Range::bounding(
+            &strut.displacement,
+            theta_end,
+            ends(|m| m.relative_displacement_m),
+        );
+        let velocity = Range::bounding(
+            &strut.velocity,
+            theta_end,
+            ends(|m| m.relative_velocity_m_s),
+        );
+        let high = StrutMotion {
+            relative_displacement_m: displacement.max,
+            relative_velocity_m_s: velocity.max,
+        };
+        let low = StrutMotion {
+            relative_displacement_m: displacement.min,
+            relative_velocity_m_s: velocity.min,
+        };
+        at_most(&high, &ceiling) && at_most(&floor, &low)
     }
 
     /// Raises strut `i`'s peak |dZ| to its extrema inside `segment` (`strut`: its motion
@@ -429,6 +481,20 @@ impl Range {
     fn widen(&mut self, value: f64) {
         self.min = self.min.min(value);
         self.max = self.max.max(value);
+    }
+
+    /// A range holding `p` over [0, `theta_end`] (the constant term plus or minus the bound
+    /// of the others, with a margin over the rounding of `p`'s evaluation) and `ends` (the
+    /// segment's end values, computed from the points rather than from `p`).
+    fn bounding(p: &[f64; 5], theta_end: f64, ends: Range) -> Self {
+        let [c0, c1, c2, c3, c4] = p.map(f64::abs);
+        let t = theta_end;
+        let others = (c1 + (c2 + (c3 + c4 * t) * t) * t) * t;
+        let reach = others * (1.0 + BOUND_MARGIN) + c0 * BOUND_MARGIN;
+        Self {
+            min: ends.min.min(p[0] - reach),
+            max: ends.max.max(p[0] + reach),
+        }
     }
 }
 
