@@ -20,7 +20,7 @@
 //! segment |F_D| is at most that of the segment's largest (or smallest) Z and dZ together.
 
 use crate::coupling::continuous::adaptive::Interpolant;
-use crate::coupling::continuous::roots::locate_root;
+use crate::coupling::continuous::roots::{locate_root, Bracket};
 use crate::coupling::continuous::{Point, Segment, SegmentObserver};
 use crate::coupling::StrutMotion;
 use crate::model::LinearStrutMotions;
@@ -521,7 +521,13 @@ fn sign_changes_between(
         if changes {
             let (lo, hi) = (width * part as f64, width * (part + 1) as f64);
             let sign = if value_lo < 0.0 { 1.0 } else { -1.0 };
-            let at = locate_root(|th| sign * function(th), lo, hi, EXTREMUM_TOLERANCE);
+            let bracket = Bracket {
+                lo,
+                hi,
+                g_lo: sign * value_lo,
+                g_hi: sign * value_hi,
+            };
+            let at = locate_root(|th| sign * function(th), bracket, EXTREMUM_TOLERANCE);
             *root = (at < theta_end).then_some(at);
         }
     }

@@ -6,7 +6,7 @@ use damper_firmware::strut::MIN_GAS_VOLUME_FRACTION;
 use damper_firmware::{DamperMode, Strut};
 
 use super::adaptive::Interpolant;
-use super::roots::locate_root;
+use super::roots::{locate_root, Bracket};
 use super::system::Point;
 use crate::coupling::StrutMotion;
 use crate::model::Plant;
@@ -83,6 +83,17 @@ impl StrutEvents {
         })
     }
 
+    /// Event function `which` (0 the relief valve's, 1 the gas column's) at `motion`, the
+    /// valve latched `open`; the relief valve's of a constant orifice is -infinity (never).
+    #[inline]
+    fn function(&self, which: usize, motion: &StrutMotion, open: bool) -> f64 {
+        if which == 0 {
+            self.relief(motion, open).unwrap_or(f64::NEG_INFINITY)
+        } else {
+            self.bottoming(motion)
+        }
+    }
+
     /// The gas column's event function: minimum volume - (V0 + Ar Z) [m^3].
     #[inline]
     pub fn bottoming(&self, motion: &StrutMotion) -> f64 {
@@ -110,23 +121,34 @@ pub fn first_event<P: Plant<D, S>, const D: usize, const S: usize>(
     start: &Point<D, S>,
     end: &Point<D, S>,
 ) -> Option<Event> {
-    let functions = |theta: f64| -> [[f64; 2]; S] {
-        let motions = if theta >= 1.0 {
+    let motions = |theta: f64| {
+        if theta >= 1.0 {
             end.motions
         } else {
             let t = dense.t0_s + theta * dense.h_s;
             plant.strut_motions(t, &dense.state(t))
-        };
+        }
+    };
+    let values_at = |motions: &[StrutMotion; S]| -> [[f64; 2]; S] {
         let mut values = [[f64::NEG_INFINITY; 2]; S];
         for (((value, strut), motion), &open) in
-            values.iter_mut().zip(events).zip(&motions).zip(relief_open)
+            values.iter_mut().zip(events).zip(motions).zip(relief_open)
         {
-            *value = [
-                strut.relief(motion, open).unwrap_or(f64::NEG_INFINITY),
-                strut.bottoming(motion),
-            ];
+            *value = [0, 1].map(|which| strut.function(which, motion, open));
         }
         values
+    };
+    // One event function at theta, the others not evaluated.
+    let function = |strut: usize, which: usize, theta: f64| {
+        let motions = motions(theta);
+        match (
+            events.get(strut),
+            motions.get(strut),
+            relief_open.get(strut),
+        ) {
+            (Some(events), Some(motion), Some(&open)) => events.function(which, motion, open),
+            _ => f64::NEG_INFINITY,
+        }
     };
     let mut candidates = candidate_thetas(plant, dense, start, end);
     let candidates = candidates.as_flattened_mut();
@@ -146,19 +168,16 @@ pub fn first_event<P: Plant<D, S>, const D: usize, const S: usize>(
         *end = 1.0;
     }
     let thetas = candidates.get(..=used).unwrap_or_default();
-    let mut previous = 0.0;
+    // The last place passed and the functions there (the start's are those of its motions).
+    let mut previous = (0.0, None);
     for &theta in thetas.iter() {
-        let values = functions(theta);
+        let values = values_at(&motions(theta));
         if values.iter().flatten().any(|v| *v >= 0.0) {
-            return earliest_root(
-                &values,
-                |strut, which, th| functions(th)[strut][which],
-                previous,
-                theta,
-                relief_open,
-            );
+            let (lo, values_at_lo) = previous;
+            let values_at_lo = values_at_lo.unwrap_or_else(|| values_at(&start.motions));
+            return earliest_root([&values_at_lo, &values], function, [lo, theta], relief_open);
         }
-        previous = theta;
+        previous = (theta, Some(values));
     }
     None
 }
@@ -216,21 +235,23 @@ fn quadratic_roots(a: f64, b: f64, c: f64) -> [Option<f64>; 2] {
     }
 }
 
-/// The earliest root in (`lo`, `hi`] among the event functions that are >= 0 at `hi`.
+/// The earliest root in (lo, hi] of `ends` among the event functions that are >= 0 at hi;
+/// `values` are the functions at the two ends, `function(strut, which, theta)` one of them.
 fn earliest_root<const S: usize>(
-    values_at_hi: &[[f64; 2]; S],
+    [values_at_lo, values_at_hi]: [&[[f64; 2]; S]; 2],
     function: impl Fn(usize, usize, f64) -> f64,
-    lo: f64,
-    hi: f64,
+    [lo, hi]: [f64; 2],
     relief_open: &[bool; S],
 ) -> Option<Event> {
     let mut best: Option<Event> = None;
-    for (strut, (pair, &open)) in values_at_hi.iter().zip(relief_open).enumerate() {
-        for (which, value) in pair.iter().enumerate() {
-            if *value < 0.0 {
+    let pairs = values_at_lo.iter().zip(values_at_hi);
+    for (strut, ((pair_lo, pair_hi), &open)) in pairs.zip(relief_open).enumerate() {
+        for (which, (&g_lo, &g_hi)) in pair_lo.iter().zip(pair_hi).enumerate() {
+            if g_hi < 0.0 {
                 continue;
             }
-            let root = locate_root(|th| function(strut, which, th), lo, hi, EVENT_TOLERANCE);
+            let bracket = Bracket { lo, hi, g_lo, g_hi };
+            let root = locate_root(|th| function(strut, which, th), bracket, EVENT_TOLERANCE);
             let kind = match (which, open) {
                 (0, false) => EventKind::ReliefOpens { strut },
                 (0, true) => EventKind::ReliefCloses { strut },

@@ -3,10 +3,28 @@
 /// Most Illinois iterations (each at least halves the bracket every other step).
 const MAX_ROOT_ITERATIONS: u32 = 60;
 
-/// The root of `g` in (lo, hi] with g(lo) < 0 <= g(hi), by the Illinois method; returns a
-/// point where g >= 0 within `tolerance` of the root (`lo` itself if g(lo) >= 0).
-pub fn locate_root(g: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64, tolerance: f64) -> f64 {
-    let (mut g_lo, mut g_hi) = (g(lo), g(hi));
+/// A sign change's bracket: the ends `lo` < `hi` and `g` there (the caller has them already).
+#[derive(Debug, Clone, Copy)]
+pub struct Bracket {
+    /// Its lower end.
+    pub lo: f64,
+    /// Its upper end.
+    pub hi: f64,
+    /// g(`lo`).
+    pub g_lo: f64,
+    /// g(`hi`).
+    pub g_hi: f64,
+}
+
+/// The root of `g` in (lo, hi] of `bracket`, with g(lo) < 0 <= g(hi), by the Illinois method;
+/// returns a point where g >= 0 within `tolerance` of the root (`lo` itself if g(lo) >= 0).
+pub fn locate_root(g: impl Fn(f64) -> f64, bracket: Bracket, tolerance: f64) -> f64 {
+    let Bracket {
+        mut lo,
+        mut hi,
+        mut g_lo,
+        mut g_hi,
+    } = bracket;
     if g_lo >= 0.0 {
         return lo.max(f64::MIN_POSITIVE);
     }
@@ -45,7 +63,14 @@ mod tests {
 
     #[test]
     fn root_is_located_on_its_far_side_to_the_tolerance() {
-        let root = locate_root(|x| x * x * x - 0.2, 0.0, 1.0, 1e-12);
+        let g = |x: f64| x * x * x - 0.2;
+        let bracket = Bracket {
+            lo: 0.0,
+            hi: 1.0,
+            g_lo: g(0.0),
+            g_hi: g(1.0),
+        };
+        let root = locate_root(g, bracket, 1e-12);
         let exact = 0.2_f64.cbrt();
         assert!(root >= exact - 1e-15 && root - exact < 1e-11, "{root}");
     }
