@@ -18,6 +18,8 @@
 //! (the law is f32: its rounding moves the located place, not the value). The force law is
 //! only searched where it could raise the peak: it is nondecreasing in Z and in dZ, so over a
 //! segment |F_D| is at most that of the segment's largest (or smallest) Z and dZ together.
+//! A strut is not searched at all where bounds of its Z and dZ over the segment, read off the
+//! polynomials' coefficients, show that neither its |dZ| nor its |F_D| can pass its peak.
 
 use crate::coupling::continuous::adaptive::Interpolant;
 use crate::coupling::continuous::roots::{locate_root, Bracket};

@@ -235,8 +235,8 @@ fn quadratic_roots(a: f64, b: f64, c: f64) -> [Option<f64>; 2] {
     }
 }
 
-/// The earliest root in (lo, hi] of `ends` among the event functions that are >= 0 at hi;
-/// `values` are the functions at the two ends, `function(strut, which, theta)` one of them.
+/// The earliest root in (lo, hi] among the event functions that are >= 0 at hi, given every
+/// function's values at lo and at hi; `function(strut, which, theta)` evaluates one of them.
 fn earliest_root<const S: usize>(
     [values_at_lo, values_at_hi]: [&[[f64; 2]; S]; 2],
     function: impl Fn(usize, usize, f64) -> f64,
