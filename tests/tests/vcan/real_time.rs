@@ -419,12 +419,14 @@ fn timing_violations(run: &LoopRun, exchanges: u64, p99_bound_us: u32) -> Vec<St
             run.bus_stats()["node_steps"]
         ),
     );
-    let p99 = run.bus_stats()["latency_p99_us"]
-        .as_u64()
-        .unwrap_or(u64::MAX);
+    // No latency is recorded where no Force answered its Motion in time (null in the stats).
+    let p99 = run.bus_stats()["latency_p99_us"].as_u64();
     check(
-        p99 <= u64::from(p99_bound_us),
-        format!("latency p99 {p99} us above the bound {p99_bound_us} us"),
+        p99.is_some_and(|p99| p99 <= u64::from(p99_bound_us)),
+        match p99 {
+            Some(p99) => format!("latency p99 {p99} us above the bound {p99_bound_us} us"),
+            None => format!("no latency p99 recorded (bound {p99_bound_us} us)"),
+        },
     );
     for node in [NodeId::FRONT, NodeId::REAR] {
         let n = node.value();
