@@ -103,6 +103,19 @@ fn reach(motion: &StrutMotion, sign: f64) -> StrutMotion {
     }
 }
 
+/// The largest and the smallest motion of ranges of Z and dZ: (both maxima, both minima).
+fn corners(displacement: &Range, velocity: &Range) -> (StrutMotion, StrutMotion) {
+    let high = StrutMotion {
+        relative_displacement_m: displacement.max,
+        relative_velocity_m_s: velocity.max,
+    };
+    let low = StrutMotion {
+        relative_displacement_m: displacement.min,
+        relative_velocity_m_s: velocity.min,
+    };
+    (high, low)
+}
+
 /// Whether `motion` is at most `bound` in both Z and dZ.
 fn at_most(motion: &StrutMotion, bound: &StrutMotion) -> bool {
     motion.relative_displacement_m <= bound.relative_displacement_m
@@ -193,14 +206,7 @@ impl<'a, P: LinearStrutMotions<D, S>, const D: usize, const S: usize> SegmentPea
                 continue;
             }
             let (displacement, velocity) = self.strut_motion(segment, strut, i);
-            let high = StrutMotion {
-                relative_displacement_m: displacement.max,
-                relative_velocity_m_s: velocity.max,
-            };
-            let low = StrutMotion {
-                relative_displacement_m: displacement.min,
-                relative_velocity_m_s: velocity.min,
-            };
+            let (high, low) = corners(&displacement, &velocity);
             // The force law is nondecreasing in Z and dZ: over the segment F_D is at most that
             // of its largest Z and dZ together and at least that of its smallest (known if
             // both are at one end, or if the strut's envelope holds them).
@@ -288,14 +294,7 @@ impl<'a, P: LinearStrutMotions<D, S>, const D: usize, const S: usize> SegmentPea
             theta_end,
             ends(|m| m.relative_velocity_m_s),
         );
-        let high = StrutMotion {
-            relative_displacement_m: displacement.max,
-            relative_velocity_m_s: velocity.max,
-        };
-        let low = StrutMotion {
-            relative_displacement_m: displacement.min,
-            relative_velocity_m_s: velocity.min,
-        };
+        let (high, low) = corners(&displacement, &velocity);
         at_most(&high, &ceiling) && at_most(&floor, &low)
     }
 
